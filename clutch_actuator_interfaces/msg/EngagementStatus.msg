@@ -1,0 +1,40 @@
+# State of the engagement supervisor (TCU), published on `engagement_status`.
+#
+# Published on every state change and at a steady rate. Units are SI; motor
+# angles are in rad on the motor side.
+
+uint8 DISENGAGED=0
+uint8 APPROACH=1
+uint8 SLIPPING=2
+uint8 ENGAGED=3
+uint8 RELEASING=4
+uint8 HOLDING=5
+uint8 FAULT=6
+
+std_msgs/Header header
+
+# One of the constants above, and its name.
+uint8 state
+string state_name
+
+# Input minus output shaft speed [rad/s].
+float64 slip_speed
+
+# Clutch torque estimated from the measured signals [N*m].
+float64 clutch_torque_estimate
+
+# Motor position the supervisor currently commands [rad].
+float64 target_position
+
+# Commanded minus measured motor position [rad].
+float64 position_error
+
+# Whether the kissing point has been detected from measured signals, and where [rad].
+bool kiss_point_detected
+float64 kiss_point_position
+
+# Zero when no fault is latched; otherwise the supervisor's fault code.
+uint32 fault_code
+
+# Human-readable reason for the last transition, rejection or fault.
+string detail

@@ -1,0 +1,11 @@
+# Desired motor trajectory sample, published by the supervisor on `position_target`.
+#
+# Motor-side angles [rad], velocities [rad/s] and accelerations [rad/s^2].
+
+std_msgs/Header header
+float64 position
+float64 velocity
+float64 acceleration
+
+# Counts up by one per published sample, so losses can be counted.
+uint64 sequence

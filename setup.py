@@ -1,0 +1,36 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""ament_python build of the clutch_actuator package."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'clutch_actuator'
+
+# One console script per executable; `ros2 run clutch_actuator <name>` finds
+# them in lib/clutch_actuator (see setup.cfg).
+EXECUTABLES = {
+    'demo': 'clutch_actuator.tools.demo:main',
+}
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench', 'tools']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='clutch_actuator maintainers',
+    maintainer_email='clutch-actuator@example.com',
+    description='HIL node graph for a self-energizing electromechanical clutch actuator.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
+    },
+)
