@@ -12,7 +12,7 @@ endif
 WS := bash -c 'source scripts/env.sh && exec "$$@"' ws
 PYTEST_ARGS ?=
 
-.PHONY: setup test demo bench lint constraints clean
+.PHONY: setup test demo bench lint constraints clean distclean
 
 setup:
 	@$(PYTHON) scripts/workspace.py setup
@@ -22,6 +22,10 @@ test: setup
 
 demo: setup
 	@$(WS) ros2 run clutch_actuator demo --out out/demo
+
+# Benchmarks print figures; they never fail on timing.
+bench: setup
+	@for b in bench/*.py; do echo "== $$b"; $(WS) python $$b || exit 1; done
 
 lint: setup
 	@$(WS) python -m pytest test -m linter $(PYTEST_ARGS)

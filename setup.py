@@ -12,6 +12,7 @@ package_name = 'clutch_actuator'
 # them in lib/clutch_actuator (see setup.cfg).
 EXECUTABLES = {
     'demo': 'clutch_actuator.tools.demo:main',
+    'design': 'clutch_actuator.tools.design:main',
 }
 
 setup(

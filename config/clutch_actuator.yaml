@@ -1,5 +1,147 @@
 # Parameters of the clutch_actuator node graph, in ROS 2 params-file format:
 # load with `--ros-args --params-file config/clutch_actuator.yaml`.
+#
+# The `model` block (shared by all nodes through `/**`) is the plant: motor,
+# link, plate, clutch, rig, sensors. The paper's parameter table lost its
+# values; each comment gives the unit, the allowed range, the source (paper or
+# estimated) and the reasoning behind an estimated value. The values equal the
+# defaults of clutch_actuator/core/params.py (checked by test_params).
 /**:
   ros__parameters:
     use_sim_time: false
+    model:
+      # motor
+      motor:
+        # amplifier supply; the applied voltage saturates at +/- this value [V, 1.0 to 60.0], paper; standard 12 V vehicle electricity (Sec. II-E)
+        supply_voltage: 12.0
+        # armature resistance R_m [ohm, 0.001 to 100.0], estimated; stall torque k_t*12 V/R_m = 2.5 N*m, just above the 0-2 N*m the paper requires
+        resistance: 1.2
+        # armature inductance L_m [H, 1e-06 to 0.1], estimated; electrical time constant L_m/R_m = 0.5 ms, well below the 1 ms sample
+        inductance: 0.0006
+        # torque constant k_t (gear head included) [N*m/A, 0.001 to 20.0], estimated; a 25 mN*m/A motor behind a 10:1 gear head
+        torque_constant: 0.25
+        # back-EMF constant k_m (equals k_t in SI units for an ideal motor) [V*s/rad, 0.001 to 20.0], estimated; equal to k_t; no-load speed 12 V/k_m = 48 rad/s
+        back_emf_constant: 0.25
+        # rotor and gear-head inertia J_m at the gear-head output [kg*m^2, 1e-07 to 1.0], estimated; rotor 2.5e-6 kg*m^2 times the gear ratio squared
+        inertia: 0.00025
+        # amplifier current limit; 0 disables it [A, 0.0 to 500.0], estimated; off by default: the paper names none
+        current_limit: 0.0
+        # motor friction T_fm, eq. (5)
+        friction:
+          # Coulomb friction level for positive speed (T_c+) [N*m, 0.0 to 50.0], estimated
+          coulomb_pos: 0.03
+          # Coulomb friction level for negative speed (T_c-, negative; a different magnitude models the hysteresis of Fig. 13(b)) [N*m, -50.0 to 0.0], estimated
+          coulomb_neg: -0.025
+          # breakaway (static) friction torque T_fs [N*m, 0.0 to 60.0], estimated
+          breakaway: 0.045
+          # viscous friction coefficient b [N*m*s/rad, 0.0 to 50.0], estimated
+          viscous: 0.001
+          # zero-velocity band epsilon of the Karnopp model [rad/s, 1e-06 to 1.0], estimated
+          zero_band: 0.02
+      # kinematics
+      kinematics:
+        # ball-screw lead l_bs [m, 0.0001 to 0.05], estimated; a common 5 mm lead ball screw
+        ball_screw_lead: 0.005
+        # lever arm ratio l1/l2 of eq. (37) [-, 0.1 to 10.0], paper; the paper sets l1 = l2 to eliminate the lever effect (App. A)
+        lever_ratio: 1.0
+        # slot-joint (worm shaft) angle alpha_ws [deg, 1.0 to 80.0], estimated; with the lead and radius, N_g = 2 pi r_ws/(l_bs tan alpha_ws) = 37.0: slipping forward to 80 N*m needs 0.7 N*m of motor torque and holding the clamp after synchronization about 1.6 N*m (of the 0-2 N*m budget), while the de-energized reverse case would need 5 N*m, twice the 2.5 N*m stall torque
+        slot_joint_angle_deg: 30.0
+        # worm shaft radius r_ws [m, 0.001 to 0.2], estimated; a 17 mm radius neck
+        worm_shaft_radius: 0.017
+        # torsional stiffness k_bs of the ball screw, referred to the plate [N*m/rad, 100.0 to 100000000.0], estimated; with k_l, a link mode near 240 Hz against the plate inertia
+        ball_screw_stiffness: 60000.0
+        # torsional stiffness k_l of the lever, referred to the plate [N*m/rad, 100.0 to 100000000.0], estimated; the lever is the softer element
+        lever_stiffness: 30000.0
+      # plate
+      plate:
+        # actuation plate inertia J_a, pinions lumped in [kg*m^2, 1e-05 to 1.0], estimated; a 1.5 kg steel ring of 70-90 mm radius
+        inertia: 0.01
+        # pinion position radius r_p [m, 0.01 to 0.3], estimated; equal to the clutch mean radius R_c (Remark 2) of a 200 mm clutch
+        pinion_radius: 0.085
+        # inclined surface angle alpha of the racks [deg, 1.0 to 45.0], paper; chosen in Sec. IV-B from the passivity analysis
+        inclined_angle_deg: 14.0
+        # return-spring (A9) torque at the lower stop, pulling the plate back [N*m, 0.0 to 50.0], estimated; enough to return the plate against the worm-shaft Coulomb level when the motor is free
+        return_spring_preload: 0.5
+        # return-spring torque rate [N*m/rad, 0.0 to 10000.0], estimated; soft: 0.5 N*m more over the whole travel
+        return_spring_rate: 5.0
+        # plate angle of the released end stop (theta_a = 0 at the kiss point) [rad, -1.0 to 0.0], estimated; beyond the home position 3 rad (motor) before the kiss point; 8.5 mm of axial clearance
+        lower_stop: -0.1
+        # plate angle of the engaged end stop [rad, 0.001 to 1.0], estimated; beyond the 4.5 mm stroke of the last normal-force table point
+        upper_stop: 0.12
+        # worm-shaft friction T_fa, eq. (7)
+        friction:
+          # Coulomb friction level for positive speed (T_c+) [N*m, 0.0 to 50.0], estimated
+          coulomb_pos: 0.8
+          # Coulomb friction level for negative speed (T_c-, negative; a different magnitude models the hysteresis of Fig. 13(b)) [N*m, -50.0 to 0.0], estimated
+          coulomb_neg: -0.6
+          # breakaway (static) friction torque T_fs [N*m, 0.0 to 60.0], estimated
+          breakaway: 1.1
+          # viscous friction coefficient b [N*m*s/rad, 0.0 to 50.0], estimated
+          viscous: 0.4
+          # zero-velocity band epsilon of the Karnopp model [rad/s, 1e-06 to 1.0], estimated
+          zero_band: 0.005
+      # clutch
+      clutch:
+        # dry friction coefficient mu of the simulated clutch [-, 0.05 to 1.0], paper; inside the 0.27-0.45 range of Sec. IV-B
+        friction_coefficient: 0.38
+        # lower bound of mu (Assumption 1) [-, 0.01 to 1.0], paper; Sec. IV-B
+        friction_coefficient_min: 0.27
+        # upper bound of mu (Assumption 1), used in condition (22) [-, 0.01 to 1.0], paper; Sec. IV-B, Remark 2
+        friction_coefficient_max: 0.45
+        # clutch mean friction radius R_c [m, 0.01 to 0.3], paper; R_c = r_p (Remark 2); 85 mm is the mean radius of a 200 mm clutch (Sec. II-A)
+        radius: 0.085
+        # static over kinetic friction: a locked clutch unlocks above this times mu R_c F_n [-, 1.0 to 2.0], estimated; equal: the paper uses one mu
+        static_capacity_factor: 1.0
+        # axial stroke x_p of the normal-force table (first point 0 = kiss point) [m, 0.0 to 0.05], estimated; cushion spring over 2 mm, then the stiffer disk and cover; 80 N*m needs 2.4 mm, about 140 encoder counts past the kiss point
+        stroke_points: [0.0, 0.001, 0.002, 0.003, 0.0045]
+        # normal force F_n at the stroke points (piecewise linear, Assumption 2) [N, 0.0 to 100000.0], estimated; about 2.5 kN for the default 80 N*m target at mu = 0.38
+        normal_force_points: [0.0, 600.0, 1800.0, 3600.0, 8000.0]
+      # drivetrain
+      drivetrain:
+        # inverter speed set point of the ac motor (negative: reverse rotation, Sec. V-E) [rad/s, -700.0 to 700.0], estimated; a low rig speed (172 rpm): the default launch then transmits at most about 1.4 kW, near the 1460 W of the paper (Table II)
+        engine_speed: 18.0
+        # ac motor rotor, flywheel and clutch cover [kg*m^2, 0.001 to 100.0], estimated; a 5 kW ac motor with a flywheel
+        engine_inertia: 0.3
+        # inverter torque limit [N*m, 1.0 to 2000.0], estimated; above the clutch capacity so the speed loop holds during a launch
+        engine_torque_limit: 150.0
+        # proportional gain of the inverter speed loop [N*m*s/rad, 0.0 to 10000.0], estimated; bandwidth about 65 rad/s on the engine inertia
+        engine_speed_kp: 20.0
+        # integral gain of the inverter speed loop [N*m/rad, 0.0 to 100000.0], estimated; integral corner at 10 rad/s
+        engine_speed_ki: 200.0
+        # ac motor bearing and windage friction [N*m*s/rad, 0.0 to 100.0], estimated; small
+        engine_viscous: 0.01
+        # inertia between the input torque sensor and the clutch face [kg*m^2, 0.0 to 10.0], estimated; the clutch cover and actuator housing
+        cover_inertia: 0.05
+        # clutch disk hub and transmission input shaft [kg*m^2, 0.0001 to 10.0], estimated; a disk and shaft
+        output_inertia: 0.02
+        # gearbox ratio, input over output speed [-, 0.1 to 20.0], estimated; one rig gear
+        gear_ratio: 2.0
+        # equivalent inertia disk for the vehicle, on the gearbox output [kg*m^2, 0.001 to 1000000000.0], estimated; 1.0 kg*m^2 at the clutch: a mid-size car in a low gear reflected to the transmission input
+        disk_inertia: 4.0
+        # constant road load on the inertia disk (rolling, grade) [N*m, 0.0 to 10000.0], estimated; 28 N*m at the clutch: the torque transmitted after synchronization helps hold the clamp; more than the de-energized clutch can overcome quickly
+        drag_coulomb: 56.0
+        # speed-proportional drag on the inertia disk (road load) [N*m*s/rad, 0.0 to 10000.0], estimated; 1 N*m*s/rad at the clutch, 18 N*m at the engine speed: with the constant load, enough that the de-energized reverse engagement cannot synchronize (Fig. 17)
+        drag_viscous: 4.0
+      # sensors
+      sensors:
+        # sampling period of the sensors and the controller [s, 1e-05 to 0.1], paper; 1 kHz dSPACE MicroAutoBox (Sec. V-A)
+        sample_period: 0.001
+        # Hall sensor resolution on the motor [count/rad, 1.0 to 1000000.0], paper; 145 pulse/rad (Sec. V-A)
+        encoder_resolution: 145.0
+        # motor angle at which the encoder reads zero counts [rad, -100.0 to 100.0], estimated; zero at the kiss point of the unloaded link
+        encoder_offset: 0.0
+        # standard deviation of the torque-sensor noise [N*m, 0.0 to 100.0], estimated; off by default: deterministic tests
+        torque_noise: 0.0
+        # standard deviation of the shaft-speed sensor noise [rad/s, 0.0 to 100.0], estimated; off by default
+        speed_noise: 0.0
+        # seed of the noise generator [-, 0 to 2147483647], estimated; fixed: runs are repeatable
+        seed: 0
+      # simulation
+      simulation:
+        # longest internal integration step; a sample is split into ceil(dt / max_substep) equal sub-steps [s, 1e-07 to 0.01], estimated; a tenth of the sample: 1% agreement with Radau, stable for the 225 Hz link mode and inside the Karnopp bands
+        max_substep: 0.0001
+        # motor angle at reset (the kiss point of the unloaded link is 0) [rad, -100.0 to 100.0], paper; the engagement test starts 3 rad before the kissing point (Sec. V-D)
+        initial_motor_position: -3.0
+      # accept a design that violates the releasable-locking condition (22), to study self-locking [-], estimated
+      allow_self_locking: false
+    # end of model

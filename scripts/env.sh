@@ -30,4 +30,6 @@ COLCON_CURRENT_PREFIX="$_ca_root/install" . "$_ca_root/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Compiled plant kernels are cached outside the source tree.
+export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_ca_root/build/numba-cache}"
 unset _ca_root _ca_nounset

@@ -54,3 +54,14 @@ def test_ros2_shim_lists_and_runs_executables():
     demo_help = subprocess.run([str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator',
                                 'demo', '--help'], capture_output=True, text=True, timeout=60)
     assert demo_help.returncode == 0 and '--scenario' in demo_help.stdout
+
+
+def test_installed_design_runs_from_the_install_prefix():
+    """The installed package carries the core: `design --json` runs through ros2 run."""
+    import json
+    result = subprocess.run([str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', 'design',
+                             '--json'], capture_output=True, text=True, timeout=60,
+                            cwd='/', check=False)
+    assert result.returncode == 0, result.stderr
+    table = json.loads(result.stdout)
+    assert table['alpha_deg'] == 14.0 and table['releasable'] is True
