@@ -14,7 +14,7 @@ import sys
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from clutch_actuator.core.params import to_yaml  # noqa: E402
+from clutch_actuator.core.config import to_yaml  # noqa: E402
 
 BEGIN = '    model:\n'
 END = '    # end of model\n'

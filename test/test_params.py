@@ -5,9 +5,9 @@
 import math
 from pathlib import Path
 
+from clutch_actuator.core.config import describe, load_model_params
 from clutch_actuator.core.errors import ConfigError, DesignError, ParameterError
-from clutch_actuator.core.params import (
-    describe, from_dict, load_model_params, ModelParams, to_dict)
+from clutch_actuator.core.params import from_dict, ModelParams, to_dict
 import pytest
 import yaml
 

@@ -29,12 +29,12 @@ import math
 from pathlib import Path
 import sys
 
+from clutch_actuator.core.config import default_config_path, model_block, read_params_file
 from clutch_actuator.core.design import (
     amplification_curves, belleville_extrema, belleville_force, DEFAULT_DIAPHRAGM_SPRING,
     DEFAULT_TARGET_TORQUE, design_table, gain_characteristics)
 from clutch_actuator.core.errors import ClutchActuatorError, DesignError
-from clutch_actuator.core.params import (
-    default_config_path, from_dict, model_block, read_params_file)
+from clutch_actuator.core.params import from_dict
 
 PROG = 'design'
 
