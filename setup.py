@@ -11,8 +11,13 @@ package_name = 'clutch_actuator'
 # One console script per executable; `ros2 run clutch_actuator <name>` finds
 # them in lib/clutch_actuator (see setup.cfg).
 EXECUTABLES = {
+    'plant_sim': 'clutch_actuator.nodes.plant_sim:main',
+    'controller': 'clutch_actuator.nodes.controller:main',
+    'supervisor': 'clutch_actuator.nodes.supervisor:main',
+    'bringup': 'clutch_actuator.nodes.bringup:main',
     'demo': 'clutch_actuator.tools.demo:main',
     'design': 'clutch_actuator.tools.design:main',
+    'engage': 'clutch_actuator.tools.engage:main',
 }
 
 setup(

@@ -1,14 +1,19 @@
 # Parameters of the clutch_actuator node graph, in ROS 2 params-file format:
-# load with `--ros-args --params-file config/clutch_actuator.yaml`.
+#   ros2 run clutch_actuator bringup --ros-args --params-file config/clutch_actuator.yaml
 #
-# The `model` block (shared by all nodes through `/**`) is the plant: motor,
-# link, plate, clutch, rig, sensors. The paper's parameter table lost its
-# values; each comment gives the unit, the allowed range, the source (paper or
-# estimated) and the reasoning behind an estimated value. The values equal the
-# defaults of clutch_actuator/core/params.py (checked by test_params).
+# `/**` is read by every node: the `model` block is the plant (motor, link,
+# plate, clutch, rig, sensors); the controller derives its bounds from it and
+# the supervisor its torque characteristic. The paper's parameter table lost
+# its values; each comment gives the unit, the allowed range, the source
+# (paper or estimated) and the reasoning behind an estimated value.
+# The node blocks hold each node's own settings. Generated from the defaults
+# by scripts/write_default_config.py (the tests keep them equal).
 /**:
   ros__parameters:
     use_sim_time: false
+    # every node: lockstep simulated time (plant_sim publishes /clock and waits for the
+    # controller; -p lockstep:=true on the command line switches it on) [-, read-only]
+    lockstep: false
     model:
       # motor
       motor:
@@ -144,4 +149,84 @@
         initial_motor_position: -3.0
       # accept a design that violates the releasable-locking condition (22), to study self-locking [-], estimated
       allow_self_locking: false
-    # end of model
+
+/**/plant_sim:
+  ros__parameters:
+    # a motor_voltage command older than this is replaced by 0 V (amplifier watchdog) [s, 0.0001 to 10.0]
+    command_timeout: 0.02
+    # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
+    lockstep_resend_period: 0.05
+    # frame_id of the published headers [-, read-only]
+    frame_id: ''
+
+/**/controller:
+  ros__parameters:
+    controller:
+      # K_P of the sliding surface (30) [1/s, 0.0 to 10000.0]
+      k_p: 50.0
+      # K_I of the sliding surface (30) [1/s^2, 0.0 to 1000000.0]
+      k_i: 600.0
+      # K_v of the control law (32) [V*s/rad, 0.0 to 100.0]
+      k_v: 0.3
+      # boundary layer Phi of sat, (35) [rad/s, 1e-06 to 10000.0]
+      boundary_layer: 20.0
+      # uncertainty margin of P1_bar (Assumption 3) [-, 0.0 to 10.0]
+      margin_inertia: 0.2
+      # uncertainty margin of P2_bar [-, 0.0 to 10.0]
+      margin_viscous: 0.2
+      # uncertainty margin of P3_bar [-, 0.0 to 10.0]
+      margin_friction: 0.2
+      # uncertainty margin of P4_bar [-, 0.0 to 10.0]
+      margin_load: 0.2
+      # low-pass time constant on the differenced encoder velocity (0: off) [s, 0.0 to 1.0]
+      velocity_filter: 0.006
+      # joint_states older than this give 0 V [s, 0.0001 to 10.0]
+      stale_timeout: 0.01
+    # control rate [Hz, 1.0 to 10000.0, read-only]
+    rate: 1000.0
+    # name of the motor joint in joint_states [-, read-only]
+    joint: 'motor'
+
+/**/supervisor:
+  ros__parameters:
+    supervisor:
+      # home position this far before the nominal kiss point [rad, 0.0 to 50.0, read-only]
+      home_offset: 3.0
+      # motor angle of the kiss point from calibration [rad, -100.0 to 100.0, read-only]
+      kiss_position_nominal: 0.0
+      # duration of the approach from home to the kiss point [s, 0.05 to 60.0, read-only]
+      approach_time: 5.0
+      # clutch torque of a LAUNCH whose target_torque is <= 0 [N*m, 0.1 to 2000.0, read-only]
+      default_target_torque: 80.0
+      # largest target torque accepted (the capacity) [N*m, 0.1 to 2000.0, read-only]
+      max_target_torque: 120.0
+      # engagement stroke duration of a LAUNCH whose engage_time is <= 0 [s, 0.05 to 60.0, read-only]
+      default_engage_time: 1.0
+      # shortest engage_time accepted [s, 0.01 to 60.0, read-only]
+      min_engage_time: 0.1
+      # longest engage_time accepted [s, 0.05 to 600.0, read-only]
+      max_engage_time: 10.0
+      # duration of the release back to home [s, 0.05 to 60.0, read-only]
+      release_time: 1.0
+      # duration of the smooth stop of HOLD [s, 0.01 to 10.0, read-only]
+      hold_time: 0.2
+      # slip speed below which the clutch counts as synchronized [rad/s, 0.001 to 100.0, read-only]
+      slip_threshold: 0.5
+      # time the slip must stay below the threshold before ENGAGED [s, 0.0 to 10.0, read-only]
+      sync_dwell: 0.3
+      # torque-sensor reading that marks the kiss point [N*m, 0.01 to 100.0, read-only]
+      kiss_torque_threshold: 2.0
+      # consecutive samples above the threshold to confirm contact [-, 1 to 1000, read-only]
+      kiss_confirm_samples: 5
+      # stroke past the nominal kiss point without contact before FAULT [rad, 0.0 to 50.0, read-only]
+      kiss_search_overtravel: 1.0
+      # joint_states older than this latch FAULT [s, 0.001 to 10.0, read-only]
+      sensor_timeout: 0.05
+      # position error that, held for tracking_fault_time, latches FAULT [rad, 0.001 to 100.0, read-only]
+      tracking_fault_error: 1.5
+      # how long the position error may exceed its limit [s, 0.0 to 60.0, read-only]
+      tracking_fault_time: 0.5
+      # with home reached and torque below this the clutch counts as open [N*m, 0.0 to 100.0, read-only]
+      open_torque: 1.0
+    # steady publishing rate of engagement_status [Hz, 0.1 to 1000.0, read-only]
+    status_rate: 10.0

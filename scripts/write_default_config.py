@@ -1,11 +1,12 @@
 # SPDX-FileCopyrightText: 2026 clutch_actuator contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-Rewrite the ``model`` block of ``config/clutch_actuator.yaml`` from the dataclass defaults.
+Write ``config/clutch_actuator.yaml`` from the declared defaults, with comments.
 
-Run after changing a default in ``clutch_actuator/core/params.py``:
-``.venv/bin/python scripts/write_default_config.py``. Everything in the file
-outside the model block (node blocks) is kept.
+Run after changing a default (parameter dataclasses, controller gains,
+supervisor settings or a node's own parameters):
+``source scripts/env.sh && python scripts/write_default_config.py``.
+``test_params`` and ``test_graph`` keep the file equal to the defaults.
 """
 
 from pathlib import Path
@@ -15,18 +16,80 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from clutch_actuator.core.config import to_yaml  # noqa: E402
+from clutch_actuator.nodes import controller, plant_sim, supervisor  # noqa: E402
 
-BEGIN = '    model:\n'
-END = '    # end of model\n'
+HEADER = """\
+# Parameters of the clutch_actuator node graph, in ROS 2 params-file format:
+#   ros2 run clutch_actuator bringup --ros-args --params-file config/clutch_actuator.yaml
+#
+# `/**` is read by every node: the `model` block is the plant (motor, link,
+# plate, clutch, rig, sensors); the controller derives its bounds from it and
+# the supervisor its torque characteristic. The paper's parameter table lost
+# its values; each comment gives the unit, the allowed range, the source
+# (paper or estimated) and the reasoning behind an estimated value.
+# The node blocks hold each node's own settings. Generated from the defaults
+# by scripts/write_default_config.py (the tests keep them equal).
+"""
+
+
+# Declared by every node and kept in the `/**` block.
+SHARED = ('lockstep',)
+
+
+def _value(value):
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(repr(float(v)) for v in value) + ']'
+    return repr(value)
+
+
+def node_block(name, specs):
+    """Render one node's parameters (dotted names nested) with a comment each."""
+    lines = [f'/**/{name}:', '  ros__parameters:']
+    opened = []
+    for spec in specs:
+        parts = spec.name.split('.')
+        prefix = parts[:-1]
+        common = 0
+        while common < min(len(prefix), len(opened)) and prefix[common] == opened[common]:
+            common += 1
+        opened = opened[:common]
+        for part in prefix[common:]:
+            lines.append('    ' + '  ' * len(opened) + f'{part}:')
+            opened.append(part)
+        pad = '    ' + '  ' * len(prefix)
+        rng = f', {spec.range[0]} to {spec.range[1]}' if spec.range else ''
+        ro = ', read-only' if spec.read_only else ''
+        lines.append(f'{pad}# {spec.description} [{spec.unit or "-"}{rng}{ro}]')
+        lines.append(f'{pad}{parts[-1]}: {_value(spec.default)}')
+    return '\n'.join(lines) + '\n'
+
+
+def render():
+    """Return the whole params file."""
+    text = HEADER + '/**:\n  ros__parameters:\n    use_sim_time: false\n'
+    text += ('    # every node: lockstep simulated time (plant_sim publishes /clock and waits '
+             'for the\n    # controller; -p lockstep:=true on the command line switches '
+             'it on) [-, read-only]\n    lockstep: false\n    model:\n')
+    text += to_yaml()
+
+    def own(specs):
+        return [spec for spec in specs if spec.name not in SHARED]
+    text += '\n' + node_block('plant_sim', own(plant_sim.NODE_SPECS))
+    text += '\n' + node_block('controller', own(controller.gain_specs() +
+                                                controller.NODE_SPECS))
+    text += '\n' + node_block('supervisor', own(supervisor.config_specs() +
+                                                supervisor.NODE_SPECS))
+    return text
 
 
 def main():
     path = ROOT / 'config' / 'clutch_actuator.yaml'
-    text = path.read_text()
-    start = text.index(BEGIN) + len(BEGIN)
-    stop = text.index(END, start)
-    path.write_text(text[:start] + to_yaml() + text[stop:])
-    print(f'wrote the model block of {path}')
+    path.write_text(render())
+    print(f'wrote {path}')
 
 
 if __name__ == '__main__':

@@ -41,7 +41,7 @@ def test_message_constants_match_the_specification():
                                 'target_torque': 'double', 'engage_time': 'double'}),
     (ca_msg.PositionTarget, {'header': 'std_msgs/Header', 'position': 'double',
                              'velocity': 'double', 'acceleration': 'double',
-                             'sequence': 'uint64'}),
+                             'sequence': 'uint64', 'motor_off': 'boolean'}),
     (ca_msg.ControllerState, {'header': 'std_msgs/Header', 'reference': 'double',
                               'position': 'double', 'error': 'double',
                               'sliding_surface': 'double', 'voltage': 'double',
@@ -59,7 +59,9 @@ def test_status_and_ground_truth_fields():
         'slip_speed': 'double', 'clutch_torque_estimate': 'double',
         'target_position': 'double', 'position_error': 'double',
         'kiss_point_detected': 'boolean', 'kiss_point_position': 'double',
-        'fault_code': 'uint32', 'detail': 'string'}
+        'fault_code': 'uint32', 'detail': 'string',
+        # added later (fields may be added, never renamed or removed)
+        'command_count': 'uint64', 'command_accepted': 'boolean'}
     truth = ca_msg.ActuatorState.get_fields_and_field_types()
     assert list(truth) == [
         'header', 'motor_current', 'motor_position', 'motor_velocity', 'plate_angle',

@@ -1,12 +1,13 @@
 # SPDX-FileCopyrightText: 2026 clutch_actuator contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-The main job: run the project's scenarios and write ``out/demo/metrics.json``.
+The main job: the paper's experiments through the node graph on the simulated plant.
 
-``ros2 run clutch_actuator demo [--out DIR]``. Scenarios so far:
-
-* ``interfaces``: every custom message published by one node and received by
-  another in one executor, compared field by field.
+``ros2 run clutch_actuator demo [--out DIR] [--scenario NAME ...]`` runs the
+scenarios of :mod:`clutch_actuator.scenarios` (``free_motion``, ``launch``,
+``reverse``) in lockstep simulated time, each with engagement commanded on
+``engagement_command`` as a user would, prints a summary and writes
+``metrics.json`` keyed by scenario name.
 """
 
 import argparse
@@ -14,49 +15,52 @@ import json
 from pathlib import Path
 import sys
 
+from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.scenarios import run_scenario, SCENARIOS
 import rclpy
-from rclpy.executors import ExternalShutdownException
+
+COLUMNS = [('kiss_time_s', 'kiss s', '{:.3f}'), ('sync_time_s', 'sync s', '{:.3f}'),
+           ('tracking_rms_rad', 'rms err rad', '{:.4f}'),
+           ('steady_state_error_rad', 'ss err rad', '{:.4f}'),
+           ('max_power_w', 'max P W', '{:.0f}'), ('slip_energy_j', 'slip E J', '{:.0f}'),
+           ('peak_current_a', 'peak I A', '{:.2f}'), ('max_voltage_v', 'max V', '{:.2f}'),
+           ('final_state', 'final', '{}'), ('real_time_factor', 'x real time', '{:.1f}')]
 
 
-def scenario_interfaces():
-    from clutch_actuator.graph_check import fields_equal, round_trip
-    verdicts = {}
-    for name, (sent, received) in round_trip().items():
-        diff = None if received is None else fields_equal(sent, received)
-        verdicts[name] = ('not received' if diff is None else
-                          'differs in ' + ', '.join(diff) if diff else 'ok')
-    return all(v == 'ok' for v in verdicts.values()), {'messages': verdicts}
-
-
-SCENARIOS = {'interfaces': scenario_interfaces}
+def _cell(fmt, value):
+    return '-' if value is None else fmt.format(value)
 
 
 def main(args=None):
-    parser = argparse.ArgumentParser(description='Run the clutch_actuator scenarios.')
+    """Run the scenarios; return 0 when all ran, 1 otherwise."""
+    argv = sys.argv if args is None else args
+    parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[1])
     parser.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
     parser.add_argument('--scenario', action='append', choices=sorted(SCENARIOS),
                         help='run only this scenario (repeatable)')
-    opts = parser.parse_args(rclpy.utilities.remove_ros_args(args or sys.argv)[1:])
-    rclpy.init(args=args)
-    metrics, failed = {}, []
+    parser.add_argument('--params-file', help='ROS params file (default: the packaged one)')
+    opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    metrics = {}
     try:
         for name in opts.scenario or list(SCENARIOS):
-            ok, result = SCENARIOS[name]()
-            metrics[name] = result
-            print(f'{name}: {"ok" if ok else "FAILED"}')
-            for key, value in result.items():
-                print(f'  {key}: {value}')
-            if not ok:
-                failed.append(name)
-    except (KeyboardInterrupt, ExternalShutdownException):
+            print(f'{name}: {SCENARIOS[name].description} ...', flush=True)
+            metrics[name], _, _ = run_scenario(name, opts.params_file)
+    except (ClutchActuatorError, ValueError) as err:
+        print(f'demo: error: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
         return 130
-    finally:
-        rclpy.try_shutdown()
+    widths = [max(len(h), 9) for _, h, _ in COLUMNS]
+    print('\n' + 'scenario'.ljust(12) + ' '.join(h.rjust(w) for (_, h, _), w in
+                                                 zip(COLUMNS, widths)))
+    for name, m in metrics.items():
+        print(name.ljust(12) + ' '.join(_cell(fmt, m.get(key)).rjust(w)
+                                        for (key, _, fmt), w in zip(COLUMNS, widths)))
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2, sort_keys=True) + '\n')
     print(f'wrote {out / "metrics.json"}')
-    return 1 if failed else 0
+    return 0
 
 
 if __name__ == '__main__':

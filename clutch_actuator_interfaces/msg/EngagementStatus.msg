@@ -38,3 +38,8 @@ uint32 fault_code
 
 # Human-readable reason for the last transition, rejection or fault.
 string detail
+
+# Added after the first version: how many commands the supervisor has handled,
+# and whether the last one was accepted (false: `detail` says why not).
+uint64 command_count
+bool command_accepted

@@ -9,3 +9,7 @@ float64 acceleration
 
 # Counts up by one per published sample, so losses can be counted.
 uint64 sequence
+
+# Added after the first version: true puts the controller in its safe state
+# (0 V, integral reset), as the supervisor does once a faulted clutch is open.
+bool motor_off

@@ -1,0 +1,505 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The TCU-style engagement supervisor: a state machine issuing motor position targets.
+
+States (those of ``EngagementStatus``):
+
+* DISENGAGED: hold home, ``home_offset`` (3 rad) before the nominal kiss point (Sec. V-D).
+* APPROACH (LAUNCH): rest-to-rest quintic from home to the nominal kiss point in
+  ``approach_time``.
+* SLIPPING: engagement stroke to the clamp position giving the target clutch torque
+  through the torque characteristic T_c(x_p) = mu R_c F_n(x_p) (Fig. 14, eqs 11, 13),
+  in ``engage_time``. When the kiss point is detected the stroke is re-planned
+  from the detected kiss point without a jump in position, velocity or acceleration.
+* ENGAGED: once |slip| < ``slip_threshold`` for ``sync_dwell``; the clamp is held.
+* RELEASING (DISENGAGE): quintic back to home in ``release_time``, then DISENGAGED.
+* HOLDING (HOLD): the target is brought to rest smoothly and frozen.
+* FAULT: latched until RESET. Safe state: the target goes home; once the clutch
+  is open (home reached, measured torque below the kiss threshold) the motor
+  is de-energized (``motor_off``).
+
+The kiss point is detected from measured signals only: the torque-sensor onset
+(|input or output shaft torque| above ``kiss_torque_threshold`` for
+``kiss_confirm_samples`` consecutive samples). The detected position is the
+measured motor position at the first of those samples, less the stroke the
+characteristic needs to reach the threshold torque.
+
+Invalid commands (unknown code, non-finite or too large torque or time, LAUNCH
+while a fault is latched) are rejected with a ``detail`` and change nothing.
+"""
+
+from dataclasses import dataclass
+import enum
+import math
+
+import numpy as np
+
+from .errors import ParameterError
+from .params import ModelParams
+from .trajectory import Quintic, QuinticFrom
+
+
+class State(enum.IntEnum):
+    """Supervisor states; the values are those of EngagementStatus."""
+
+    DISENGAGED = 0
+    APPROACH = 1
+    SLIPPING = 2
+    ENGAGED = 3
+    RELEASING = 4
+    HOLDING = 5
+    FAULT = 6
+
+
+class Command(enum.IntEnum):
+    """Engagement commands; the values are those of EngagementCommand."""
+
+    DISENGAGE = 0
+    LAUNCH = 1
+    HOLD = 2
+    RESET = 3
+
+
+class Fault(enum.IntEnum):
+    """Fault codes reported in EngagementStatus.fault_code (0: none)."""
+
+    NONE = 0
+    STALE_SENSORS = 1
+    NON_FINITE_MEASUREMENT = 2
+    KISS_NOT_FOUND = 3
+    TRACKING = 4
+    EXTERNAL = 5
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Supervisor settings; every value is range-checked on construction."""
+
+    home_offset: float = 3.0            # home this far before the nominal kiss [rad]
+    kiss_position_nominal: float = 0.0  # motor angle of the kiss point, calibration [rad]
+    approach_time: float = 5.0          # home -> kiss point [s] (kiss at 5.2 s, Sec. V-D)
+    default_target_torque: float = 80.0  # [N*m]
+    max_target_torque: float = 120.0    # largest accepted target [N*m]
+    default_engage_time: float = 1.0    # engagement stroke [s]
+    min_engage_time: float = 0.1        # [s]
+    max_engage_time: float = 10.0       # [s]
+    release_time: float = 1.0           # clamp -> home [s]
+    hold_time: float = 0.2              # smooth stop for HOLD [s]
+    slip_threshold: float = 0.5         # |slip| below this counts as synchronized [rad/s]
+    sync_dwell: float = 0.3             # for this long -> ENGAGED [s]
+    kiss_torque_threshold: float = 2.0  # torque-sensor onset [N*m]
+    kiss_confirm_samples: int = 5       # consecutive samples above the threshold
+    kiss_search_overtravel: float = 1.0  # stroke beyond the nominal kiss without contact [rad]
+    sensor_timeout: float = 0.05        # joint_states older than this -> FAULT [s]
+    tracking_fault_error: float = 1.5   # |position error| above this ... [rad]
+    tracking_fault_time: float = 0.5    # ... for this long -> FAULT [s]
+    open_torque: float = 1.0            # |torque| below this with home reached: open [N*m]
+
+    RANGES = {
+        'home_offset': (0.0, 50.0, 'rad'), 'kiss_position_nominal': (-100.0, 100.0, 'rad'),
+        'approach_time': (0.05, 60.0, 's'), 'default_target_torque': (0.1, 2000.0, 'N*m'),
+        'max_target_torque': (0.1, 2000.0, 'N*m'), 'default_engage_time': (0.05, 60.0, 's'),
+        'min_engage_time': (0.01, 60.0, 's'), 'max_engage_time': (0.05, 600.0, 's'),
+        'release_time': (0.05, 60.0, 's'), 'hold_time': (0.01, 10.0, 's'),
+        'slip_threshold': (1e-3, 100.0, 'rad/s'), 'sync_dwell': (0.0, 10.0, 's'),
+        'kiss_torque_threshold': (0.01, 100.0, 'N*m'), 'kiss_confirm_samples': (1, 1000, '-'),
+        'kiss_search_overtravel': (0.0, 50.0, 'rad'), 'sensor_timeout': (1e-3, 10.0, 's'),
+        'tracking_fault_error': (1e-3, 100.0, 'rad'), 'tracking_fault_time': (0.0, 60.0, 's'),
+        'open_torque': (0.0, 100.0, 'N*m'),
+    }
+
+    def __post_init__(self):
+        for name, (lo, hi, unit) in self.RANGES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or not lo <= value <= hi:
+                raise ParameterError(f'supervisor.{name}', value,
+                                     f'a finite value in [{lo}, {hi}] {unit}')
+        if self.default_target_torque > self.max_target_torque:
+            raise ParameterError('supervisor.default_target_torque', self.default_target_torque,
+                                 f'at most max_target_torque = {self.max_target_torque} N*m')
+        if not self.min_engage_time <= self.default_engage_time <= self.max_engage_time:
+            raise ParameterError('supervisor.default_engage_time', self.default_engage_time,
+                                 f'within [min_engage_time, max_engage_time] = '
+                                 f'[{self.min_engage_time}, {self.max_engage_time}] s')
+
+    @property
+    def home(self):
+        """Home position of the motor [rad]."""
+        return self.kiss_position_nominal - self.home_offset
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the supervisor reads: joint_states and drivetrain_state of one sample."""
+
+    time: float
+    motor_position: float
+    input_speed: float = 0.0
+    output_speed: float = 0.0
+    input_torque: float = 0.0
+    output_torque: float = 0.0
+
+
+@dataclass(frozen=True)
+class Status:
+    """The supervisor's status and target; field names follow EngagementStatus."""
+
+    state: State
+    target: tuple            # (position, velocity, acceleration) [rad, rad/s, rad/s^2]
+    motor_off: bool
+    slip_speed: float
+    clutch_torque_estimate: float
+    position_error: float
+    kiss_point_detected: bool
+    kiss_point_position: float
+    fault_code: int
+    detail: str
+    command_count: int
+    command_accepted: bool
+
+    @property
+    def state_name(self):
+        """Name of the state, as in EngagementStatus.state_name."""
+        return self.state.name
+
+
+class TorqueCharacteristic:
+    """
+    Clutch torque against motor travel past the kiss point, from the parameter set.
+
+    T_c(x_p) = mu R_c F_n(x_p) (eqs 11, 14; Fig. 14), x_p = gamma_2 theta_a (13),
+    motor travel = N_g theta_a + N_g T_a / k_a with the slipping-phase link load
+    T_a = (gamma_2 - gamma_1) F_n (eqs 9, 15).
+    """
+
+    def __init__(self, params):
+        """
+        Tabulate the characteristic.
+
+        :param params: :class:`ModelParams`
+        """
+        ng, ka = params.kinematics.conversion_ratio, params.kinematics.link_stiffness
+        xs = np.asarray(params.clutch.stroke_points, dtype=float)
+        fs = np.asarray(params.clutch.normal_force_points, dtype=float)
+        self.stroke = xs
+        self.torque = params.gamma1 * fs
+        load = (params.gamma2 - params.gamma1) * fs
+        self.travel = ng * (xs / params.gamma2 + load / ka)
+
+    @property
+    def max_torque(self):
+        """Clutch torque at the last point of the normal-force table [N*m]."""
+        return float(self.torque[-1])
+
+    def travel_for(self, torque):
+        """Return the motor travel past the kiss point for a clutch torque [rad]."""
+        return float(np.interp(torque, self.torque, self.travel))
+
+    def torque_at(self, travel):
+        """Return the clutch torque for a motor travel past the kiss point [N*m]."""
+        return float(np.interp(travel, self.travel, self.torque, left=0.0))
+
+
+@dataclass
+class _Plan:
+    trajectory: object
+    kind: str = ''
+
+
+class Supervisor:
+    """
+    The engagement state machine with explicit ``command`` and ``step`` (made-up time works).
+
+    >>> sup = Supervisor(ModelParams())
+    >>> sup.command(Command.LAUNCH, target_torque=80.0, engage_time=1.0, t=0.2)
+    >>> status = sup.step(Measurement(time=0.201, motor_position=-3.0))
+    """
+
+    def __init__(self, params=None, config=None):
+        """
+        Build the supervisor in DISENGAGED at home.
+
+        :param params: :class:`ModelParams` (for the torque characteristic)
+        :param config: :class:`SupervisorConfig`
+        """
+        self.params = params if params is not None else ModelParams()
+        self.config = config if config is not None else SupervisorConfig()
+        self.characteristic = TorqueCharacteristic(self.params)
+        self.capacity = min(self.config.max_target_torque, self.characteristic.max_torque)
+        self.state = State.DISENGAGED
+        home = self.config.home
+        self.plan = _Plan(Quintic(0.0, 1.0, home, home), 'home')
+        self.fault = Fault.NONE
+        self.detail = 'disengaged at home'
+        self.command_count = 0
+        self.command_accepted = True
+        self.kiss_detected = False
+        self.kiss_position = math.nan
+        self.target_torque = self.config.default_target_torque
+        self.engage_time = self.config.default_engage_time
+        self._above = 0
+        self._first_above = None
+        self._sync_since = None
+        self._track_since = None
+        self._last = None
+        self._t = 0.0
+
+    # --- commands -----------------------------------------------------------
+
+    def _reject(self, why):
+        self.command_accepted = False
+        self.detail = f'rejected: {why}'
+        return False, self.detail
+
+    def command(self, code, target_torque=0.0, engage_time=0.0, t=None):
+        """
+        Handle an EngagementCommand; return (accepted, detail).
+
+        :param code: DISENGAGE, LAUNCH, HOLD or RESET (int)
+        :param target_torque: clutch torque [N*m]; <= 0 selects the default
+        :param engage_time: stroke duration [s]; <= 0 selects the default
+        :param t: time of the command [s] (default: the last step's time)
+        """
+        self.command_count += 1
+        t = self._t if t is None else t
+        try:
+            code = Command(int(code))
+        except (ValueError, TypeError):
+            return self._reject(f'unknown command code {code!r} (expected 0 DISENGAGE, '
+                                f'1 LAUNCH, 2 HOLD, 3 RESET)')
+        if code == Command.LAUNCH:
+            return self._launch(target_torque, engage_time, t)
+        if code == Command.DISENGAGE:
+            if self.state == State.FAULT:
+                return self._reject('a fault is latched; send RESET first')
+            if self.state not in (State.DISENGAGED, State.RELEASING):
+                self._release(t, 'release commanded')
+            self.command_accepted = True
+            return True, self.detail
+        if code == Command.HOLD:
+            if self.state in (State.DISENGAGED, State.FAULT):
+                return self._reject(f'nothing to hold in {self.state.name}')
+            p, v, a = self.plan.trajectory.sample(t)
+            stop = p + 0.5 * v * self.config.hold_time
+            self.plan = _Plan(QuinticFrom(t, self.config.hold_time, p, v, a, stop), 'hold')
+            self._enter(State.HOLDING, f'holding at {stop:.3f} rad')
+            self.command_accepted = True
+            return True, self.detail
+        # RESET
+        if self.state != State.FAULT:
+            self.command_accepted = True
+            self.detail = f'reset: no fault latched ({self.state.name})'
+            return True, self.detail
+        self.fault = Fault.NONE
+        self._release(t, 'fault reset')
+        self.command_accepted = True
+        return True, self.detail
+
+    def _launch(self, target_torque, engage_time, t):
+        cfg = self.config
+        if self.state == State.FAULT:
+            return self._reject('a fault is latched; send RESET first')
+        try:
+            torque, duration = float(target_torque), float(engage_time)
+        except (TypeError, ValueError):
+            return self._reject('target_torque and engage_time must be numbers')
+        if not math.isfinite(torque):
+            return self._reject(f'target_torque {torque!r} is not finite')
+        if not math.isfinite(duration):
+            return self._reject(f'engage_time {duration!r} is not finite')
+        torque = cfg.default_target_torque if torque <= 0.0 else torque
+        duration = cfg.default_engage_time if duration <= 0.0 else duration
+        if torque > self.capacity:
+            return self._reject(f'target_torque {torque:g} N*m above the capacity '
+                                f'{self.capacity:g} N*m')
+        if not cfg.min_engage_time <= duration <= cfg.max_engage_time:
+            return self._reject(f'engage_time {duration:g} s outside [{cfg.min_engage_time:g}, '
+                                f'{cfg.max_engage_time:g}] s')
+        self.target_torque, self.engage_time = torque, duration
+        p, v, a = self.plan.trajectory.sample(t)
+        in_contact = self.kiss_detected and (
+            self.state in (State.SLIPPING, State.ENGAGED) or
+            (self.state == State.HOLDING and self.plan.kind == 'hold' and
+             p > self.kiss_position))
+        if in_contact:
+            # Re-targeting while in contact: go to the new clamp directly.
+            self.plan = _Plan(QuinticFrom(t, duration, p, v, a, self.clamp_position()),
+                              'stroke')
+            self._sync_since = None
+            self._enter(State.SLIPPING, f'stroke to {torque:g} N*m in {duration:g} s')
+        else:
+            # Every launch from open finds the kiss point again (it drifts with wear).
+            self.kiss_detected = False
+            self._above = 0
+            kiss = cfg.kiss_position_nominal
+            self.plan = _Plan(QuinticFrom(t, cfg.approach_time, p, v, a, kiss), 'approach')
+            self._enter(State.APPROACH, f'approach to the kiss point, then {torque:g} N*m '
+                                        f'in {duration:g} s')
+        self.command_accepted = True
+        return True, self.detail
+
+    # --- helpers ------------------------------------------------------------
+
+    def clamp_position(self):
+        """Motor position of the clamp for the current target torque [rad]."""
+        kiss = self.kiss_position if self.kiss_detected else self.config.kiss_position_nominal
+        return kiss + self.characteristic.travel_for(self.target_torque)
+
+    def _enter(self, state, detail):
+        self.state = state
+        self.detail = detail
+
+    def _release(self, t, why):
+        p, v, a = self.plan.trajectory.sample(t)
+        self.plan = _Plan(QuinticFrom(t, self.config.release_time, p, v, a, self.config.home),
+                          'release')
+        self._sync_since = None
+        self._enter(State.RELEASING, why)
+
+    def _fault(self, t, code, why):
+        if self.state == State.FAULT:
+            return
+        self._release(t, why)
+        self.fault = code
+        self._enter(State.FAULT, f'FAULT {code.name}: {why}')
+
+    def target_at(self, t):
+        """Return the planned (position, velocity, acceleration) at time ``t``."""
+        return self.plan.trajectory.sample(t)
+
+    def report_fault(self, t, why):
+        """Latch an external fault (e.g. the hardware bridge lost the amplifier)."""
+        self._fault(t, Fault.EXTERNAL, why)
+
+    def check_stale(self, t):
+        """Latch the stale-sensor fault if the last measurement is too old at time ``t``."""
+        if self._last is not None and t - self._last.time > self.config.sensor_timeout:
+            self._fault(t, Fault.STALE_SENSORS,
+                        f'joint_states {1e3 * (t - self._last.time):.0f} ms old (timeout '
+                        f'{1e3 * self.config.sensor_timeout:.0f} ms)')
+        return self.state == State.FAULT
+
+    # --- the periodic update ------------------------------------------------
+
+    def step(self, meas, t=None):
+        """
+        Advance the state machine with one measurement; return the :class:`Status`.
+
+        :param meas: :class:`Measurement` of this sample
+        :param t: current time [s] (default: ``meas.time``); used for staleness
+        """
+        cfg = self.config
+        t = meas.time if t is None else t
+        self._t = t
+        values = (meas.motor_position, meas.input_speed, meas.output_speed, meas.input_torque,
+                  meas.output_torque, meas.time)
+        if not all(math.isfinite(x) for x in values):
+            self._fault(t, Fault.NON_FINITE_MEASUREMENT, 'non-finite measurement')
+            meas = self._last or Measurement(t, cfg.home)
+        else:
+            self._last = meas
+        self.check_stale(t)
+        target = self.plan.trajectory.sample(t)
+        slip = meas.input_speed - meas.output_speed
+        torque = max(abs(meas.input_torque), abs(meas.output_torque))
+        error = target[0] - meas.motor_position
+
+        if self.state in (State.APPROACH, State.SLIPPING) and not self.kiss_detected:
+            self._detect_kiss(t, meas, torque)
+        if self.state == State.APPROACH and (self.kiss_detected or
+                                             t >= self.plan.trajectory.t_end):
+            self._start_stroke(t)
+        elif self.state == State.SLIPPING:
+            if not self.kiss_detected and t >= self.plan.trajectory.t_end:
+                self._fault(t, Fault.KISS_NOT_FOUND,
+                            f'no torque above {cfg.kiss_torque_threshold:g} N*m within '
+                            f'{cfg.kiss_search_overtravel:g} rad past the nominal kiss point')
+            elif self.kiss_detected and abs(slip) < cfg.slip_threshold:
+                self._sync_since = t if self._sync_since is None else self._sync_since
+                if t - self._sync_since >= cfg.sync_dwell:
+                    self._enter(State.ENGAGED, f'engaged: slip below {cfg.slip_threshold:g} '
+                                               f'rad/s for {cfg.sync_dwell:g} s')
+            else:
+                self._sync_since = None
+        elif self.state == State.RELEASING and t >= self.plan.trajectory.t_end:
+            self._enter(State.DISENGAGED, 'disengaged at home')
+
+        if self.state != State.FAULT and abs(error) > cfg.tracking_fault_error:
+            self._track_since = t if self._track_since is None else self._track_since
+            if t - self._track_since >= cfg.tracking_fault_time:
+                self._fault(t, Fault.TRACKING, f'position error {error:.3f} rad beyond '
+                                               f'{cfg.tracking_fault_error:g} rad for '
+                                               f'{cfg.tracking_fault_time:g} s')
+        else:
+            self._track_since = None
+
+        return self.status(t)
+
+    @property
+    def time(self):
+        """Time of the last step or command [s]."""
+        return self._t
+
+    @property
+    def last_measurement(self):
+        """Return the last finite :class:`Measurement`, or None."""
+        return self._last
+
+    def status(self, t=None):
+        """
+        Return the :class:`Status` at time ``t`` without advancing the state machine.
+
+        :param t: time [s] (default: the last step's time)
+        """
+        t = self._t if t is None else t
+        meas = self._last or Measurement(t, self.config.home)
+        target = self.plan.trajectory.sample(t)
+        torque = max(abs(meas.input_torque), abs(meas.output_torque))
+        motor_off = (self.state == State.FAULT and t >= self.plan.trajectory.t_end
+                     and torque < self.config.open_torque)
+        return Status(self.state, target, motor_off, meas.input_speed - meas.output_speed,
+                      meas.output_torque, target[0] - meas.motor_position, self.kiss_detected,
+                      self.kiss_position, int(self.fault), self.detail, self.command_count,
+                      self.command_accepted)
+
+    def _detect_kiss(self, t, meas, torque):
+        cfg = self.config
+        if torque > cfg.kiss_torque_threshold:
+            if self._above == 0:
+                self._first_above = meas.motor_position
+            self._above += 1
+            if self._above >= cfg.kiss_confirm_samples:
+                travel = self.characteristic.travel_for(cfg.kiss_torque_threshold)
+                self.kiss_detected = True
+                self.kiss_position = self._first_above - travel
+                if self.state == State.SLIPPING:
+                    p, v, a = self.plan.trajectory.sample(t)
+                    remaining = max(self.plan.trajectory.t_end - t, 0.2 * self.engage_time)
+                    self.plan = _Plan(QuinticFrom(t, remaining, p, v, a,
+                                                  self.clamp_position()), 'stroke')
+                    self.detail = (f'kiss point at {self.kiss_position:.3f} rad; stroke to '
+                                   f'{self.target_torque:g} N*m')
+        else:
+            self._above = 0
+
+    def _start_stroke(self, t):
+        p, v, a = self.plan.trajectory.sample(t)
+        if self.kiss_detected:
+            end = self.clamp_position()
+            why = f'kiss point at {self.kiss_position:.3f} rad; stroke to ' \
+                  f'{self.target_torque:g} N*m'
+        else:
+            # Not in contact yet: stroke as planned from the nominal kiss point, with
+            # the search overtravel as the limit if contact never comes.
+            end = max(self.clamp_position(),
+                      self.config.kiss_position_nominal + self.config.kiss_search_overtravel)
+            why = f'stroke to {self.target_torque:g} N*m from the nominal kiss point'
+        self.plan = _Plan(QuinticFrom(t, self.engage_time, p, v, a, end), 'stroke')
+        self._sync_since = None
+        self._enter(State.SLIPPING, why)
+
+
+__all__ = ['Command', 'Fault', 'Measurement', 'State', 'Status', 'Supervisor',
+           'SupervisorConfig', 'TorqueCharacteristic']

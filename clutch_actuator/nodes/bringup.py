@@ -1,0 +1,57 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``bringup``: the whole graph in one process and one executor, standing in for launch.
+
+``ros2 run clutch_actuator bringup --ros-args --params-file config/clutch_actuator.yaml``
+composes ``plant_sim``, ``controller`` and ``supervisor`` in the namespace
+``/clutch`` (``--namespace`` changes it). Every node reads the same params file.
+"""
+
+import argparse
+import sys
+
+from clutch_actuator.nodes.common import run_nodes
+from clutch_actuator.nodes.controller import ControllerNode
+from clutch_actuator.nodes.plant_sim import PlantSimNode
+from clutch_actuator.nodes.supervisor import SupervisorNode
+import rclpy
+
+DEFAULT_NAMESPACE = '/clutch'
+
+
+def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
+                with_supervisor=True):
+    """
+    Create the graph's nodes on a context (the caller adds them to an executor).
+
+    :param context: initialised rclpy Context
+    :param namespace: namespace of every node
+    :param parameter_overrides: dict node name -> list of rclpy Parameters
+    :param with_supervisor: include the supervisor (scenarios that publish targets
+        themselves leave it out)
+    """
+    overrides = parameter_overrides or {}
+    nodes = [PlantSimNode(context=context, namespace=namespace,
+                          parameter_overrides=overrides.get('plant_sim', [])),
+             ControllerNode(context=context, namespace=namespace,
+                            parameter_overrides=overrides.get('controller', []))]
+    if with_supervisor:
+        nodes.append(SupervisorNode(context=context, namespace=namespace,
+                                    parameter_overrides=overrides.get('supervisor', [])))
+    return nodes
+
+
+def main(args=None):
+    """Run the composed graph until SIGINT or SIGTERM."""
+    argv = sys.argv if args is None else args
+    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[1])
+    parser.add_argument('--namespace', default=DEFAULT_NAMESPACE,
+                        help=f'namespace of the graph (default {DEFAULT_NAMESPACE})')
+    opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    return run_nodes(lambda context: build_graph(context, opts.namespace), args=argv,
+                     prog='bringup')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

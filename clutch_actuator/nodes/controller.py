@@ -1,0 +1,240 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``controller``: the 1 kHz sliding-mode position controller (eqs 28-35) as a node.
+
+Subscribes ``joint_states`` (joint ``motor``) and ``position_target``; publishes
+``motor_voltage`` (std_msgs/Float64) and ``controller_state``. The subscribers
+only store the newest message; the update runs on a timer at ``rate`` with the
+measured period, and outputs 0 V with a reason when the measurement is older
+than ``controller.stale_timeout`` or anything is non-finite (STYLE 8).
+
+With ``lockstep`` the update runs once per joint_states sample instead, as soon
+as the position target of that sample has arrived (the supervisor publishes
+it one sample ahead), so the result does not depend on message arrival order;
+a repeated sample is answered again with the same output.
+"""
+
+import collections
+from dataclasses import fields
+import math
+
+from clutch_actuator.core.controller import (
+    bounds_from_params, ControllerGains, SlidingModeController)
+from clutch_actuator.nodes.common import (
+    CONTROL_QOS, declare_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec,
+    unknown_parameter_overrides)
+from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+TOPICS = {'joint_states': 'joint_states', 'position_target': 'position_target',
+          'motor_voltage': 'motor_voltage', 'controller_state': 'controller_state'}
+
+GAIN_DOC = {
+    'k_p': 'K_P of the sliding surface (30)', 'k_i': 'K_I of the sliding surface (30)',
+    'k_v': 'K_v of the control law (32)', 'boundary_layer': 'boundary layer Phi of sat, (35)',
+    'margin_inertia': 'uncertainty margin of P1_bar (Assumption 3)',
+    'margin_viscous': 'uncertainty margin of P2_bar', 'margin_friction':
+    'uncertainty margin of P3_bar', 'margin_load': 'uncertainty margin of P4_bar',
+    'velocity_filter': 'low-pass time constant on the differenced encoder velocity (0: off)',
+    'stale_timeout': 'joint_states older than this give 0 V',
+}
+
+
+def gain_specs():
+    """Return the ParamSpecs of the controller gains (ControllerGains, with ranges)."""
+    default = ControllerGains()
+    specs = []
+    for f in fields(ControllerGains):
+        lo, hi, unit = ControllerGains.RANGES[f.name]
+        specs.append(ParamSpec(f'controller.{f.name}', getattr(default, f.name),
+                               GAIN_DOC[f.name], unit, (lo, hi)))
+    return specs
+
+
+NODE_SPECS = [
+    ParamSpec('rate', 1000.0, 'control rate', 'Hz', (1.0, 10000.0), read_only=True),
+    ParamSpec('lockstep', False, 'update once per joint_states sample (simulated time, '
+              'deterministic) instead of on a timer', '-', None, read_only=True),
+    ParamSpec('joint', 'motor', 'name of the motor joint in joint_states', '-', None,
+              read_only=True),
+]
+
+
+class ControllerNode(Node):
+    """Thin adapter around :class:`SlidingModeController`."""
+
+    def __init__(self, node_name='controller', topics=None, qos=CONTROL_QOS, **kwargs):
+        """
+        Create the node.
+
+        :param node_name: ROS node name
+        :param topics: overrides of the topic names in :data:`TOPICS`
+        :param qos: QoS of the control-rate topics
+        :param kwargs: passed to ``rclpy.node.Node``
+        """
+        super().__init__(node_name, **kwargs)
+        topics = {**TOPICS, **(topics or {})}
+        specs = model_param_specs() + gain_specs() + NODE_SPECS
+        values = declare_params(self, specs, on_change=self._on_change)
+        unknown = unknown_parameter_overrides(self, [s.name for s in specs])
+        if unknown:
+            self.get_logger().warning('parameters in the params file that controller does not '
+                                      'declare: ' + ', '.join(unknown))
+        self.values = values
+        self.ctl = SlidingModeController(model_params_from_values(values), self._gains(values))
+        self.joint = values['joint']
+        self.lockstep = bool(values['lockstep'])
+        self.period = 1.0 / values['rate']
+        self.measurement = None     # (stamp s, position, velocity)
+        self.target = None          # (stamp s, (p, v, a), motor_off), the newest
+        self.targets = collections.deque(maxlen=16)   # lockstep: recent targets by stamp
+        self.sequence = 0
+        self.answered = None        # lockstep: stamp of the last answered sample
+        self.last_msgs = None
+        self.stats = {'updates': 0, 'overruns': 0, 'stale': 0, 'faults': 0, 'max_period': 0.0}
+        self.last_fault = ''
+        self.pub_v = self.create_publisher(Float64, topics['motor_voltage'], qos)
+        self.pub_state = self.create_publisher(ControllerState, topics['controller_state'], qos)
+        self.create_subscription(JointState, topics['joint_states'], self._on_joints, qos)
+        self.create_subscription(PositionTarget, topics['position_target'], self._on_target,
+                                 qos)
+        if not self.lockstep:
+            self.timer = self.create_timer(self.period, self._tick)
+        self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: sliding-mode '
+                                                      'controller')
+        self.diagnostics.set_callback(self._diagnose)
+
+    @staticmethod
+    def _gains(values):
+        return ControllerGains(**{f.name: float(values[f'controller.{f.name}'])
+                                  for f in fields(ControllerGains)})
+
+    def _on_change(self, changes):
+        merged = {**self.values, **changes}
+        try:
+            gains = self._gains(merged)
+        except ValueError as err:
+            return str(err)
+        self.values = merged
+        self.ctl.gains = gains
+        self.ctl.bounds = bounds_from_params(self.ctl.params, gains)
+        return None
+
+    # --- inputs -------------------------------------------------------------
+
+    def _on_joints(self, msg):
+        try:
+            i = list(msg.name).index(self.joint)
+            position, velocity = msg.position[i], msg.velocity[i]
+        except (ValueError, IndexError):
+            position = velocity = math.nan
+        self.measurement = (stamp_to_sec(msg.header.stamp), position, velocity)
+        if self.lockstep:
+            self._lockstep_update()
+
+    def _on_target(self, msg):
+        self.target = (stamp_to_sec(msg.header.stamp),
+                       (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
+        if self.lockstep:
+            self.targets.append(self.target)
+            self._lockstep_update()
+
+    # --- updates ------------------------------------------------------------
+
+    def _lockstep_update(self):
+        if self.measurement is None:
+            return
+        stamp = self.measurement[0]
+        if self.answered is not None and abs(stamp - self.answered) < 1e-9:
+            if self.last_msgs is not None:       # the plant asked again: same answer
+                for pub, msg in zip((self.pub_v, self.pub_state), self.last_msgs):
+                    pub.publish(msg)
+            return
+        target = self._target_for(stamp)
+        if target is None:
+            return                               # wait for this sample's target
+        self.answered = stamp
+        self._update(stamp, target)
+
+    def _target_for(self, stamp):
+        """Lockstep: the target stamped for this sample (never a later one if it exists)."""
+        tol = 0.25 * self.period
+        if not self.targets or max(t[0] for t in self.targets) < stamp - tol:
+            return None
+        earlier = [t for t in self.targets if t[0] <= stamp + tol]
+        return max(earlier, key=lambda t: t[0]) if earlier else \
+            min(self.targets, key=lambda t: t[0])
+
+    def _tick(self):
+        self._update(self.get_clock().now().nanoseconds * 1e-9, self.target)
+
+    def _update(self, now, target_msg):
+        if self.measurement is None:
+            out = self.ctl.step(now, math.nan, math.nan, now, None)
+            stamp = now
+        else:
+            stamp, position, velocity = self.measurement
+            target = target_msg[1] if target_msg is not None else None
+            if target_msg is not None and target_msg[2]:
+                self.ctl.reset()
+                out = self.ctl.safe('motor off (supervisor safe state)', self.period,
+                                    target[0], position)
+            else:
+                out = self.ctl.step(now, position, velocity, stamp, target)
+        self.stats['updates'] += 1
+        if out.period > 1.5 * self.period:
+            self.stats['overruns'] += 1
+        self.stats['max_period'] = max(self.stats['max_period'], out.period)
+        if out.fault:
+            self.stats['faults'] += 1
+            if out.fault != self.last_fault:
+                self.get_logger().warning(f'0 V: {out.fault}', throttle_duration_sec=1.0)
+        self.last_fault = out.fault
+        self._publish(out, stamp if self.lockstep else now)
+
+    def _publish(self, out, stamp_s):
+        v = Float64()
+        v.data = float(out.voltage)
+        state = ControllerState()
+        state.header.stamp = sec_to_stamp(stamp_s)
+        state.reference = float(out.reference)
+        state.position = float(out.position)
+        state.error = float(out.error)
+        state.sliding_surface = float(out.sliding_surface)
+        state.voltage = float(out.voltage)
+        state.saturated = bool(out.saturated)
+        state.period = float(out.period)
+        state.sequence = self.sequence
+        self.sequence += 1
+        self.pub_v.publish(v)
+        self.pub_state.publish(state)
+        self.last_msgs = (v, state)
+
+    def _diagnose(self):
+        s = self.stats
+        level = DiagnosticsPublisher.OK
+        message = 'tracking'
+        if self.last_fault:
+            level, message = DiagnosticsPublisher.ERROR, f'0 V: {self.last_fault}'
+        elif s['overruns']:
+            level, message = DiagnosticsPublisher.WARN, f'{s["overruns"]} overruns'
+        return level, message, {**s, 'mode': 'lockstep' if self.lockstep else 'timer'}
+
+    def on_shutdown(self):
+        """Leave the actuator at 0 V."""
+        v = Float64()
+        v.data = 0.0
+        self.pub_v.publish(v)
+
+
+def main(args=None):
+    """Run ``controller`` alone (``ros2 run clutch_actuator controller``)."""
+    return run_nodes(lambda context: ControllerNode(context=context), args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

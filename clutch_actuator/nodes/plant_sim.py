@@ -1,0 +1,205 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``plant_sim``: the simulated actuator, clutch and rig behind the sensor topics.
+
+Subscribes ``motor_voltage`` (std_msgs/Float64); publishes ``joint_states``
+(joint ``motor``: encoder position, differenced velocity, effort k_t i from the
+amplifier's current measurement), ``drivetrain_state`` (joints ``input_shaft``,
+``output_shaft``, ``inertia_disk``: speeds, and in effort the torque-sensor
+readings; the disk has no torque sensor, effort 0) and ``actuator_state``
+(ground truth). A command older than ``command_timeout`` counts as 0 V, as a
+real amplifier's command watchdog does.
+
+Time: real time by default (a timer at the sample period). With ``lockstep``
+the plant publishes ``/clock`` and advances one sample only once the
+controller has answered the current one. The answer is the controller's
+``controller_state`` stamped with the sample's time (std_msgs/Float64 on
+``motor_voltage`` carries no stamp to match); the voltage applied is the one it
+reports, the same value the controller published on ``motor_voltage``.
+"""
+
+import math
+
+from clutch_actuator.core.plant import ClutchPlant
+from clutch_actuator.nodes.common import (
+    CONTROL_QOS, declare_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec,
+    unknown_parameter_overrides)
+from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
+          'drivetrain_state': 'drivetrain_state', 'actuator_state': 'actuator_state',
+          'controller_state': 'controller_state', 'clock': '/clock'}
+
+NODE_SPECS = [
+    ParamSpec('lockstep', False, 'publish /clock and advance one sample per controller '
+              'answer (deterministic, faster than real time)', '-', None, read_only=True),
+    ParamSpec('command_timeout', 0.02, 'a motor_voltage command older than this is '
+              'replaced by 0 V (amplifier watchdog)', 's', (1e-4, 10.0)),
+    ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
+              'unanswered sample is published again (covers a lost message)', 's',
+              (1e-3, 10.0), read_only=True),
+    ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
+]
+
+
+class PlantSimNode(Node):
+    """Thin adapter: ``ClutchPlant.step`` driven by a timer or by the controller's answers."""
+
+    def __init__(self, node_name='plant_sim', topics=None, qos=CONTROL_QOS, **kwargs):
+        """
+        Create the node.
+
+        :param node_name: ROS node name
+        :param topics: overrides of the topic names in :data:`TOPICS`
+        :param qos: QoS of the control-rate topics
+        :param kwargs: passed to ``rclpy.node.Node`` (context, namespace, cli_args, ...)
+        """
+        super().__init__(node_name, **kwargs)
+        topics = {**TOPICS, **(topics or {})}
+        specs = model_param_specs() + NODE_SPECS
+        values = declare_params(self, specs, on_change=self._on_change)
+        self.params = model_params_from_values(values)
+        self.cfg = values
+        unknown = unknown_parameter_overrides(self, [s.name for s in specs])
+        if unknown:
+            self.get_logger().warning('parameters in the params file that plant_sim does not '
+                                      'declare: ' + ', '.join(unknown))
+        self.plant = ClutchPlant(self.params)
+        self.dt = self.params.sensors.sample_period
+        self.lockstep = bool(values['lockstep'])
+        self.sequence = 0
+        self.voltage = 0.0
+        self.voltage_time = None
+        self.timeouts = 0
+        self.steps = 0
+        self._sim_time = 0.0
+        self._sent_at = None
+
+        self.pub_js = self.create_publisher(JointState, topics['joint_states'], qos)
+        self.pub_dt = self.create_publisher(JointState, topics['drivetrain_state'], qos)
+        self.pub_truth = self.create_publisher(ActuatorState, topics['actuator_state'], qos)
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.lockstep:
+            self.pub_clock = self.create_publisher(ClockMsg, topics['clock'], 10)
+            self.create_subscription(ControllerState, topics['controller_state'],
+                                     self._on_answer, qos)
+            self.create_timer(values['lockstep_resend_period'], self._resend, clock=self._wall)
+            self._publish(self.plant.last)
+        else:
+            self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
+            self.create_timer(self.dt, self._tick)
+        self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: plant simulator',
+                                                hardware_id='simulated plant')
+        self.diagnostics.set_callback(self._diagnose)
+
+    # --- parameters ---------------------------------------------------------
+
+    def _on_change(self, changes):
+        if 'model.drivetrain.engine_speed' in changes:
+            self.plant.engine_speed_setpoint = float(changes['model.drivetrain.engine_speed'])
+        if 'command_timeout' in changes:
+            self.cfg['command_timeout'] = float(changes['command_timeout'])
+        return None
+
+    # --- inputs -------------------------------------------------------------
+
+    def _now(self):
+        return self._sim_time if self.lockstep else \
+            self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_voltage(self, msg):
+        self.voltage = msg.data
+        self.voltage_time = self._wall.now().nanoseconds * 1e-9
+
+    def _on_answer(self, msg):
+        if abs(stamp_to_sec(msg.header.stamp) - self._sim_time) > 0.25 * self.dt:
+            return          # an answer to an earlier sample (duplicate or late)
+        v = msg.voltage if math.isfinite(msg.voltage) else 0.0
+        self._advance(v)
+
+    # --- stepping -----------------------------------------------------------
+
+    def _tick(self):
+        now = self._wall.now().nanoseconds * 1e-9
+        fresh = self.voltage_time is not None and \
+            now - self.voltage_time <= self.cfg['command_timeout']
+        if not fresh and self.voltage_time is not None and self.voltage != 0.0:
+            self.timeouts += 1
+        self._advance(self.voltage if fresh else 0.0)
+
+    def _advance(self, voltage):
+        sample = self.plant.step(voltage, self.dt)
+        self.steps += 1
+        self._sim_time = self.steps * self.dt
+        self._publish(sample)
+
+    def _resend(self):
+        """Lockstep: publish the current sample again if nobody answered it."""
+        now = self._wall.now().nanoseconds * 1e-9
+        if self._sent_at is not None and now - self._sent_at >= \
+                self.cfg['lockstep_resend_period']:
+            self._publish(self.plant.last)
+
+    def _publish(self, sample):
+        stamp = sec_to_stamp(self._now())
+        s, tr = sample.sensed, sample.truth
+        kt = self.params.motor.torque_constant
+        frame = self.cfg['frame_id']
+        if self.lockstep:
+            clock = ClockMsg()
+            clock.clock = stamp
+            self.pub_clock.publish(clock)
+        js = JointState()
+        js.header.stamp, js.header.frame_id = stamp, frame
+        js.name = ['motor']
+        js.position = [float(s.motor_position)]
+        js.velocity = [float(s.motor_velocity)]
+        js.effort = [float(kt * s.motor_current)]
+        dts = JointState()
+        dts.header.stamp, dts.header.frame_id = stamp, frame
+        dts.name = ['input_shaft', 'output_shaft', 'inertia_disk']
+        dts.velocity = [float(s.input_speed), float(s.output_speed), float(s.disk_speed)]
+        dts.effort = [float(s.input_torque), float(s.output_torque), 0.0]
+        truth = ActuatorState()
+        truth.header.stamp, truth.header.frame_id = stamp, frame
+        for name in ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
+                     'plate_velocity', 'stroke', 'normal_force', 'link_torque',
+                     'clutch_torque', 'slip_speed', 'slip_power', 'dissipated_energy'):
+            setattr(truth, name, float(getattr(tr, name)))
+        truth.phase = int(tr.phase)
+        truth.self_energizing = bool(tr.self_energizing)
+        truth.sequence = self.sequence
+        self.sequence += 1
+        self.pub_truth.publish(truth)
+        self.pub_dt.publish(dts)
+        self.pub_js.publish(js)
+        self._sent_at = self._wall.now().nanoseconds * 1e-9
+
+    def _diagnose(self):
+        level = DiagnosticsPublisher.OK
+        message = 'lockstep' if self.lockstep else 'real time'
+        if self.timeouts:
+            level, message = DiagnosticsPublisher.WARN, f'{self.timeouts} command timeouts'
+        return level, message, {'samples': self.steps, 'sim_time_s': f'{self._sim_time:.3f}',
+                                'voltage_v': f'{self.voltage:.3f}',
+                                'command_timeouts': self.timeouts,
+                                'engine_speed_setpoint': self.plant.engine_speed_setpoint}
+
+    def on_shutdown(self):
+        """Nothing to make safe: the plant is simulated (its amplifier times out)."""
+
+
+def main(args=None):
+    """Run ``plant_sim`` alone (``ros2 run clutch_actuator plant_sim``)."""
+    return run_nodes(lambda context: PlantSimNode(context=context), args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,265 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``supervisor``: the TCU-style engagement state machine as a node.
+
+Subscribes ``engagement_command`` (EngagementCommand), ``joint_states`` and
+``drivetrain_state``; publishes ``position_target`` (PositionTarget, one
+sample ahead: the target for the next sample, so the controller never waits
+for it) and ``engagement_status`` (on every change and at ``status_rate``).
+
+A command whose header stamp lies in the future is carried out at the first
+sample at or after that time (scenarios schedule commands exactly this way in
+simulated time); a zero stamp means now. With ``lockstep`` a sample is handled
+once both its joint_states and drivetrain_state have arrived. In real time a
+watchdog timer latches FAULT when joint_states stop (``supervisor.sensor_timeout``).
+"""
+
+import bisect
+import collections
+from dataclasses import fields
+import math
+
+from clutch_actuator.core.supervisor import Measurement, State, Supervisor, SupervisorConfig
+from clutch_actuator.nodes.common import (
+    COMMAND_QOS, CONTROL_QOS, declare_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec, STATUS_QOS,
+    unknown_parameter_overrides)
+from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, PositionTarget
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+TOPICS = {'engagement_command': 'engagement_command', 'joint_states': 'joint_states',
+          'drivetrain_state': 'drivetrain_state', 'position_target': 'position_target',
+          'engagement_status': 'engagement_status'}
+
+CONFIG_DOC = {
+    'home_offset': 'home position this far before the nominal kiss point',
+    'kiss_position_nominal': 'motor angle of the kiss point from calibration',
+    'approach_time': 'duration of the approach from home to the kiss point',
+    'default_target_torque': 'clutch torque of a LAUNCH whose target_torque is <= 0',
+    'max_target_torque': 'largest target torque accepted (the capacity)',
+    'default_engage_time': 'engagement stroke duration of a LAUNCH whose engage_time is <= 0',
+    'min_engage_time': 'shortest engage_time accepted',
+    'max_engage_time': 'longest engage_time accepted',
+    'release_time': 'duration of the release back to home',
+    'hold_time': 'duration of the smooth stop of HOLD',
+    'slip_threshold': 'slip speed below which the clutch counts as synchronized',
+    'sync_dwell': 'time the slip must stay below the threshold before ENGAGED',
+    'kiss_torque_threshold': 'torque-sensor reading that marks the kiss point',
+    'kiss_confirm_samples': 'consecutive samples above the threshold to confirm contact',
+    'kiss_search_overtravel': 'stroke past the nominal kiss point without contact before '
+                              'FAULT',
+    'sensor_timeout': 'joint_states older than this latch FAULT',
+    'tracking_fault_error': 'position error that, held for tracking_fault_time, latches FAULT',
+    'tracking_fault_time': 'how long the position error may exceed its limit',
+    'open_torque': 'with home reached and torque below this the clutch counts as open',
+}
+
+
+def config_specs():
+    """Return the ParamSpecs of the supervisor settings (SupervisorConfig, with ranges)."""
+    default = SupervisorConfig()
+    specs = []
+    for f in fields(SupervisorConfig):
+        lo, hi, unit = SupervisorConfig.RANGES[f.name]
+        specs.append(ParamSpec(f'supervisor.{f.name}', getattr(default, f.name),
+                               CONFIG_DOC[f.name], unit, (lo, hi), read_only=True,
+                               integer=isinstance(getattr(default, f.name), int)))
+    return specs
+
+
+NODE_SPECS = [
+    ParamSpec('status_rate', 10.0, 'steady publishing rate of engagement_status', 'Hz',
+              (0.1, 1000.0), read_only=True),
+    ParamSpec('lockstep', False, 'handle each sample once joint_states and drivetrain_state '
+              'of that sample have arrived (simulated time)', '-', None, read_only=True),
+]
+
+
+class SupervisorNode(Node):
+    """Thin adapter around :class:`Supervisor`."""
+
+    def __init__(self, node_name='supervisor', topics=None, qos=CONTROL_QOS, **kwargs):
+        """
+        Create the node.
+
+        :param node_name: ROS node name
+        :param topics: overrides of the topic names in :data:`TOPICS`
+        :param qos: QoS of the control-rate topics
+        :param kwargs: passed to ``rclpy.node.Node``
+        """
+        super().__init__(node_name, **kwargs)
+        topics = {**TOPICS, **(topics or {})}
+        specs = model_param_specs() + config_specs() + NODE_SPECS
+        values = declare_params(self, specs)
+        unknown = unknown_parameter_overrides(self, [s.name for s in specs])
+        if unknown:
+            self.get_logger().warning('parameters in the params file that supervisor does not '
+                                      'declare: ' + ', '.join(unknown))
+        params = model_params_from_values(values)
+        config = SupervisorConfig(**{f.name: values[f'supervisor.{f.name}']
+                                     for f in fields(SupervisorConfig)})
+        self.sup = Supervisor(params, config)
+        self.dt = params.sensors.sample_period
+        self.lockstep = bool(values['lockstep'])
+        self.status_every = max(1, round(1.0 / (values['status_rate'] * self.dt)))
+        self.joints = collections.OrderedDict()     # stamp -> position (lockstep pairing)
+        self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out)
+        self.latest_drive = (0.0, 0.0, 0.0, 0.0)
+        self.pending = []                           # scheduled commands (stamp, seq, msg)
+        self.sequence = 0
+        self.samples = 0
+        self.last_key = None
+        self.last_status = None
+        self.started = False
+        self.pub_target = self.create_publisher(PositionTarget, topics['position_target'], qos)
+        self.pub_status = self.create_publisher(EngagementStatus, topics['engagement_status'],
+                                                STATUS_QOS)
+        self.create_subscription(EngagementCommand, topics['engagement_command'],
+                                 self._on_command, COMMAND_QOS)
+        self.create_subscription(JointState, topics['joint_states'], self._on_joints, qos)
+        self.create_subscription(JointState, topics['drivetrain_state'], self._on_drive, qos)
+        if not self.lockstep:
+            self.create_timer(0.01, self._watchdog)
+        self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: engagement '
+                                                      'supervisor')
+        self.diagnostics.set_callback(self._diagnose)
+
+    # --- inputs -------------------------------------------------------------
+
+    def _now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_command(self, msg):
+        t_cmd = stamp_to_sec(msg.header.stamp)
+        if t_cmd > 0.0 and (self.last_status is None or t_cmd > self.sup.time + 1e-9):
+            bisect.insort(self.pending, (t_cmd, self.sequence, msg))
+            self.sequence += 1
+            return
+        self._apply(msg, self.sup.time)
+
+    def _apply(self, msg, t):
+        ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
+        log = self.get_logger().info if ok else self.get_logger().warning
+        log(f'command {msg.command}: {detail}')
+        if self.last_status is not None:
+            self._publish_status(self.sup.status(t), force=True)
+
+    def _on_joints(self, msg):
+        try:
+            position = msg.position[list(msg.name).index('motor')]
+        except (ValueError, IndexError):
+            position = math.nan
+        stamp = stamp_to_sec(msg.header.stamp)
+        if not self.lockstep:
+            self._handle(stamp, position, self.latest_drive)
+            return
+        self.joints[stamp] = position
+        self._pair()
+
+    def _on_drive(self, msg):
+        values = {}
+        for name, idx in (('input_shaft', 0), ('output_shaft', 1)):
+            try:
+                i = list(msg.name).index(name)
+                values[idx] = (msg.velocity[i], msg.effort[i])
+            except (ValueError, IndexError):
+                values[idx] = (math.nan, math.nan)
+        drive = (values[0][0], values[1][0], values[0][1], values[1][1])
+        self.latest_drive = drive
+        if self.lockstep:
+            self.drive[stamp_to_sec(msg.header.stamp)] = drive
+            self._pair()
+
+    def _pair(self):
+        for stamp in list(self.joints):
+            if stamp in self.drive:
+                position = self.joints.pop(stamp)
+                self._handle(stamp, position, self.drive.pop(stamp))
+        for book in (self.joints, self.drive):
+            while len(book) > 50:
+                book.popitem(last=False)
+
+    # --- the update ---------------------------------------------------------
+
+    def _handle(self, stamp, position, drive):
+        if self.lockstep and self.last_status is not None and stamp <= self.sup.time:
+            self._publish_target(stamp + self.dt)         # repeated sample: same target
+            return
+        while self.pending and self.pending[0][0] <= stamp + 1e-9:
+            _, _, msg = self.pending.pop(0)
+            self._apply(msg, stamp)
+        w_in, w_out, t_in, t_out = drive
+        status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out),
+                               t=stamp if self.lockstep else max(stamp, self._now()))
+        if not self.started:
+            self.started = True
+            self._publish_target(stamp)
+        self._publish_target(stamp + self.dt)
+        self.samples += 1
+        self._publish_status(status, force=self.samples % self.status_every == 0)
+
+    def _watchdog(self):
+        if self.sup.last_measurement is None:
+            return
+        if self.sup.check_stale(self._now()) and self.last_status is not None and \
+                self.last_status.state != State.FAULT:
+            status = self.sup.status(self._now())
+            self._publish_target(self._now())
+            self._publish_status(status, force=True)
+
+    def _publish_target(self, t):
+        p, v, a = self.sup.target_at(t)
+        msg = PositionTarget()
+        msg.header.stamp = sec_to_stamp(t)
+        msg.position, msg.velocity, msg.acceleration = float(p), float(v), float(a)
+        msg.motor_off = bool(self.last_status.motor_off) if self.last_status else False
+        msg.sequence = self.sequence
+        self.sequence += 1
+        self.pub_target.publish(msg)
+
+    def _publish_status(self, status, force=False):
+        key = (status.state, status.detail, status.command_count, status.kiss_point_detected,
+               status.fault_code, status.motor_off)
+        self.last_status = status
+        if not force and key == self.last_key:
+            return
+        self.last_key = key
+        msg = EngagementStatus()
+        msg.header.stamp = sec_to_stamp(self.sup.time)
+        msg.state = int(status.state)
+        msg.state_name = status.state_name
+        msg.slip_speed = float(status.slip_speed)
+        msg.clutch_torque_estimate = float(status.clutch_torque_estimate)
+        msg.target_position = float(status.target[0])
+        msg.position_error = float(status.position_error)
+        msg.kiss_point_detected = bool(status.kiss_point_detected)
+        msg.kiss_point_position = float(status.kiss_point_position) \
+            if math.isfinite(status.kiss_point_position) else 0.0
+        msg.fault_code = int(status.fault_code)
+        msg.detail = status.detail
+        msg.command_count = int(status.command_count)
+        msg.command_accepted = bool(status.command_accepted)
+        self.pub_status.publish(msg)
+
+    def _diagnose(self):
+        s = self.last_status
+        if s is None:
+            return DiagnosticsPublisher.STALE, 'no joint_states yet', {}
+        level = DiagnosticsPublisher.ERROR if s.state == State.FAULT else DiagnosticsPublisher.OK
+        return level, f'{s.state_name}: {s.detail}', {
+            'state': s.state_name, 'fault_code': s.fault_code, 'kiss_point_detected':
+            s.kiss_point_detected, 'samples': self.samples, 'pending_commands': len(self.pending)}
+
+    def on_shutdown(self):
+        """Nothing to do: the controller leaves the motor at 0 V."""
+
+
+def main(args=None):
+    """Run ``supervisor`` alone (``ros2 run clutch_actuator supervisor``)."""
+    return run_nodes(lambda context: SupervisorNode(context=context), args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

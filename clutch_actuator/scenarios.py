@@ -1,0 +1,222 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The paper's experiments as named scenarios, run through the node graph.
+
+Each scenario composes the graph (``nodes.bringup.build_graph``) in lockstep
+simulated time with a driver node that commands it as a user would
+(EngagementCommand on ``engagement_command``, or position targets for the
+free-motion test) and collects what the graph publishes. KPIs come from
+:mod:`clutch_actuator.core.kpi`.
+
+* ``free_motion`` (Sec. V-C, Fig. 15): position tracking in the clearance, the
+  controller alone; the reference starts at 0.1 s with a jump, which saturates
+  the voltage for a moment as in the paper.
+* ``launch`` (Sec. V-D, Fig. 16): LAUNCH at 0.2 s from home, 3 rad before the kiss
+  point.
+* ``reverse`` (Sec. V-E, Fig. 17): the same with the engine turning backwards.
+"""
+
+from dataclasses import dataclass, field
+import math
+import time
+
+from clutch_actuator.core import kpi
+from clutch_actuator.core.supervisor import State
+from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE
+from clutch_actuator.nodes.common import (
+    COMMAND_QOS, CONTROL_QOS, make_executor, sec_to_stamp, stamp_to_sec, STATUS_QOS)
+from clutch_actuator_interfaces.msg import (
+    ControllerState, EngagementCommand, EngagementStatus, PositionTarget)
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+
+def free_motion_target(t):
+    """Return the free-motion reference: hold home, then a 0.5 Hz sine from 0.1 s."""
+    if t < 0.1:
+        return -3.0, 0.0, 0.0
+    w = 2.0 * math.pi * 0.5
+    x = t - 0.1
+    return -2.0 + 0.8 * math.sin(w * x), 0.8 * w * math.cos(w * x), -0.8 * w * w * math.sin(w * x)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named experiment: duration, commands, overrides, and whether the supervisor runs."""
+
+    name: str
+    duration: float
+    commands: tuple = ()            # (time s, command code, target torque, engage time)
+    overrides: dict = field(default_factory=dict)  # node -> {param: value}
+    target: object = None           # callable(t) -> (p, v, a) replacing the supervisor
+    settle_time: float = 1.0
+    description: str = ''
+
+
+SCENARIOS = {
+    'free_motion': Scenario('free_motion', 6.0, target=free_motion_target, settle_time=1.0,
+                            description='position tracking in free motion (Fig. 15)'),
+    'launch': Scenario('launch', 10.0, commands=((0.2, EngagementCommand.LAUNCH, 0.0, 0.0),),
+                       settle_time=0.5, description='self-energizing launch (Fig. 16)'),
+    'reverse': Scenario('reverse', 10.0,
+                        commands=((0.2, EngagementCommand.LAUNCH, 0.0, 0.0),),
+                        overrides={'plant_sim': {'model.drivetrain.engine_speed': -18.0}},
+                        settle_time=0.5,
+                        description='reverse rotation, de-energizing (Fig. 17)'),
+}
+
+
+class ScenarioDriver(Node):
+    """Commands the graph like a user and keeps every sample it publishes."""
+
+    def __init__(self, scenario, namespace=DEFAULT_NAMESPACE, **kwargs):
+        """
+        Create the driver.
+
+        :param scenario: :class:`Scenario`
+        :param namespace: namespace of the graph
+        :param kwargs: passed to ``rclpy.node.Node``
+        """
+        super().__init__('scenario_driver', namespace=namespace, **kwargs)
+        self.scenario = scenario
+        self.joints, self.drive, self.ctl = {}, {}, {}
+        self.statuses = []
+        self.last_stamp = -1.0
+        self.cmd_pub = self.create_publisher(EngagementCommand, 'engagement_command',
+                                             COMMAND_QOS)
+        self.target_pub = None
+        if scenario.target is not None:
+            self.target_pub = self.create_publisher(PositionTarget, 'position_target',
+                                                    CONTROL_QOS)
+        # Best effort like the graph's publishers, deep enough to keep every sample.
+        depth = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(JointState, 'joint_states', self._on_joints, depth)
+        self.create_subscription(JointState, 'drivetrain_state', self._on_drive, depth)
+        self.create_subscription(ControllerState, 'controller_state', self._on_ctl, depth)
+        self.create_subscription(EngagementStatus, 'engagement_status', self._on_status,
+                                 STATUS_QOS)
+        self.dt = 1e-3
+        self.sequence = 0
+        self.commands_sent = False
+
+    def send_commands(self):
+        """Publish the scenario's commands, each stamped with the time it must act."""
+        for t, code, torque, engage_time in self.scenario.commands:
+            msg = EngagementCommand()
+            msg.header.stamp = sec_to_stamp(t)
+            msg.command, msg.target_torque, msg.engage_time = code, float(torque), \
+                float(engage_time)
+            self.cmd_pub.publish(msg)
+        self.commands_sent = True
+
+    def ready(self):
+        """Return True once the graph's subscriptions to the driver's topics are matched."""
+        if self.scenario.commands and self.cmd_pub.get_subscription_count() == 0:
+            return False
+        return self.target_pub is None or self.target_pub.get_subscription_count() > 0
+
+    def _on_joints(self, msg):
+        t = stamp_to_sec(msg.header.stamp)
+        self.joints[t] = (msg.position[0], msg.velocity[0], msg.effort[0])
+        self.last_stamp = max(self.last_stamp, t)
+        if self.target_pub is not None:
+            for when in ((t, t + self.dt) if self.sequence == 0 else (t + self.dt,)):
+                p, v, a = self.scenario.target(when)
+                target = PositionTarget()
+                target.header.stamp = sec_to_stamp(when)
+                target.position, target.velocity, target.acceleration = p, v, a
+                target.sequence = self.sequence
+                self.sequence += 1
+                self.target_pub.publish(target)
+
+    def _on_drive(self, msg):
+        self.drive[stamp_to_sec(msg.header.stamp)] = (tuple(msg.velocity), tuple(msg.effort))
+
+    def _on_ctl(self, msg):
+        self.ctl[stamp_to_sec(msg.header.stamp)] = (msg.voltage, msg.error, msg.saturated,
+                                                    msg.reference)
+
+    def _on_status(self, msg):
+        self.statuses.append((stamp_to_sec(msg.header.stamp), msg.state, msg.kiss_point_detected,
+                              msg.detail))
+
+    def series(self):
+        """Return the collected samples as numpy arrays on the common time base."""
+        times = sorted(set(self.joints) & set(self.drive) & set(self.ctl))
+        out = {'t': np.array(times)}
+        out['position'] = np.array([self.joints[t][0] for t in times])
+        out['input_speed'] = np.array([self.drive[t][0][0] for t in times])
+        out['output_speed'] = np.array([self.drive[t][0][1] for t in times])
+        out['input_torque'] = np.array([self.drive[t][1][0] for t in times])
+        out['output_torque'] = np.array([self.drive[t][1][1] for t in times])
+        out['voltage'] = np.array([self.ctl[t][0] for t in times])
+        out['error'] = np.array([self.ctl[t][1] for t in times])
+        out['saturated'] = np.array([self.ctl[t][2] for t in times])
+        out['reference'] = np.array([self.ctl[t][3] for t in times])
+        out['effort'] = np.array([self.joints[t][2] for t in times])
+        out['slip'] = out['input_speed'] - out['output_speed']
+        return out
+
+
+def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None):
+    """
+    Run one scenario in its own context; return (KPI dict, series dict, statuses).
+
+    :param scenario: :class:`Scenario` or its name
+    :param params_file: ROS params file (None: the packaged config)
+    :param wall_timeout: give up after this many wall seconds
+    :param domain_id: ROS domain of the run (None: ROS_DOMAIN_ID)
+    """
+    from clutch_actuator.core.config import default_config_path
+    scenario = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
+    params_file = str(params_file or default_config_path())
+    context = Context()
+    rclpy.init(args=['--ros-args', '--params-file', params_file], context=context,
+               domain_id=domain_id)
+    overrides = {'plant_sim': [], 'controller': [], 'supervisor': []}
+    for node in overrides:
+        overrides[node].append(Parameter('lockstep', value=True))
+        for name, value in scenario.overrides.get(node, {}).items():
+            overrides[node].append(Parameter(name, value=value))
+    nodes, executor = [], None
+    try:
+        nodes = build_graph(context, parameter_overrides=overrides,
+                            with_supervisor=scenario.target is None)
+        driver = ScenarioDriver(scenario, context=context)
+        nodes.append(driver)
+        executor = make_executor(context)
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + wall_timeout
+        started = time.monotonic()
+        while not driver.ready() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        driver.send_commands()
+        while driver.last_stamp < scenario.duration and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        wall = time.monotonic() - started
+        series = driver.series()
+        statuses = list(driver.statuses)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    kiss = next((t for t, _, detected, _ in statuses if detected), None)
+    kt = nodes[0].params.motor.torque_constant
+    metrics = kpi.engagement_kpis(series['t'], series['slip'], series['output_torque'],
+                                  series['output_speed'], series['voltage'],
+                                  series['effort'] / kt, series['error'], series['saturated'],
+                                  kiss_time=kiss, settle_time=scenario.settle_time)
+    metrics['final_state'] = State(statuses[-1][1]).name if statuses else None
+    metrics['samples'] = int(series['t'].size)
+    metrics['wall_time_s'] = wall
+    metrics['real_time_factor'] = scenario.duration / wall if wall > 0 else None
+    return metrics, series, statuses

@@ -1,0 +1,349 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Send one command to the engagement supervisor and wait for its outcome.
+
+``ros2 run clutch_actuator engage --torque 80 [--time 1.0]`` launches (LAUNCH),
+``--launch`` launches to the supervisor's default torque, ``--release``
+disengages, ``--hold`` holds, ``--reset`` clears a fault. Like ``ros2 topic
+pub --once`` on ``<namespace>/engagement_command``, but closing the loop on
+``<namespace>/engagement_status``:
+
+1. wait (up to about 2 s) for the supervisor to subscribe and for its latest
+   status, which arrives at once since the status is TRANSIENT_LOCAL; remember
+   its ``command_count`` (0 if no status publisher exists; if one exists, wait
+   for its status up to ``--timeout``, since the answer could not be told
+   from an older status otherwise);
+2. publish the command, stamped with the node clock's now;
+3. the first status with a larger ``command_count`` answers it: not accepted
+   -> print ``detail``, exit 1; accepted -> with ``--no-wait`` exit 0,
+   otherwise follow the states (a line per change) until the goal state
+   (LAUNCH -> ENGAGED, DISENGAGE -> DISENGAGED, HOLD -> HOLDING, RESET ->
+   DISENGAGED), print a summary and exit 0.
+
+FAULT while waiting exits 3, no answer within ``--timeout`` exits 4, a usage
+error exits 2.
+"""
+
+import argparse
+import math
+import os
+import sys
+import time
+
+from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
+from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import NameValidationException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+import rclpy.utilities
+
+EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+
+COMMAND_NAMES = {EngagementCommand.DISENGAGE: 'DISENGAGE', EngagementCommand.LAUNCH: 'LAUNCH',
+                 EngagementCommand.HOLD: 'HOLD', EngagementCommand.RESET: 'RESET'}
+STATE_NAMES = {EngagementStatus.DISENGAGED: 'DISENGAGED', EngagementStatus.APPROACH: 'APPROACH',
+               EngagementStatus.SLIPPING: 'SLIPPING', EngagementStatus.ENGAGED: 'ENGAGED',
+               EngagementStatus.RELEASING: 'RELEASING', EngagementStatus.HOLDING: 'HOLDING',
+               EngagementStatus.FAULT: 'FAULT'}
+GOAL_STATES = {EngagementCommand.LAUNCH: EngagementStatus.ENGAGED,
+               EngagementCommand.DISENGAGE: EngagementStatus.DISENGAGED,
+               EngagementCommand.HOLD: EngagementStatus.HOLDING,
+               EngagementCommand.RESET: EngagementStatus.DISENGAGED}
+
+# How long to wait for the supervisor's subscription and first status before sending.
+DISCOVERY_WAIT = 2.0
+# How long to keep taking latched statuses after the first one.
+SETTLE_TIME = 0.1
+SPIN_PERIOD = 0.05
+
+
+def state_name(status):
+    """
+    Return the state's name: the status's ``state_name``, else the constant's name.
+
+    :param status: EngagementStatus
+    """
+    return status.state_name or STATE_NAMES.get(status.state, f'state {status.state}')
+
+
+def summary(status):
+    """
+    Return the one-line summary of a status: state, slip, torque estimate, kiss point.
+
+    :param status: EngagementStatus
+    """
+    kiss = (f'kiss point {status.kiss_point_position:.3f} rad' if status.kiss_point_detected
+            else 'kiss point not detected')
+    return (f'{state_name(status)}: slip {status.slip_speed:.3f} rad/s, torque estimate '
+            f'{status.clutch_torque_estimate:.1f} N*m, {kiss}')
+
+
+class CommandTracker:
+    """
+    Follow the statuses that answer one command, without ROS.
+
+    Feed every status received after sending to :meth:`update`; it returns
+    progress lines and, once decided, the exit code and the final message.
+    """
+
+    def __init__(self, command, baseline, wait=True):
+        """
+        Start tracking.
+
+        :param command: EngagementCommand constant that was sent
+        :param baseline: ``command_count`` of the latest status before sending (0 if none)
+        :param wait: wait for the goal state (False: done once accepted)
+        """
+        self.command = command
+        self.baseline = baseline
+        self.wait = wait
+        self.goal = GOAL_STATES[command]
+        self.accepted = False
+        self.last = None
+        self.outcome = None
+
+    def update(self, status):
+        """
+        Take one status; return the progress lines it gives (possibly none).
+
+        :param status: EngagementStatus received after the command was sent
+        """
+        if self.outcome is not None or status.command_count <= self.baseline:
+            return []  # decided already, or a status from before our command
+        lines = []
+        answer = not self.accepted
+        changed = self.last is None or status.state != self.last.state
+        self.last = status
+        if answer:
+            if not status.command_accepted:
+                self.outcome = (EXIT_REJECTED, f'rejected: {status.detail or "(no detail)"}')
+                return lines
+            self.accepted = True
+            lines.append(f'{COMMAND_NAMES[self.command]} accepted')
+            if not self.wait:
+                self.outcome = (EXIT_OK, summary(status))
+                return lines
+        if changed:
+            lines.append(state_name(status) + (f': {status.detail}' if status.detail else ''))
+        if status.state == self.goal:
+            self.outcome = (EXIT_OK, summary(status))
+        elif status.state == EngagementStatus.FAULT and not (
+                answer and self.command == EngagementCommand.RESET):
+            # A RESET is answered while the fault still shows; only a later FAULT counts.
+            self.outcome = (EXIT_FAULT, f'fault {status.fault_code}: '
+                                        f'{status.detail or "(no detail)"}')
+        return lines
+
+
+def _finite(kind, allow_negative=False):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+        if not math.isfinite(value) or (value < 0.0 and not allow_negative):
+            raise argparse.ArgumentTypeError(f'{text!r}: expected a finite {kind} >= 0')
+        return value
+    return parse
+
+
+def build_parser():
+    """Return the argument parser of ``engage``."""
+    parser = argparse.ArgumentParser(
+        prog='engage', description='Send one engagement command to the clutch supervisor and '
+        'wait for the result. Exit codes: 0 done, 1 rejected, 2 usage error, 3 fault, '
+        '4 timeout.')
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument('--torque', type=_finite('torque'), metavar='N_M',
+                       help='LAUNCH to this clutch torque [N*m] (0: the supervisor default)')
+    group.add_argument('--launch', action='store_true',
+                       help='LAUNCH to the supervisor default torque')
+    group.add_argument('--release', action='store_true', help='DISENGAGE')
+    group.add_argument('--hold', action='store_true', help='HOLD the current clamp')
+    group.add_argument('--reset', action='store_true', help='RESET a latched fault')
+    parser.add_argument('--time', type=_finite('time'), default=0.0, metavar='S',
+                        help='engagement stroke duration for LAUNCH [s] (0: the default)')
+    parser.add_argument('--namespace', default='/clutch',
+                        help='namespace of the supervisor topics (default: /clutch)')
+    parser.add_argument('--timeout', type=_finite('timeout'), default=30.0, metavar='S',
+                        help='give up after this many seconds (default: 30)')
+    parser.add_argument('--no-wait', action='store_true',
+                        help='return once the command is accepted')
+    return parser
+
+
+def parse_args(argv):
+    """
+    Parse the non-ROS arguments; exit 2 with a usage message on an error.
+
+    :param argv: arguments without the program name
+    """
+    parser = build_parser()
+    opts = parser.parse_args(argv)
+    launch = opts.torque is not None or opts.launch
+    if opts.time and not launch:
+        parser.error('--time applies to a launch (--torque or --launch) only')
+    if launch:
+        opts.command = EngagementCommand.LAUNCH
+    elif opts.release:
+        opts.command = EngagementCommand.DISENGAGE
+    elif opts.hold:
+        opts.command = EngagementCommand.HOLD
+    else:
+        opts.command = EngagementCommand.RESET
+    opts.torque = opts.torque or 0.0
+    return opts
+
+
+class EngageClient:
+    """The node side: command publisher, status subscription and a queue of statuses."""
+
+    def __init__(self, context, namespace):
+        """
+        Create the node, its publisher and subscription.
+
+        :param context: initialised rclpy Context
+        :param namespace: namespace of the supervisor's topics, e.g. ``/clutch``
+        """
+        self.node = rclpy.create_node(f'engage_{os.getpid()}', context=context)
+        ns = namespace.rstrip('/')
+        self.command_topic = f'{ns}/engagement_command'
+        self.status_topic = f'{ns}/engagement_status'
+        self.publisher = self.node.create_publisher(EngagementCommand, self.command_topic,
+                                                    COMMAND_QOS)
+        self.queue = []
+        self.latest = None
+        self.node.create_subscription(EngagementStatus, self.status_topic, self._on_status,
+                                      STATUS_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _on_status(self, msg):
+        self.latest = msg
+        self.queue.append(msg)
+
+    def spin_until(self, done, deadline):
+        """
+        Spin until ``done()`` or the monotonic ``deadline``; return ``done()``.
+
+        :param done: callable checked before each spin_once
+        :param deadline: ``time.monotonic()`` value to give up at
+        """
+        while not done():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return done()
+            self.executor.spin_once(timeout_sec=min(SPIN_PERIOD, remaining))
+        return True
+
+    def send(self, command, torque, engage_time):
+        """
+        Publish one command stamped with the node clock's now.
+
+        :param command: EngagementCommand constant
+        :param torque: target_torque [N*m]
+        :param engage_time: engage_time [s]
+        """
+        msg = EngagementCommand(command=command, target_torque=float(torque),
+                                engage_time=float(engage_time))
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(msg)
+
+    def destroy(self):
+        """Destroy the executor and the node."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def run(client, opts, out=None, err=None):
+    """
+    Run the protocol of the module docstring; return the exit code.
+
+    :param client: EngageClient
+    :param opts: parsed options (command, torque, time, timeout, no_wait)
+    :param out: stream for progress and the summary (None: ``sys.stdout`` at call time)
+    :param err: stream for failures (None: ``sys.stderr`` at call time)
+    """
+    out = sys.stdout if out is None else out
+    err = sys.stderr if err is None else err
+    start = time.monotonic()
+    deadline = start + opts.timeout
+
+    def matched():
+        return client.publisher.get_subscription_count() > 0
+
+    client.spin_until(lambda: matched() and client.latest is not None,
+                      min(start + DISCOVERY_WAIT, deadline))
+    if not client.spin_until(matched, deadline):
+        print(f'engage: timed out after {opts.timeout:g} s: no supervisor subscribed to '
+              f'{client.command_topic}', file=err)
+        return EXIT_TIMEOUT
+    if client.latest is None and client.node.count_publishers(client.status_topic) > 0:
+        # The status is latched and on its way; without it the answer could not be
+        # told from an older status (both would have a command_count above 0).
+        if not client.spin_until(lambda: client.latest is not None, deadline):
+            print(f'engage: timed out after {opts.timeout:g} s: no status on '
+                  f'{client.status_topic}', file=err)
+            return EXIT_TIMEOUT
+    # A late subscriber gets up to STATUS_QOS.depth latched statuses; take them all, so
+    # `latest` is the newest, and let discovery settle before sending a volatile command.
+    client.spin_until(lambda: False, min(time.monotonic() + SETTLE_TIME, deadline))
+    baseline = client.latest.command_count if client.latest is not None else 0
+    if client.latest is not None:
+        print(f'supervisor: {state_name(client.latest)}', file=out, flush=True)
+    tracker = CommandTracker(opts.command, baseline, wait=not opts.no_wait)
+    client.queue.clear()
+    # Not followed by publisher.wait_for_all_acked(): with these wheels it runs to its
+    # timeout even when the supervisor has already received and answered the command.
+    client.send(opts.command, opts.torque, opts.time)
+
+    def decided():
+        while client.queue and tracker.outcome is None:
+            for line in tracker.update(client.queue.pop(0)):
+                print(line, file=out, flush=True)
+        return tracker.outcome is not None
+
+    if not client.spin_until(decided, deadline):
+        if not tracker.accepted:
+            what = f'an answer to {COMMAND_NAMES[opts.command]} on {client.status_topic}'
+        else:
+            what = STATE_NAMES[tracker.goal]
+        last = f' (last state: {state_name(tracker.last)})' if tracker.last else ''
+        print(f'engage: timed out after {opts.timeout:g} s waiting for {what}{last}', file=err)
+        return EXIT_TIMEOUT
+    code, message = tracker.outcome
+    print(message, file=out if code == EXIT_OK else err, flush=True)
+    return code
+
+
+def main(args=None):
+    """
+    Run ``engage``; return the exit code.
+
+    :param args: full command line including the program name, ROS arguments
+        allowed (None: ``sys.argv``)
+    """
+    args = list(sys.argv if args is None else args)
+    opts = parse_args(rclpy.utilities.remove_ros_args(args)[1:])
+    context = Context()
+    rclpy.init(args=args, context=context)
+    client = None
+    try:
+        try:
+            client = EngageClient(context, opts.namespace)
+        except NameValidationException as err:
+            print(f'engage: error: --namespace {opts.namespace!r}: {err}', file=sys.stderr)
+            return EXIT_USAGE
+        return run(client, opts)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        if client is not None:
+            client.destroy()
+        rclpy.try_shutdown(context=context)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,265 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The node graph in-process through executors, on lockstep simulated time.
+
+The scenarios run the real nodes (plant_sim, controller, supervisor) composed
+in one executor, commanded on ``engagement_command`` as a user would.
+"""
+
+import math
+import time
+
+from clutch_actuator.core.supervisor import Fault, State
+from clutch_actuator.nodes.common import (
+    COMMAND_QOS, CONTROL_QOS, make_executor, sec_to_stamp, STATUS_QOS)
+from clutch_actuator.nodes.controller import ControllerNode
+from clutch_actuator.nodes.plant_sim import PlantSimNode
+from clutch_actuator.nodes.supervisor import SupervisorNode
+from clutch_actuator.scenarios import run_scenario
+from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
+COUNT = 1.0 / 145.0    # one encoder count [rad]
+
+
+@pytest.fixture(scope='module')
+def scenarios():
+    return {name: run_scenario(name, wall_timeout=120.0)
+            for name in ('free_motion', 'launch', 'reverse')}
+
+
+def test_free_motion_tracks_within_a_few_counts(scenarios):
+    metrics, series, _ = scenarios['free_motion']
+    assert metrics['samples'] >= 5900
+    # After the initial saturation transient (the reference jumps at 0.1 s, Fig. 15).
+    assert metrics['max_voltage_v'] == pytest.approx(12.0)
+    assert metrics['tracking_rms_rad'] < 3 * COUNT
+    late = series['t'] > 1.0
+    assert not series['saturated'][late].any()
+
+
+def test_launch_detects_the_kiss_point_and_engages(scenarios):
+    metrics, series, statuses = scenarios['launch']
+    states = [State(s[1]) for s in statuses]
+    assert states[0] == State.DISENGAGED
+    for expected in (State.APPROACH, State.SLIPPING, State.ENGAGED):
+        assert expected in states
+    assert states.index(State.APPROACH) < states.index(State.SLIPPING) < \
+        states.index(State.ENGAGED)
+    assert metrics['final_state'] == 'ENGAGED'
+    # Launched at 0.2 s with a 5 s approach: contact shortly after 5.2 s (Sec. V-D).
+    assert 5.2 <= metrics['kiss_time_s'] <= 5.6
+    assert metrics['sync_time_s'] is not None and metrics['sync_time_s'] > \
+        metrics['kiss_time_s']
+    assert metrics['steady_state_error_rad'] < 2 * COUNT
+    assert metrics['max_voltage_v'] < 12.0
+    assert abs(series['slip'][-1]) < 0.5
+
+
+def test_reverse_slips_longer_saturates_and_transmits_less(scenarios):
+    forward, _, _ = scenarios['launch']
+    reverse, series, _ = scenarios['reverse']
+    assert reverse['sync_time_s'] is None           # never synchronized (Fig. 17)
+    assert reverse['final_state'] == 'SLIPPING'
+    assert reverse['time_saturated_s'] > 1.0
+    assert reverse['max_power_w'] < forward['max_power_w'] / 2
+    assert reverse['slip_energy_j'] > 2 * forward['slip_energy_j']
+    assert abs(series['slip'][-1]) > 1.0
+
+
+def test_lockstep_is_deterministic():
+    first, _, _ = run_scenario('free_motion', wall_timeout=60.0)
+    again, _, _ = run_scenario('free_motion', wall_timeout=60.0)
+    for key in ('tracking_rms_rad', 'steady_state_error_rad', 'max_voltage_v',
+                'peak_current_a', 'samples'):
+        assert first[key] == again[key], key
+
+
+# --- node-level behaviour with a test-driven clock ---------------------------
+
+class Harness:
+    """Nodes plus a test node on one executor; the test publishes /clock and sensors."""
+
+    def __init__(self, context, nodes):
+        self.context = context
+        self.nodes = nodes
+        self.test = rclpy.create_node('harness', namespace='/clutch', context=context)
+        self.clock = self.test.create_publisher(Clock, '/clock', 10)
+        self.js = self.test.create_publisher(JointState, 'joint_states', CONTROL_QOS)
+        self.dt = self.test.create_publisher(JointState, 'drivetrain_state', CONTROL_QOS)
+        self.cmd = self.test.create_publisher(EngagementCommand, 'engagement_command',
+                                              COMMAND_QOS)
+        self.voltages, self.statuses = [], []
+        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.test.create_subscription(Float64, 'motor_voltage',
+                                      lambda m: self.voltages.append((self.now, m.data)), deep)
+        self.test.create_subscription(EngagementStatus, 'engagement_status',
+                                      lambda m: self.statuses.append((self.now, m)), STATUS_QOS)
+        self.executor = make_executor(context)
+        for node in nodes + [self.test]:
+            self.executor.add_node(node)
+        self.now = 0.0
+
+    def spin(self, seconds=0.02):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.002)
+
+    def wait_matched(self, timeout=5.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and (self.js.get_subscription_count() < 2 or
+                                               self.clock.get_subscription_count() < 2):
+            self.spin(0.01)
+
+    def advance(self, t, sensors=True, position=-3.0):
+        """Set sim time to ``t``; publish sensors stamped ``t`` unless told not to."""
+        self.now = t
+        msg = Clock()
+        msg.clock = sec_to_stamp(t)
+        self.clock.publish(msg)
+        if sensors:
+            js = JointState()
+            js.header.stamp = sec_to_stamp(t)
+            js.name, js.position, js.velocity, js.effort = ['motor'], [position], [0.0], [0.0]
+            dts = JointState()
+            dts.header.stamp = sec_to_stamp(t)
+            dts.name = ['input_shaft', 'output_shaft', 'inertia_disk']
+            dts.velocity, dts.effort = [18.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            self.js.publish(js)
+            self.dt.publish(dts)
+        self.spin(0.004)
+
+    def close(self):
+        self.executor.shutdown()
+        for node in self.nodes + [self.test]:
+            node.destroy_node()
+
+
+@pytest.fixture
+def harness(ros_context):
+    sim = [Parameter('use_sim_time', value=True)]
+    nodes = [ControllerNode(context=ros_context, namespace='/clutch', parameter_overrides=sim),
+             SupervisorNode(context=ros_context, namespace='/clutch', parameter_overrides=sim)]
+    h = Harness(ros_context, nodes)
+    try:
+        h.wait_matched()
+        yield h
+    finally:
+        h.close()
+
+
+def test_stale_sensors_give_zero_volts_within_the_timeout_and_fault(harness):
+    h = harness
+    t = 1.0
+    for _ in range(60):                 # a healthy stream, supervisor holding home
+        t += 0.001
+        h.advance(t)
+    last_sample = t
+    assert [when for when, _ in h.voltages if when <= last_sample], 'controller silent'
+    for _ in range(120):                # the clock goes on, joint_states stop
+        t += 0.001
+        h.advance(t, sensors=False)
+    h.spin(0.1)
+    ctl_timeout = h.nodes[0].ctl.gains.stale_timeout
+    after = [(when, v) for when, v in h.voltages if when > last_sample + ctl_timeout + 0.0025]
+    assert after and all(v == 0.0 for _, v in after)
+    faults = [(when, m) for when, m in h.statuses if m.state == State.FAULT]
+    assert faults, 'the supervisor did not latch FAULT'
+    when, msg = faults[0]
+    sensor_timeout = h.nodes[1].sup.config.sensor_timeout
+    assert when <= last_sample + sensor_timeout + 0.015
+    assert msg.fault_code == Fault.STALE_SENSORS and 'joint_states' in msg.detail
+
+
+@pytest.mark.parametrize('command,torque,engage_time,why', [
+    (9, 0.0, 0.0, 'unknown command'),
+    (EngagementCommand.LAUNCH, math.nan, 0.0, 'not finite'),
+    (EngagementCommand.LAUNCH, 1e6, 0.0, 'capacity'),
+    (EngagementCommand.LAUNCH, 50.0, math.inf, 'not finite'),
+    (EngagementCommand.LAUNCH, 50.0, 100.0, 'outside'),
+    (EngagementCommand.HOLD, 0.0, 0.0, 'nothing to hold'),
+])
+def test_invalid_commands_are_rejected_and_change_nothing(harness, command, torque,
+                                                          engage_time, why):
+    h = harness
+    t = 1.0
+    for _ in range(20):
+        t += 0.001
+        h.advance(t)
+    before = h.nodes[1].sup.status()
+    msg = EngagementCommand()
+    msg.command, msg.target_torque, msg.engage_time = command, torque, engage_time
+    h.cmd.publish(msg)
+    for _ in range(20):
+        t += 0.001
+        h.advance(t)
+    replies = [m for _, m in h.statuses if m.command_count == before.command_count + 1]
+    assert replies, 'no status answered the command'
+    assert replies[-1].command_accepted is False
+    assert why in replies[-1].detail
+    after = h.nodes[1].sup.status()
+    assert after.state == before.state == State.DISENGAGED
+    assert after.target == before.target
+
+
+def test_bad_parameter_value_in_the_params_file_is_named(ros_context, tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    model:\n      motor:\n'
+                    '        resistance: -2.0\n')
+    with pytest.raises(Exception) as err:
+        PlantSimNode(context=ros_context, cli_args=['--ros-args', '--params-file', str(path)])
+    assert 'model.motor.resistance' in str(err.value)
+
+
+def test_unknown_key_in_the_params_file_is_reported(ros_context, tmp_path):
+    path = tmp_path / 'typo.yaml'
+    path.write_text('/**/controller:\n  ros__parameters:\n    controller:\n      k_pp: 1.0\n')
+    node = ControllerNode(context=ros_context,
+                          cli_args=['--ros-args', '--params-file', str(path)])
+    try:
+        from clutch_actuator.nodes.common import unknown_parameter_overrides
+        declared = list(node._parameters)
+        assert unknown_parameter_overrides(node, declared) == ['controller.k_pp']
+    finally:
+        node.destroy_node()
+
+
+def test_run_time_parameter_changes_are_validated(ros_context):
+    node = PlantSimNode(context=ros_context)
+    try:
+        bad = node.set_parameters([Parameter('model.drivetrain.engine_speed',
+                                             value=float('nan'))])[0]
+        assert not bad.successful and 'engine_speed' in bad.reason
+        assert node.plant.engine_speed_setpoint == 18.0
+        ok = node.set_parameters([Parameter('model.drivetrain.engine_speed', value=-18.0)])[0]
+        assert ok.successful and node.plant.engine_speed_setpoint == -18.0
+        ro = node.set_parameters([Parameter('model.motor.resistance', value=1.0)])[0]
+        assert not ro.successful
+    finally:
+        node.destroy_node()
+
+
+def test_launch_command_is_carried_out_at_its_stamp(harness):
+    h = harness
+    t = 1.0
+    for _ in range(10):
+        t += 0.001
+        h.advance(t)
+    msg = EngagementCommand()
+    msg.header.stamp = sec_to_stamp(1.05)
+    msg.command = EngagementCommand.LAUNCH
+    h.cmd.publish(msg)
+    for _ in range(80):
+        t += 0.001
+        h.advance(t)
+    launches = [(when, m) for when, m in h.statuses if m.state == State.APPROACH]
+    assert launches
+    assert h.nodes[1].sup.plan.trajectory.t0 == pytest.approx(1.05, abs=1e-9)
