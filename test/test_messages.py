@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Every custom message, published by one node and received by another in one executor."""
 
-from clutch_actuator.graph_check import MESSAGE_TYPES, round_trip, sample_message
 from clutch_actuator_interfaces import msg as ca_msg
+from message_helpers import MESSAGE_TYPES, round_trip, sample_message
 import pytest
 
 pytestmark = pytest.mark.ros

@@ -42,8 +42,7 @@ import math
 
 import numpy as np
 
-from .errors import ParameterError
-from .params import ModelParams
+from .params import check_ranges, ModelParams
 
 
 def sat(x):
@@ -77,12 +76,7 @@ class ControllerGains:
     }
 
     def __post_init__(self):
-        for name, (lo, hi, unit) in self.RANGES.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or not lo <= value <= hi:
-                raise ParameterError(f'controller.{name}', value,
-                                     f'a finite value in [{lo}, {hi}] {unit}')
+        check_ranges(self, self.RANGES, 'controller.')
 
 
 @dataclass(frozen=True)

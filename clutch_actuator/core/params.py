@@ -75,6 +75,21 @@ def _check_number(name, value, meta):
         raise ParameterError(name, value, f'a value in [{lo}, {hi}] {meta["unit"]}')
 
 
+def check_ranges(obj, ranges, prefix):
+    """
+    Check numeric settings against ``{name: (lo, hi, unit)}``; raise ParameterError.
+
+    :param obj: object whose attributes are checked
+    :param ranges: allowed inclusive range and unit of each attribute
+    :param prefix: dotted prefix of the names in messages, e.g. ``controller.``
+    """
+    for name, (lo, hi, unit) in ranges.items():
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or not lo <= value <= hi:
+            raise ParameterError(prefix + name, value, f'a finite value in [{lo}, {hi}] {unit}')
+
+
 def validate(obj, prefix=''):
     """Check every field of a parameter dataclass (recursively); raise ParameterError."""
     for f in fields(obj):
@@ -538,4 +553,4 @@ def from_dict(data, cls=ModelParams, prefix='', partial=False):
 
 __all__ = ['ClutchParams', 'DrivetrainParams', 'FrictionParams', 'KinematicsParams',
            'ModelParams', 'MotorParams', 'PlateParams', 'SensorParams', 'SimulationParams',
-           'check_releasable', 'from_dict', 'replace', 'to_dict']
+           'check_ranges', 'check_releasable', 'from_dict', 'replace', 'to_dict']

@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from .errors import ParameterError
-from .params import ModelParams
+from .params import check_ranges, ModelParams
 from .trajectory import Quintic, QuinticFrom
 
 
@@ -110,12 +110,7 @@ class SupervisorConfig:
     }
 
     def __post_init__(self):
-        for name, (lo, hi, unit) in self.RANGES.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or not lo <= value <= hi:
-                raise ParameterError(f'supervisor.{name}', value,
-                                     f'a finite value in [{lo}, {hi}] {unit}')
+        check_ranges(self, self.RANGES, 'supervisor.')
         if self.default_target_torque > self.max_target_torque:
             raise ParameterError('supervisor.default_target_torque', self.default_target_torque,
                                  f'at most max_target_torque = {self.max_target_torque} N*m')

@@ -364,6 +364,23 @@ def declare_params(node, specs, on_change=None):
     return values
 
 
+def declare_node_params(node, specs, on_change=None):
+    """
+    Declare a node's parameters and warn about params-file keys it does not declare.
+
+    :param node: the rclpy node
+    :param specs: its :class:`ParamSpec` list
+    :param on_change: as for :func:`declare_params`
+    :return: dict name -> value
+    """
+    values = declare_params(node, specs, on_change=on_change)
+    unknown = unknown_parameter_overrides(node, [spec.name for spec in specs])
+    if unknown:
+        node.get_logger().warning(f'parameters in the params file that {node.get_name()} '
+                                  f'does not declare: ' + ', '.join(unknown))
+    return values
+
+
 def _model_leaves(obj, prefix=''):
     for f in fields(obj):
         value = getattr(obj, f.name)

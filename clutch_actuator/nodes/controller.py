@@ -4,10 +4,14 @@
 ``controller``: the 1 kHz sliding-mode position controller (eqs 28-35) as a node.
 
 Subscribes ``joint_states`` (joint ``motor``) and ``position_target``; publishes
-``motor_voltage`` (std_msgs/Float64) and ``controller_state``. The subscribers
-only store the newest message; the update runs on a timer at ``rate`` with the
-measured period, and outputs 0 V with a reason when the measurement is older
-than ``controller.stale_timeout`` or anything is non-finite (STYLE 8).
+``motor_voltage`` (std_msgs/Float64) and ``controller_state``. The update runs
+when a joint_states sample arrives (the 1 kHz sensor clocks the loop, so the
+command follows the measurement with the least delay), with the measured period
+between updates. A watchdog timer at ``rate`` runs the update without a new
+sample once none has come for 1.5 periods: the law then outputs 0 V with a
+reason as soon as the measurement is older than ``controller.stale_timeout``.
+Non-finite inputs give 0 V too (STYLE 8). The target subscriber only stores
+the newest message.
 
 With ``lockstep`` the update runs once per joint_states sample instead, as soon
 as the position target of that sample has arrived (the supervisor publishes
@@ -22,9 +26,8 @@ import math
 from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
 from clutch_actuator.nodes.common import (
-    CONTROL_QOS, declare_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec,
-    unknown_parameter_overrides)
+    CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -79,11 +82,7 @@ class ControllerNode(Node):
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
         specs = model_param_specs() + gain_specs() + NODE_SPECS
-        values = declare_params(self, specs, on_change=self._on_change)
-        unknown = unknown_parameter_overrides(self, [s.name for s in specs])
-        if unknown:
-            self.get_logger().warning('parameters in the params file that controller does not '
-                                      'declare: ' + ', '.join(unknown))
+        values = declare_node_params(self, specs, on_change=self._on_change)
         self.values = values
         self.ctl = SlidingModeController(model_params_from_values(values), self._gains(values))
         self.joint = values['joint']
@@ -97,6 +96,7 @@ class ControllerNode(Node):
         self.last_msgs = None
         self.stats = {'updates': 0, 'overruns': 0, 'stale': 0, 'faults': 0, 'max_period': 0.0}
         self.last_fault = ''
+        self.last_update = None
         self.pub_v = self.create_publisher(Float64, topics['motor_voltage'], qos)
         self.pub_state = self.create_publisher(ControllerState, topics['controller_state'], qos)
         self.create_subscription(JointState, topics['joint_states'], self._on_joints, qos)
@@ -135,6 +135,8 @@ class ControllerNode(Node):
         self.measurement = (stamp_to_sec(msg.header.stamp), position, velocity)
         if self.lockstep:
             self._lockstep_update()
+        else:
+            self._update(self._clock_now(), self.target)
 
     def _on_target(self, msg):
         self.target = (stamp_to_sec(msg.header.stamp),
@@ -169,10 +171,17 @@ class ControllerNode(Node):
         return max(earlier, key=lambda t: t[0]) if earlier else \
             min(self.targets, key=lambda t: t[0])
 
+    def _clock_now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _tick(self):
-        self._update(self.get_clock().now().nanoseconds * 1e-9, self.target)
+        """Watchdog: update without a new sample when none came for 1.5 periods."""
+        now = self._clock_now()
+        if self.last_update is None or now - self.last_update > 1.5 * self.period:
+            self._update(now, self.target)
 
     def _update(self, now, target_msg):
+        self.last_update = now
         if self.measurement is None:
             out = self.ctl.step(now, math.nan, math.nan, now, None)
             stamp = now

@@ -23,9 +23,8 @@ import math
 
 from clutch_actuator.core.plant import ClutchPlant
 from clutch_actuator.nodes.common import (
-    CONTROL_QOS, declare_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec,
-    unknown_parameter_overrides)
+    CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
 from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -64,13 +63,9 @@ class PlantSimNode(Node):
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
         specs = model_param_specs() + NODE_SPECS
-        values = declare_params(self, specs, on_change=self._on_change)
+        values = declare_node_params(self, specs, on_change=self._on_change)
         self.params = model_params_from_values(values)
         self.cfg = values
-        unknown = unknown_parameter_overrides(self, [s.name for s in specs])
-        if unknown:
-            self.get_logger().warning('parameters in the params file that plant_sim does not '
-                                      'declare: ' + ', '.join(unknown))
         self.plant = ClutchPlant(self.params)
         self.dt = self.params.sensors.sample_period
         self.lockstep = bool(values['lockstep'])

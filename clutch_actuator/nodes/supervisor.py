@@ -22,9 +22,8 @@ import math
 
 from clutch_actuator.core.supervisor import Measurement, State, Supervisor, SupervisorConfig
 from clutch_actuator.nodes.common import (
-    COMMAND_QOS, CONTROL_QOS, declare_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec, STATUS_QOS,
-    unknown_parameter_overrides)
+    COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec, STATUS_QOS)
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -92,11 +91,7 @@ class SupervisorNode(Node):
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
         specs = model_param_specs() + config_specs() + NODE_SPECS
-        values = declare_params(self, specs)
-        unknown = unknown_parameter_overrides(self, [s.name for s in specs])
-        if unknown:
-            self.get_logger().warning('parameters in the params file that supervisor does not '
-                                      'declare: ' + ', '.join(unknown))
+        values = declare_node_params(self, specs)
         params = model_params_from_values(values)
         config = SupervisorConfig(**{f.name: values[f'supervisor.{f.name}']
                                      for f in fields(SupervisorConfig)})

@@ -3,7 +3,7 @@
 """
 Round trip of every custom message between two nodes in one executor.
 
-Used by ``demo`` as a smoke test of the installed interfaces and by the tests.
+Used by test_messages.
 """
 
 import math
