@@ -16,8 +16,9 @@ States (those of ``EngagementStatus``):
 * RELEASING (DISENGAGE): quintic back to home in ``release_time``, then DISENGAGED.
 * HOLDING (HOLD): the target is brought to rest smoothly and frozen.
 * FAULT: latched until RESET. Safe state: the target goes home; once the clutch
-  is open (home reached, measured torque below the kiss threshold) the motor
-  is de-energized (``motor_off``).
+  is open (the release trajectory done, the measured position well before the
+  kiss point and the measured torque below ``open_torque``) the motor is
+  de-energized (``motor_off``).
 
 The kiss point is detected from measured signals only: the torque-sensor onset
 (|input or output shaft torque| above ``kiss_torque_threshold`` for
@@ -261,7 +262,7 @@ class Supervisor:
         t = self._t if t is None else t
         try:
             code = Command(int(code))
-        except (ValueError, TypeError):
+        except (ValueError, TypeError, OverflowError):
             return self._reject(f'unknown command code {code!r} (expected 0 DISENGAGE, '
                                 f'1 LAUNCH, 2 HOLD, 3 RESET)')
         if code == Command.LAUNCH:
@@ -386,7 +387,8 @@ class Supervisor:
         :param t: current time [s] (default: ``meas.time``); used for staleness
         """
         cfg = self.config
-        t = meas.time if t is None else t
+        if t is None:
+            t = meas.time if math.isfinite(meas.time) else self._t
         self._t = t
         values = (meas.motor_position, meas.input_speed, meas.output_speed, meas.input_torque,
                   meas.output_torque, meas.time)
@@ -452,7 +454,9 @@ class Supervisor:
         meas = self._last or Measurement(t, self.config.home)
         target = self.plan.trajectory.sample(t)
         torque = max(abs(meas.input_torque), abs(meas.output_torque))
-        motor_off = (self.state == State.FAULT and t >= self.plan.trajectory.t_end
+        clear = meas.motor_position < self.config.kiss_position_nominal - \
+            0.5 * self.config.home_offset
+        motor_off = (self.state == State.FAULT and t >= self.plan.trajectory.t_end and clear
                      and torque < self.config.open_torque)
         return Status(self.state, target, motor_off, meas.input_speed - meas.output_speed,
                       meas.output_torque, target[0] - meas.motor_position, self.kiss_detected,
@@ -486,10 +490,9 @@ class Supervisor:
             why = f'kiss point at {self.kiss_position:.3f} rad; stroke to ' \
                   f'{self.target_torque:g} N*m'
         else:
-            # Not in contact yet: stroke as planned from the nominal kiss point, with
-            # the search overtravel as the limit if contact never comes.
-            end = max(self.clamp_position(),
-                      self.config.kiss_position_nominal + self.config.kiss_search_overtravel)
+            # Not in contact yet: search at most kiss_search_overtravel past the nominal
+            # kiss point; contact re-plans the stroke to the clamp, none latches FAULT.
+            end = self.config.kiss_position_nominal + self.config.kiss_search_overtravel
             why = f'stroke to {self.target_torque:g} N*m from the nominal kiss point'
         self.plan = _Plan(QuinticFrom(t, self.engage_time, p, v, a, end), 'stroke')
         self._sync_since = None
