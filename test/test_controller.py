@@ -373,3 +373,9 @@ def test_reversed_launch_saturates():
     run = run_closed_loop(launch_trajectory(2.15), 8.0, engine_speed=-18.0)
     assert run['saturated'].any()
     assert abs(run['error'][-1]) > 2 * COUNT
+
+
+def test_non_finite_update_time_gives_zero_volts():
+    ctl = SlidingModeController(ModelParams())
+    out = ctl.step(math.nan, -3.0, 0.0, 0.0, (-2.9, 0.0, 0.0))
+    assert out.voltage == 0.0 and 'time' in out.fault

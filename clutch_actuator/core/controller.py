@@ -198,6 +198,8 @@ class SlidingModeController:
         :return: :class:`ControlOutput`
         """
         g, b = self.gains, self.bounds
+        if not math.isfinite(t):
+            return self.safe('non-finite update time', self.params.sensors.sample_period)
         period = (t - self.last_time) if self.last_time is not None else \
             self.params.sensors.sample_period
         if not (period > 0.0 and math.isfinite(period)):
