@@ -8,8 +8,9 @@ Subscribes ``joint_states`` (joint ``motor``) and ``position_target``; publishes
 when a joint_states sample arrives (the 1 kHz sensor clocks the loop, so the
 command follows the measurement with the least delay), with the measured period
 between updates. A watchdog timer at ``rate`` runs the update without a new
-sample once none has come for 1.5 periods: the law then outputs 0 V with a
-reason as soon as the measurement is older than ``controller.stale_timeout``.
+sample once none has come for 1.5 periods (it ticks at half the stale timeout):
+the law then outputs 0 V with a reason as soon as the measurement is older
+than ``controller.stale_timeout``.
 Non-finite inputs give 0 V too (STYLE 8). The target subscriber only stores
 the newest message.
 
@@ -103,7 +104,10 @@ class ControllerNode(Node):
         self.create_subscription(PositionTarget, topics['position_target'], self._on_target,
                                  qos)
         if not self.lockstep:
-            self.timer = self.create_timer(self.period, self._tick)
+            # The watchdog only has to notice silence within the stale timeout: half of
+            # it is enough, and a 1 kHz timer would cost several % of a core here.
+            self.timer = self.create_timer(max(self.period, 0.5 * self.ctl.gains.stale_timeout),
+                                           self._tick)
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: sliding-mode '
                                                       'controller')
         self.diagnostics.set_callback(self._diagnose)
