@@ -38,7 +38,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .params import check_ranges, ModelParams
-from .trajectory import Quintic, QuinticFrom
+from .trajectory import Quintic
 
 
 class State(enum.IntEnum):
@@ -279,7 +279,8 @@ class Supervisor:
                 return self._reject(f'nothing to hold in {self.state.name}')
             p, v, a = self.plan.trajectory.sample(t)
             stop = p + 0.5 * v * self.config.hold_time
-            self.plan = _Plan(QuinticFrom(t, self.config.hold_time, p, v, a, stop), 'hold')
+            self.plan = _Plan(Quintic(t, self.config.hold_time, p, v0=v, a0=a, end=stop),
+                              'hold')
             self._enter(State.HOLDING, f'holding at {stop:.3f} rad')
             self.command_accepted = True
             return True, self.detail
@@ -321,7 +322,8 @@ class Supervisor:
              p > self.kiss_position))
         if in_contact:
             # Re-targeting while in contact: go to the new clamp directly.
-            self.plan = _Plan(QuinticFrom(t, duration, p, v, a, self.clamp_position()),
+            self.plan = _Plan(Quintic(t, duration, p, v0=v, a0=a,
+                                      end=self.clamp_position()),
                               'stroke')
             self._sync_since = None
             self._enter(State.SLIPPING, f'stroke to {torque:g} N*m in {duration:g} s')
@@ -330,7 +332,8 @@ class Supervisor:
             self.kiss_detected = False
             self._above = 0
             kiss = cfg.kiss_position_nominal
-            self.plan = _Plan(QuinticFrom(t, cfg.approach_time, p, v, a, kiss), 'approach')
+            self.plan = _Plan(Quintic(t, cfg.approach_time, p, v0=v, a0=a, end=kiss),
+                              'approach')
             self._enter(State.APPROACH, f'approach to the kiss point, then {torque:g} N*m '
                                         f'in {duration:g} s')
         self.command_accepted = True
@@ -349,7 +352,8 @@ class Supervisor:
 
     def _release(self, t, why):
         p, v, a = self.plan.trajectory.sample(t)
-        self.plan = _Plan(QuinticFrom(t, self.config.release_time, p, v, a, self.config.home),
+        self.plan = _Plan(Quintic(t, self.config.release_time, p, v0=v, a0=a,
+                                  end=self.config.home),
                           'release')
         self._sync_since = None
         self._enter(State.RELEASING, why)
@@ -476,8 +480,8 @@ class Supervisor:
                 if self.state == State.SLIPPING:
                     p, v, a = self.plan.trajectory.sample(t)
                     remaining = max(self.plan.trajectory.t_end - t, 0.2 * self.engage_time)
-                    self.plan = _Plan(QuinticFrom(t, remaining, p, v, a,
-                                                  self.clamp_position()), 'stroke')
+                    self.plan = _Plan(Quintic(t, remaining, p, v0=v, a0=a,
+                                              end=self.clamp_position()), 'stroke')
                     self.detail = (f'kiss point at {self.kiss_position:.3f} rad; stroke to '
                                    f'{self.target_torque:g} N*m')
         else:
@@ -494,7 +498,7 @@ class Supervisor:
             # kiss point; contact re-plans the stroke to the clamp, none latches FAULT.
             end = self.config.kiss_position_nominal + self.config.kiss_search_overtravel
             why = f'stroke to {self.target_torque:g} N*m from the nominal kiss point'
-        self.plan = _Plan(QuinticFrom(t, self.engage_time, p, v, a, end), 'stroke')
+        self.plan = _Plan(Quintic(t, self.engage_time, p, v0=v, a0=a, end=end), 'stroke')
         self._sync_since = None
         self._enter(State.SLIPPING, why)
 

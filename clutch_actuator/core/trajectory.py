@@ -3,9 +3,11 @@
 """
 Smooth point-to-point trajectories for the motor position target.
 
-A quintic (minimum-jerk) segment moves from rest to rest with continuous
-position, velocity and acceleration, which the sliding-mode law (32) needs
-since it uses the desired acceleration.
+A quintic segment goes from a state (position, velocity, acceleration) to rest
+at its end, with continuous position, velocity and acceleration, which the
+sliding-mode law (32) needs since it uses the desired acceleration. From rest
+it is the minimum-jerk profile 10 s^3 - 15 s^4 + 6 s^5; from a moving state it
+re-plans mid-motion (kiss point found, HOLD, release) without a jump.
 """
 
 from dataclasses import dataclass
@@ -14,59 +16,18 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class Quintic:
     """
-    Rest-to-rest quintic from ``start`` to ``end`` over ``duration`` seconds from ``t0``.
+    Quintic from (``start``, ``v0``, ``a0``) at ``t0`` to rest at ``end`` after ``duration``.
 
-    theta(s) = start + (end - start)(10 s^3 - 15 s^4 + 6 s^5), s = (t - t0)/duration.
+    Before ``t0`` the start state is held (with its velocity and acceleration),
+    after the end the end position.
     """
 
     t0: float
     duration: float
     start: float
     end: float
-
-    def __post_init__(self):
-        if not self.duration > 0.0:
-            raise ValueError(f'trajectory duration must be positive, got {self.duration!r} s')
-
-    @property
-    def t_end(self):
-        """Time at which the segment reaches ``end`` [s]."""
-        return self.t0 + self.duration
-
-    def sample(self, t):
-        """
-        Return (position, velocity, acceleration) at time ``t``.
-
-        :param t: time [s]; before t0 the start is held, after t_end the end
-        """
-        if t <= self.t0:
-            return self.start, 0.0, 0.0
-        if t >= self.t_end:
-            return self.end, 0.0, 0.0
-        s = (t - self.t0) / self.duration
-        d = self.end - self.start
-        s2 = s * s
-        pos = self.start + d * s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
-        vel = d * s2 * (30.0 - 60.0 * s + 30.0 * s2) / self.duration
-        acc = d * s * (60.0 - 180.0 * s + 120.0 * s2) / self.duration ** 2
-        return pos, vel, acc
-
-
-@dataclass(frozen=True)
-class QuinticFrom:
-    """
-    Quintic from a moving state (p0, v0, a0) at t0 to rest at ``end`` after ``duration``.
-
-    Used to re-plan mid-motion (kiss point found, HOLD, release) without a jump in
-    position, velocity or acceleration.
-    """
-
-    t0: float
-    duration: float
-    p0: float
-    v0: float
-    a0: float
-    end: float
+    v0: float = 0.0
+    a0: float = 0.0
 
     def __post_init__(self):
         if not self.duration > 0.0:
@@ -78,16 +39,20 @@ class QuinticFrom:
         return self.t0 + self.duration
 
     def _coefficients(self):
-        T, d = self.duration, self.end - self.p0
-        c3 = (20 * d - (12 * self.v0) * T - (3 * self.a0) * T * T) / (2 * T ** 3)
-        c4 = (-30 * d + (16 * self.v0) * T + (3 * self.a0) * T * T) / (2 * T ** 4)
-        c5 = (12 * d - (6 * self.v0) * T - self.a0 * T * T) / (2 * T ** 5)
-        return self.p0, self.v0, self.a0 / 2.0, c3, c4, c5
+        T, d, v0, a0 = self.duration, self.end - self.start, self.v0, self.a0
+        c3 = (20 * d - 12 * v0 * T - 3 * a0 * T * T) / (2 * T ** 3)
+        c4 = (-30 * d + 16 * v0 * T + 3 * a0 * T * T) / (2 * T ** 4)
+        c5 = (12 * d - 6 * v0 * T - a0 * T * T) / (2 * T ** 5)
+        return self.start, v0, a0 / 2.0, c3, c4, c5
 
     def sample(self, t):
-        """Return (position, velocity, acceleration) at time ``t``."""
+        """
+        Return (position, velocity, acceleration) at time ``t``.
+
+        :param t: time [s]
+        """
         if t <= self.t0:
-            return self.p0, self.v0, self.a0
+            return self.start, self.v0, self.a0
         if t >= self.t_end:
             return self.end, 0.0, 0.0
         c0, c1, c2, c3, c4, c5 = self._coefficients()
