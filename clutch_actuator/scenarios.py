@@ -164,7 +164,7 @@ class ScenarioDriver(Node):
         return out
 
 
-def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None):
+def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None, bag=None):
     """
     Run one scenario in its own context; return (KPI dict, series dict, statuses).
 
@@ -172,6 +172,7 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None)
     :param params_file: ROS params file (None: the packaged config)
     :param wall_timeout: give up after this many wall seconds
     :param domain_id: ROS domain of the run (None: ROS_DOMAIN_ID)
+    :param bag: if given, record the run into this bag folder (rosbag2, MCAP)
     """
     from clutch_actuator.core.config import default_config_path
     scenario = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
@@ -184,12 +185,22 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None)
         overrides[node].append(Parameter('lockstep', value=True))
         for name, value in scenario.overrides.get(node, {}).items():
             overrides[node].append(Parameter(name, value=value))
+    # joint_states subscribers before the plant may start: controller, driver,
+    # supervisor (unless replaced by the driver's targets), recorder.
+    listeners = 2 + (scenario.target is None) + (bag is not None)
+    overrides['plant_sim'].append(Parameter('lockstep_min_subscribers', value=listeners))
     nodes, executor = [], None
     try:
         nodes = build_graph(context, parameter_overrides=overrides,
                             with_supervisor=scenario.target is None)
         driver = ScenarioDriver(scenario, context=context)
         nodes.append(driver)
+        if bag is not None:
+            from clutch_actuator.nodes.recorder import RecorderNode
+            nodes.append(RecorderNode(str(bag), context=context, params_file=params_file,
+                                      run_info={'scenario': scenario.name},
+                                      parameter_overrides=[Parameter('use_sim_time',
+                                                                     value=True)]))
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)

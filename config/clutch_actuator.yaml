@@ -156,6 +156,8 @@
     command_timeout: 0.02
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
+    # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
+    lockstep_min_subscribers: 0
     # frame_id of the published headers [-, read-only]
     frame_id: ''
 

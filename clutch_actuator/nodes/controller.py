@@ -136,7 +136,13 @@ class ControllerNode(Node):
             position, velocity = msg.position[i], msg.velocity[i]
         except (ValueError, IndexError):
             position = velocity = math.nan
-        self.measurement = (stamp_to_sec(msg.header.stamp), position, velocity)
+        stamp = stamp_to_sec(msg.header.stamp)
+        if self.lockstep and self.answered is not None and abs(stamp - self.answered) < 1e-9:
+            if self.last_msgs is not None:       # the plant sent the sample again
+                for pub, out in zip((self.pub_v, self.pub_state), self.last_msgs):
+                    pub.publish(out)
+            return
+        self.measurement = (stamp, position, velocity)
         if self.lockstep:
             self._lockstep_update()
         else:
@@ -156,10 +162,7 @@ class ControllerNode(Node):
             return
         stamp = self.measurement[0]
         if self.answered is not None and abs(stamp - self.answered) < 1e-9:
-            if self.last_msgs is not None:       # the plant asked again: same answer
-                for pub, msg in zip((self.pub_v, self.pub_state), self.last_msgs):
-                    pub.publish(msg)
-            return
+            return                               # this sample is answered already
         target = self._target_for(stamp)
         if target is None:
             return                               # wait for this sample's target

@@ -44,6 +44,9 @@ NODE_SPECS = [
     ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
               'unanswered sample is published again (covers a lost message)', 's',
               (1e-3, 10.0), read_only=True),
+    ParamSpec('lockstep_min_subscribers', 0, 'lockstep: stay at the first sample until '
+              'joint_states has this many subscribers (so a recorder misses nothing)', '-',
+              (0, 100), read_only=True, integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
 ]
 
@@ -116,6 +119,9 @@ class PlantSimNode(Node):
     def _on_answer(self, msg):
         if abs(stamp_to_sec(msg.header.stamp) - self._sim_time) > 0.25 * self.dt:
             return          # an answer to an earlier sample (duplicate or late)
+        if self.steps == 0 and self.pub_js.get_subscription_count() < \
+                self.cfg['lockstep_min_subscribers']:
+            return          # not everyone is listening yet: sample 0 is sent again
         v = msg.voltage if math.isfinite(msg.voltage) else 0.0
         self._advance(v)
 
