@@ -103,7 +103,8 @@ class SupervisorNode(Node):
         self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out)
         self.latest_drive = (0.0, 0.0, 0.0, 0.0)
         self.pending = []                           # scheduled commands (stamp, seq, msg)
-        self.sequence = 0
+        self.sequence = 0           # position_target sequence
+        self.received = 0           # scheduled commands, in arrival order
         self.samples = 0
         self.last_key = None
         self.last_status = None
@@ -129,8 +130,8 @@ class SupervisorNode(Node):
     def _on_command(self, msg):
         t_cmd = stamp_to_sec(msg.header.stamp)
         if t_cmd > 0.0 and (self.last_status is None or t_cmd > self.sup.time + 1e-9):
-            bisect.insort(self.pending, (t_cmd, self.sequence, msg))
-            self.sequence += 1
+            bisect.insort(self.pending, (t_cmd, self.received, msg))
+            self.received += 1
             return
         self._apply(msg, self.sup.time)
 

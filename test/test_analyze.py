@@ -1,0 +1,447 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``analyze`` on bags recorded from the lockstep scenarios and on made-up bags.
+
+A module fixture runs the ``launch`` and ``reverse`` scenarios once through
+``run_scenario`` with a driver that also keeps every message it receives, and
+writes them into rosbag2 bags with rosbags' Writer (MCAP and sqlite3
+storage). The KPIs ``analyze`` computes from the bags must equal those
+``run_scenario`` computed live within 1 %.
+"""
+
+from dataclasses import replace
+import json
+import math
+from pathlib import Path
+import shutil
+import sqlite3
+import subprocess
+import sys
+
+from clutch_actuator import scenarios as scenario_module
+from clutch_actuator.analysis import bagdata, engagement, report
+from clutch_actuator.core.plant import ClutchPlant
+from clutch_actuator.nodes.common import COMMAND_QOS, sec_to_stamp
+from clutch_actuator.tools import analyze
+from clutch_actuator_interfaces.msg import (
+    ActuatorState, EngagementCommand, EngagementStatus, PositionTarget)
+import numpy as np
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+pytestmark = pytest.mark.ros
+PNG = b'\x89PNG\r\n\x1a\n'
+LIVE_KEYS = ('kiss_time_s', 'sync_time_s', 'max_power_w', 'slip_energy_j', 'peak_current_a',
+             'max_voltage_v')
+
+
+# -- Recording helper ------------------------------------------------------------
+
+def _msgtype(msg):
+    return f'{type(msg).__module__.split(".")[0]}/msg/{type(msg).__name__}'
+
+
+class RecordingDriver(scenario_module.ScenarioDriver):
+    """The scenario driver, also keeping every message it receives, serialized."""
+
+    records = None      # set per run: list of (topic, type, log time ns, CDR bytes)
+
+    def __init__(self, scenario, *args, **kwargs):
+        super().__init__(scenario, *args, **kwargs)
+        self._clock_ns = 0
+        depth = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for topic, kind in (('actuator_state', ActuatorState),
+                            ('position_target', PositionTarget),
+                            ('motor_voltage', Float64)):
+            self.create_subscription(kind, topic, self._keeper(topic), depth)
+        self.create_subscription(EngagementCommand, 'engagement_command',
+                                 self._keeper('engagement_command'), COMMAND_QOS)
+
+    def _keeper(self, topic):
+        return lambda msg: self._keep(topic, msg)
+
+    def _keep(self, topic, msg):
+        header = getattr(msg, 'header', None)
+        if header is not None:
+            stamp = header.stamp.sec * 10 ** 9 + header.stamp.nanosec
+            self._clock_ns = max(self._clock_ns, stamp)
+        else:
+            stamp = self._clock_ns     # receive time on the simulated clock
+        self.records.append((f'{self.get_namespace()}/{topic}', _msgtype(msg), stamp,
+                             bytes(serialize_message(msg))))
+
+    def _on_joints(self, msg):
+        self._keep('joint_states', msg)
+        super()._on_joints(msg)
+
+    def _on_drive(self, msg):
+        self._keep('drivetrain_state', msg)
+        super()._on_drive(msg)
+
+    def _on_ctl(self, msg):
+        self._keep('controller_state', msg)
+        super()._on_ctl(msg)
+
+    def _on_status(self, msg):
+        self._keep('engagement_status', msg)
+        super()._on_status(msg)
+
+
+def write_bag(path, records, storage='mcap', files=None, drop_definitions=()):
+    """
+    Write (topic, type, log time ns, CDR bytes) records into a rosbag2 bag.
+
+    :param path: bag folder (must not exist)
+    :param records: the messages
+    :param storage: ``mcap`` or ``sqlite3``
+    :param files: {file name: text} written beside the storage file
+    :param drop_definitions: message types whose stored definitions are removed
+        afterwards (sqlite3 only), as in bags of recorders that store none
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    store = bagdata.interface_typestore()
+    path = Path(path)
+    with Writer(path, version=9, storage_plugin=plugin) as writer:
+        connections = {}
+        for topic, kind, stamp, raw in sorted(records, key=lambda r: r[2]):
+            if (topic, kind) not in connections:
+                connections[topic, kind] = writer.add_connection(topic, kind, typestore=store)
+            writer.write(connections[topic, kind], stamp, raw)
+    for name, text in (files or {}).items():
+        (path / name).write_text(text)
+    if drop_definitions:
+        db = next(path.glob('*.db3'))
+        with sqlite3.connect(db) as con:
+            for kind in drop_definitions:
+                con.execute('DELETE FROM message_definitions WHERE topic_type = ?', (kind,))
+    return path
+
+
+def record_scenario(scenario):
+    """Run a scenario through ``run_scenario``; return (live metrics, records)."""
+    records = []
+    driver = type('Driver', (RecordingDriver,), {'records': records})
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(scenario_module, 'ScenarioDriver', driver)
+        metrics, _, _ = scenario_module.run_scenario(scenario, wall_timeout=60.0)
+    return metrics, records
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    """Record the launch (7 s) and reverse (6.5 s) scenarios once; write their bags."""
+    root = tmp_path_factory.mktemp('bags')
+    launch = replace(scenario_module.SCENARIOS['launch'], duration=7.0)
+    reverse = replace(scenario_module.SCENARIOS['reverse'], duration=6.5)
+    out = {}
+    for name, scenario in (('launch', launch), ('reverse', reverse)):
+        metrics, records = record_scenario(scenario)
+        out[name] = metrics
+        out[name + '_records'] = records
+    params = (Path(__file__).resolve().parent.parent / 'config' /
+              'clutch_actuator.yaml').read_text()
+    out['launch_bag'] = write_bag(root / 'launch', out['launch_records'],
+                                  files={'params.yaml': params})
+    out['reverse_bag'] = write_bag(root / 'reverse', out['reverse_records'])
+    out['sqlite_bag'] = write_bag(root / 'launch_sqlite', out['launch_records'],
+                                  storage='sqlite3')
+    out['root'] = root
+    return out
+
+
+# -- Recorded scenarios ----------------------------------------------------------
+
+def _close(a, b, rel=0.01):
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(a, b, rel_tol=rel, abs_tol=1e-9)
+
+
+def test_bag_kpis_equal_the_live_ones(recorded):
+    bag = bagdata.read_bag(recorded['launch_bag'], progress=False)
+    assert bag.storage == 'mcap'
+    assert bag.params_source == 'params.yaml'
+    result = engagement.analyze_bag(bag)
+    live = recorded['launch']
+    overall = result['overall']
+    for key in LIVE_KEYS:
+        assert _close(overall[key], live[key]), (key, overall[key], live[key])
+    (eng,) = result['engagements']
+    assert eng['direction'] == 'forward'
+    assert eng['final_state'] == 'ENGAGED'
+    assert 0.15 <= eng['launch_time_s'] <= 0.25
+    for key in LIVE_KEYS:
+        assert _close(eng[key], live[key]), (key, eng[key], live[key])
+    assert _close(eng['lockup_time_s'], live['sync_time_s'])
+    assert eng['kiss_time_from_launch_s'] == pytest.approx(
+        eng['kiss_time_s'] - eng['launch_time_s'])
+    assert eng['max_jerk_rad_s3'] > 0.0
+    assert eng['tracking_rms_rad'] > 0.0
+    assert eng['peak_current_truth_a'] == pytest.approx(eng['peak_current_a'], rel=0.05)
+
+
+def test_reverse_bag_is_the_de_energizing_case(recorded):
+    bag = bagdata.read_bag(recorded['reverse_bag'], progress=False)
+    assert bag.params_source.startswith('defaults')
+    result = engagement.analyze_bag(bag)
+    (eng,) = result['engagements']
+    assert eng['direction'] == 'reverse'
+    assert eng['lockup_time_s'] is None
+    for key in LIVE_KEYS:
+        assert _close(eng[key], recorded['reverse'][key]), key
+
+
+def test_sqlite3_bag_reads_the_same(recorded):
+    mcap = bagdata.read_bag(recorded['launch_bag'], progress=False)
+    lite = bagdata.read_bag(recorded['sqlite_bag'], progress=False)
+    assert lite.storage == 'sqlite3'
+    a, b = engagement.analyze_bag(mcap), engagement.analyze_bag(lite)
+    for key in LIVE_KEYS:
+        assert a['overall'][key] == b['overall'][key]
+    assert set(mcap.topics) == set(lite.topics)
+
+
+def test_missing_definitions_are_taken_from_the_installed_messages(recorded, tmp_path):
+    custom = ['clutch_actuator_interfaces/msg/' + name for name in
+              ('ControllerState', 'EngagementStatus', 'ActuatorState', 'PositionTarget',
+               'EngagementCommand')]
+    path = write_bag(tmp_path / 'nodefs', recorded['launch_records'], storage='sqlite3',
+                     drop_definitions=custom)
+    bag = bagdata.read_bag(path, progress=False)
+    assert any('no message definition stored' in note for note in bag.notes)
+    assert engagement.analyze_bag(bag)['overall']['max_voltage_v'] == \
+        recorded['launch']['max_voltage_v']
+
+
+def test_controller_stamps_off_the_sample_clock_are_held(recorded, tmp_path):
+    # In real time the controller stamps its state with its own clock, not the sample's.
+    from clutch_actuator_interfaces.msg import ControllerState
+    from rclpy.serialization import deserialize_message
+    shifted = []
+    for topic, kind, ns, raw in recorded['launch_records']:
+        if topic.endswith('/controller_state'):
+            msg = deserialize_message(raw, ControllerState)
+            ns += 300_000
+            msg.header.stamp = sec_to_stamp(ns / 1e9)
+            raw = bytes(serialize_message(msg))
+        shifted.append((topic, kind, ns, raw))
+    bag = bagdata.read_bag(write_bag(tmp_path / 'shifted', shifted), progress=False)
+    overall = engagement.analyze_bag(bag)['overall']
+    for key in LIVE_KEYS:
+        assert _close(overall[key], recorded['launch'][key]), key
+
+
+def test_progress_bar_goes_to_stderr(recorded, capsys):
+    bagdata.read_bag(recorded['launch_bag'], progress=True)
+    err = capsys.readouterr().err
+    assert 'msg' in err
+
+
+def test_analyze_writes_report_figures_and_metrics(recorded, tmp_path):
+    out = tmp_path / 'analysis'
+    rc = analyze.main(['analyze', str(recorded['launch_bag']), str(recorded['reverse_bag']),
+                       '--out', str(out), '--no-progress'])
+    assert rc == 0
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert set(metrics['bags']) == {'launch', 'reverse'}
+    live = recorded['launch']
+    eng = metrics['bags']['launch']['engagements'][0]
+    for key in LIVE_KEYS:
+        assert _close(eng[key], live[key]), key
+    cases = {row['case']: row for row in metrics['table2']}
+    assert cases['forward']['paper_w'] == 1460.0 and cases['reverse']['paper_w'] == 297.5
+    assert cases['forward']['max_power_w'] > cases['reverse']['max_power_w']
+    text = (out / 'report.md').read_text()
+    assert '1460' in text and '297.5' in text and 'Table II' in text
+    pngs = sorted(out.glob('*.png'))
+    names = {p.name for p in pngs}
+    for expected in ('launch_e1_fig16.png', 'reverse_e1_fig17.png', 'fig14.png'):
+        assert expected in names
+    for png in pngs:
+        assert png.read_bytes()[:8] == PNG
+        assert f']({png.name})' in text
+    assert 'Skipped' in text and 'Fig. 13' in text
+
+
+def test_executable_runs_as_a_process(recorded, tmp_path):
+    out = tmp_path / 'proc'
+    proc = subprocess.run([sys.executable, '-m', 'clutch_actuator.tools.analyze',
+                           str(recorded['sqlite_bag']), '--out', str(out)],
+                          capture_output=True, text=True, timeout=50)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / 'report.md').is_file()
+    assert 'Traceback' not in proc.stderr
+
+
+# -- Made-up bags ----------------------------------------------------------------
+
+def _stamped(msg, t):
+    msg.header.stamp = sec_to_stamp(t)
+    return msg
+
+
+def open_loop_records(duration=8.0, amplitude=1.5, frequency=0.15):
+    """Step ClutchPlant with an open-loop sine (Fig. 13) and keep what plant_sim would publish."""
+    plant = ClutchPlant()
+    kt = plant.params.motor.torque_constant
+    records, dt = [], plant.params.sensors.sample_period
+    for k in range(int(duration / dt)):
+        t = (k + 1) * dt
+        v = amplitude * math.sin(2.0 * math.pi * frequency * k * dt)
+        sample = plant.step(v, dt)
+        s, tr = sample.sensed, sample.truth
+        ns = round(t * 1e9)
+        js = _stamped(JointState(), t)
+        js.name, js.position, js.velocity = ['motor'], [s.motor_position], [s.motor_velocity]
+        js.effort = [kt * s.motor_current]
+        truth = _stamped(ActuatorState(), t)
+        for name in ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
+                     'plate_velocity', 'stroke', 'normal_force', 'link_torque',
+                     'clutch_torque', 'slip_speed'):
+            setattr(truth, name, float(getattr(tr, name)))
+        truth.phase = int(tr.phase)
+        voltage = Float64(data=v)
+        for topic, msg in (('joint_states', js), ('actuator_state', truth),
+                           ('motor_voltage', voltage)):
+            records.append((f'/rig/{topic}', _msgtype(msg), ns, bytes(serialize_message(msg))))
+    return records
+
+
+def test_open_loop_bag_gives_fig13_and_nothing_it_cannot(tmp_path):
+    path = write_bag(tmp_path / 'open_loop', open_loop_records())
+    out = tmp_path / 'out'
+    rc = analyze.main(['analyze', str(path), '--out', str(out), '--no-progress'])
+    assert rc == 0
+    assert (out / 'open_loop_fig13.png').read_bytes()[:8] == PNG
+    text = (out / 'report.md').read_text()
+    for fig in ('Fig. 15', 'Fig. 16', 'Fig. 17'):
+        assert fig in text
+    assert 'no engagement' in text
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['bags']['open_loop']['engagements'] == []
+
+
+def test_wall_clock_log_times_are_mapped_onto_the_stamps(tmp_path):
+    # As `ros2 bag record` without use_sim_time would log a lockstep run.
+    offset = 1_700_000_000 * 10 ** 9
+    records = [(topic, kind, ns + offset, raw) for topic, kind, ns, raw in
+               open_loop_records(duration=1.0)]
+    bag = bagdata.read_bag(write_bag(tmp_path / 'wall', records), progress=False)
+    assert any('mapped onto the stamp clock' in note for note in bag.notes)
+    s = bagdata.signals(bag)
+    k = np.arange(s['t'].size)
+    assert np.allclose(s['voltage'], 1.5 * np.sin(2.0 * math.pi * 0.15 * k * 1e-3))
+    assert s['t'][0] == pytest.approx(1e-3)
+
+
+def status_records(transitions, end):
+    """Return EngagementStatus records at the given (time, state, kiss) and a drivetrain."""
+    records = []
+    for t, state, kiss in transitions:
+        msg = _stamped(EngagementStatus(), t)
+        msg.state, msg.kiss_point_detected = state, kiss
+        records.append(('/clutch/engagement_status', _msgtype(msg), round(t * 1e9),
+                        bytes(serialize_message(msg))))
+    for k in range(int(end / 0.01) + 1):
+        t = k * 0.01
+        drive = _stamped(JointState(), t)
+        drive.name = ['input_shaft', 'output_shaft', 'inertia_disk']
+        drive.velocity = [20.0, min(20.0, 4.0 * t), min(20.0, 4.0 * t) / 4.0]
+        drive.effort = [10.0, 10.0, 0.0]
+        records.append(('/clutch/drivetrain_state', _msgtype(drive), round(t * 1e9),
+                        bytes(serialize_message(drive))))
+    return records
+
+
+def test_several_engagements_in_one_bag(tmp_path):
+    transitions = [(0.0, 0, False), (1.0, 1, False), (2.0, 2, True), (3.0, 3, True),
+                   (4.0, 4, True), (4.5, 0, False), (5.0, 1, False), (6.0, 2, True)]
+    path = write_bag(tmp_path / 'two', status_records(transitions, 7.0))
+    bag = bagdata.read_bag(path, progress=False)
+    result = engagement.analyze_bag(bag)
+    first, second = result['engagements']
+    assert (first['launch_time_s'], first['end_time_s']) == (1.0, 4.5)
+    assert first['end'] == 'DISENGAGED' and first['kiss_time_s'] == 2.0
+    assert first['kiss_time_from_launch_s'] == pytest.approx(1.0)
+    assert second['launch_time_s'] == 5.0 and second['end'] == 'end of bag'
+    assert second['kiss_time_s'] == 6.0
+    # Without controller_state and joint_states, what needs them is None.
+    assert first['peak_current_a'] is None and first['max_voltage_v'] is None
+    assert first['max_power_w'] == pytest.approx(180.0)     # 10 N*m x 18 rad/s at 4.5 s
+
+
+# -- Bad input ---------------------------------------------------------------------
+
+def _run_bad(args, capsys):
+    rc = analyze.main(['analyze', *map(str, args), '--no-progress'])
+    err = capsys.readouterr().err.strip().splitlines()
+    return rc, err
+
+
+def test_bad_input_exits_2_with_one_line(recorded, tmp_path, capsys):
+    not_a_bag = tmp_path / 'folder'
+    not_a_bag.mkdir()
+    (not_a_bag / 'notes.txt').write_text('hello')
+    empty = write_bag(tmp_path / 'empty', [])
+    truncated = tmp_path / 'truncated'
+    shutil.copytree(recorded['launch_bag'], truncated)
+    mcap = next(truncated.glob('*.mcap'))
+    mcap.write_bytes(mcap.read_bytes()[:mcap.stat().st_size // 2])
+    garbage = tmp_path / 'garbage'
+    shutil.copytree(recorded['sqlite_bag'], garbage)
+    next(garbage.glob('*.db3')).write_bytes(b'\0garbage' * 512)
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    shutil.copy(next(recorded['launch_bag'].glob('*.mcap')), killed / 'killed_0.mcap')
+    other = write_bag(tmp_path / 'other', [('/chatter', 'std_msgs/msg/Float64', 1,
+                                            bytes(serialize_message(Float64(data=1.0))))])
+    cases = {tmp_path / 'missing': 'no such file',
+             not_a_bag: 'not a rosbag2 bag',
+             empty: 'empty bag',
+             truncated: 'cannot',
+             garbage: 'cannot',
+             killed: 'recover',
+             other: 'none of the graph topics'}
+    for path, words in cases.items():
+        rc, err = _run_bad([path, '--out', tmp_path / 'out'], capsys)
+        assert rc == 2, path
+        assert len(err) == 1, err
+        assert str(path) in err[0] and words in err[0], err[0]
+        assert 'Traceback' not in err[0]
+
+
+def test_one_bad_bag_among_good_ones_still_reports_the_good(recorded, tmp_path, capsys):
+    out = tmp_path / 'out'
+    rc, err = _run_bad([recorded['reverse_bag'], tmp_path / 'nope', '--out', out], capsys)
+    assert rc == 2 and len(err) == 1 and 'nope' in err[0]
+    assert 'reverse' in json.loads((out / 'metrics.json').read_text())['bags']
+
+
+def test_usage_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        analyze.main(['analyze'])
+    assert exc.value.code == 2
+    assert 'usage' in capsys.readouterr().err
+
+
+def test_jerk_of_a_known_signal():
+    t = np.arange(0.0, 2.0, 1e-3)
+    speed = 5.0 * t ** 3            # d^2/dt^2 = 30 t
+    jerk = engagement.max_jerk(t, speed)
+    assert jerk == pytest.approx(30.0 * t[-1], rel=0.02)
+
+
+def test_torque_characteristic_fit_recovers_a_piecewise_line():
+    corners_x, corners_y = [0.0, 1e-3, 2e-3, 3e-3], [0.0, 20.0, 60.0, 140.0]
+    x = np.linspace(1e-5, 3e-3, 600)
+    noise = np.random.default_rng(1).normal(0.0, 0.2, x.size)
+    fit = report.fit_torque_characteristic(x, np.interp(x, corners_x, corners_y) + noise,
+                                           segments=3)
+    assert fit.knots_x == pytest.approx(corners_x, abs=5e-5)
+    grid = np.linspace(0.0, 3e-3, 13)
+    assert np.allclose(fit(grid), np.interp(grid, corners_x, corners_y), atol=0.5)
