@@ -5,7 +5,8 @@
 
 ``ros2 run clutch_actuator bringup --ros-args --params-file config/clutch_actuator.yaml``
 composes ``plant_sim``, ``controller`` and ``supervisor`` in the namespace
-``/clutch`` (``--namespace`` changes it). Every node reads the same params file.
+``/clutch`` (``--namespace`` changes it), and with ``--record DIR`` the
+``recorder`` writing a bag to DIR. Every node reads the same params file.
 """
 
 import argparse
@@ -48,9 +49,17 @@ def main(args=None):
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[1])
     parser.add_argument('--namespace', default=DEFAULT_NAMESPACE,
                         help=f'namespace of the graph (default {DEFAULT_NAMESPACE})')
+    parser.add_argument('--record', metavar='DIR', help='also record a bag into DIR')
     opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    return run_nodes(lambda context: build_graph(context, opts.namespace), args=argv,
-                     prog='bringup')
+
+    def build(context):
+        nodes = build_graph(context, opts.namespace)
+        if opts.record:
+            from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
+            nodes.append(RecorderNode(opts.record, namespace=opts.namespace, context=context,
+                                      params_file=params_files_from_args(argv)))
+        return nodes
+    return run_nodes(build, args=argv, prog='bringup')
 
 
 if __name__ == '__main__':
