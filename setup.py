@@ -20,6 +20,7 @@ EXECUTABLES = {
     'engage': 'clutch_actuator.tools.engage:main',
     'analyze': 'clutch_actuator.tools.analyze:main',
     'recorder': 'clutch_actuator.nodes.recorder:main',
+    'identify': 'clutch_actuator.tools.identify:main',
 }
 
 setup(

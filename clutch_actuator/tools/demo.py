@@ -4,10 +4,13 @@
 The main job: the paper's experiments through the node graph on the simulated plant.
 
 ``ros2 run clutch_actuator demo [--out DIR] [--scenario NAME ...]`` runs the
-scenarios of :mod:`clutch_actuator.scenarios` (``free_motion``, ``launch``,
-``reverse``) in lockstep simulated time, each with engagement commanded on
-``engagement_command`` as a user would, and records a bag per scenario in
-``<out>/<scenario>/`` (rosbag2, MCAP). Then it analyses the bags: ``report.md``
+open-loop ``identification`` tests (Sec. V-B: the actuator program and the
+motor alone, :mod:`clutch_actuator.identification.scenario`) and the scenarios
+of :mod:`clutch_actuator.scenarios` (``free_motion``, ``launch``, ``reverse``)
+in lockstep simulated time, engagement commanded on ``engagement_command`` as
+a user would, and records a bag per scenario in ``<out>/<scenario>/``
+(rosbag2, MCAP). ``identify`` turns the identification bags into
+``identified.yaml``. Then it analyses the bags: ``report.md``
 with the paper's figures (PNG) and Table II, ``analysis.json``, and
 ``metrics.json`` keyed by scenario name (the live KPIs, and per engagement
 those read back from the bag). ``--no-record`` skips bags and report.
@@ -40,7 +43,7 @@ def main(args=None):
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[1])
     parser.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
-    parser.add_argument('--scenario', action='append', choices=sorted(SCENARIOS),
+    parser.add_argument('--scenario', action='append', choices=sorted(ALL),
                         help='run only this scenario (repeatable)')
     parser.add_argument('--params-file', help='ROS params file (default: the packaged one)')
     parser.add_argument('--no-record', action='store_true',
@@ -50,26 +53,31 @@ def main(args=None):
     out.mkdir(parents=True, exist_ok=True)
     metrics, bags = {}, {}
     try:
-        for name in opts.scenario or list(SCENARIOS):
-            print(f'{name}: {SCENARIOS[name].description} ...', flush=True)
+        for name in opts.scenario or list(ALL):
+            print(f'{name}: {ALL[name]} ...', flush=True)
             bag = None
             if not opts.no_record:
                 bag = out / name
                 if bag.exists():
                     shutil.rmtree(bag)       # a previous demo run's bag
                 bags[name] = bag
-            metrics[name], _, _ = run_scenario(name, opts.params_file, bag=bag)
+            if name in IDENTIFICATION:
+                metrics[name] = run_open_loop(name, opts.params_file, bag)
+            else:
+                metrics[name], _, _ = run_scenario(name, opts.params_file, bag=bag)
     except (ClutchActuatorError, ValueError) as err:
         print(f'demo: error: {err}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
     widths = [max(len(h), 9) for _, h, _ in COLUMNS]
-    print('\n' + 'scenario'.ljust(12) + ' '.join(h.rjust(w) for (_, h, _), w in
+    print('\n' + 'scenario'.ljust(22) + ' '.join(h.rjust(w) for (_, h, _), w in
                                                  zip(COLUMNS, widths)))
     for name, m in metrics.items():
-        print(name.ljust(12) + ' '.join(_cell(fmt, m.get(key)).rjust(w)
+        print(name.ljust(22) + ' '.join(_cell(fmt, m.get(key)).rjust(w)
                                         for (key, _, fmt), w in zip(COLUMNS, widths)))
+    if 'identification' in bags and 'identification_motor' in bags:
+        metrics['identification']['identified'] = identify_bags(bags, out, opts.params_file)
     if bags:
         analysis = write_report(bags, out)
         for name, entry in analysis.get('bags', {}).items():
@@ -80,6 +88,40 @@ def main(args=None):
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2, sort_keys=True) + '\n')
     print(f'wrote {out / "metrics.json"}')
     return 0
+
+
+IDENTIFICATION = {
+    'identification': ('actuator', 'open-loop identification of the actuator: sines at 6 V '
+                                   'and 3 V peak to peak and a PRBS (Fig. 13)'),
+    'identification_motor': ('motor', 'open-loop identification of the motor alone: '
+                                      '0.15 Hz sines at 6 V and 3 V peak to peak, PRBS'),
+}
+ALL = {**{name: desc for name, (_, desc) in IDENTIFICATION.items()},
+       **{name: sc.description for name, sc in SCENARIOS.items()}}
+
+
+def run_open_loop(name, params_file, bag):
+    """Run one identification program through plant_sim; return its summary."""
+    import time
+    from clutch_actuator.identification.scenario import run_identification
+    started = time.monotonic()
+    data = run_identification(params_file, setup=IDENTIFICATION[name][0], bag=bag)
+    wall = time.monotonic() - started
+    duration = float(data['t'][-1] - data['t'][0]) if data['t'].size else 0.0
+    return {'samples': int(data['t'].size), 'duration_s': duration,
+            'max_voltage_v': float(max(abs(data['voltage']))),
+            'position_range_rad': [float(min(data['position'])), float(max(data['position']))],
+            'wall_time_s': wall, 'real_time_factor': duration / wall if wall > 0 else None}
+
+
+def identify_bags(bags, out, params_file):
+    """Run ``identify`` on the identification bags; return where the result went."""
+    from clutch_actuator.tools import identify
+    target = out / 'identified.yaml'
+    argv = [str(bags['identification']), '--motor', str(bags['identification_motor']),
+            '--out', str(target)] + (['--params', params_file] if params_file else [])
+    code = identify.main(argv)
+    return {'params_file': str(target) if code == 0 else None, 'exit_code': code}
 
 
 def write_report(bags, out):
