@@ -356,18 +356,8 @@ def fig16(bag, stem, s, eng, out):
     axes[1].plot(t, s['error'][mask], color='C3', label='tracking error e_m')
     axes[1].set_ylabel('error [rad]')
     axes[1].set_title('(b) motor position tracking error')
-    axes[2].plot(t, s['input_speed'][mask], label='input shaft (engine side)')
-    axes[2].plot(t, s['output_speed'][mask], label='output shaft')
-    axes[2].set_ylabel('speed [rad/s]')
-    axes[2].set_title('(c) input and output shaft speed')
-    axes[3].plot(t, s['disk_speed'][mask], color='C4', label='inertia disk')
-    axes[3].set_ylabel('speed [rad/s]')
-    axes[3].set_title('(d) equivalent inertia disk speed')
-    axes[3].set_xlabel('time [s]')
-    for ax in axes:
-        _events(ax, eng)
-        ax.legend(loc='best', fontsize='small')
-        ax.grid(True, alpha=0.3)
+    _speed_panels(axes[2], axes[3], t, s, mask, 'cd')
+    _finish(axes, eng)
     fig.suptitle(f'Fig. 16: clutch engagement by actuator positioning ({stem}, '
                  f'engagement {eng["index"]})')
     name = _save(fig, out, f'{stem}_e{eng["index"]}_fig16.png')
@@ -381,24 +371,34 @@ def fig16(bag, stem, s, eng, out):
     return [FigureInfo(name, 'Fig. 16', stem, f'Engagement {eng["index"]}', text)]
 
 
+def _speed_panels(ax_shafts, ax_disk, t, s, mask, letters):
+    """Draw the shaft-speed and inertia-disk-speed panels of Figs. 16 and 17."""
+    ax_shafts.plot(t, s['input_speed'][mask], label='input shaft (engine side)')
+    ax_shafts.plot(t, s['output_speed'][mask], label='output shaft')
+    ax_shafts.set_ylabel('speed [rad/s]')
+    ax_shafts.set_title(f'({letters[0]}) input and output shaft speed')
+    ax_disk.plot(t, s['disk_speed'][mask], color='C4', label='inertia disk')
+    ax_disk.set_ylabel('speed [rad/s]')
+    ax_disk.set_title(f'({letters[1]}) equivalent inertia disk speed')
+    ax_disk.set_xlabel('time [s]')
+
+
+def _finish(axes, eng):
+    """Mark the engagement's events, add legends and grids."""
+    for ax in axes:
+        _events(ax, eng)
+        ax.legend(loc='best', fontsize='small')
+        ax.grid(True, alpha=0.3)
+
+
 def fig17(bag, stem, s, eng, out):
     """Draw Fig. 17 for one reverse engagement."""
     _need(s, ('input_speed', 'output_speed', 'disk_speed'), 'drivetrain_state')
     mask = _window(s, eng)
     t = s['t'][mask]
     fig, axes = _figure(2, 1)
-    axes[0].plot(t, s['input_speed'][mask], label='input shaft (engine side)')
-    axes[0].plot(t, s['output_speed'][mask], label='output shaft')
-    axes[0].set_ylabel('speed [rad/s]')
-    axes[0].set_title('(a) input and output shaft speed')
-    axes[1].plot(t, s['disk_speed'][mask], color='C4', label='inertia disk')
-    axes[1].set_ylabel('speed [rad/s]')
-    axes[1].set_xlabel('time [s]')
-    axes[1].set_title('(b) equivalent inertia disk speed')
-    for ax in axes:
-        _events(ax, eng)
-        ax.legend(loc='best', fontsize='small')
-        ax.grid(True, alpha=0.3)
+    _speed_panels(axes[0], axes[1], t, s, mask, 'ab')
+    _finish(axes, eng)
     fig.suptitle(f'Fig. 17: reverse rotation, self-de-energizing ({stem}, '
                  f'engagement {eng["index"]})')
     name = _save(fig, out, f'{stem}_e{eng["index"]}_fig17.png')
