@@ -21,6 +21,8 @@ EXECUTABLES = {
     'analyze': 'clutch_actuator.tools.analyze:main',
     'recorder': 'clutch_actuator.nodes.recorder:main',
     'identify': 'clutch_actuator.tools.identify:main',
+    'can_bridge': 'clutch_actuator.nodes.can_bridge:main',
+    'amplifier_emulator': 'clutch_actuator.nodes.amplifier_emulator:main',
 }
 
 setup(

@@ -164,7 +164,8 @@ class ScenarioDriver(Node):
         return out
 
 
-def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None, bag=None):
+def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None, bag=None,
+                 backend='sim'):
     """
     Run one scenario in its own context; return (KPI dict, series dict, statuses).
 
@@ -173,6 +174,8 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
     :param wall_timeout: give up after this many wall seconds
     :param domain_id: ROS domain of the run (None: ROS_DOMAIN_ID)
     :param bag: if given, record the run into this bag folder (rosbag2, MCAP)
+    :param backend: 'sim' (``plant_sim``) or 'can' (``can_bridge`` and
+        ``amplifier_emulator`` on a virtual CAN bus of the run's own)
     """
     from clutch_actuator.core.config import default_config_path
     scenario = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
@@ -189,10 +192,19 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
     # supervisor (unless replaced by the driver's targets), recorder.
     listeners = 2 + (scenario.target is None) + (bag is not None)
     overrides['plant_sim'].append(Parameter('lockstep_min_subscribers', value=listeners))
+    if backend == 'can':
+        import uuid
+        channel = Parameter('can.channel', value=f'scenario-{uuid.uuid4().hex}')
+        virtual = Parameter('can.interface', value='virtual')
+        overrides['amplifier_emulator'] = [p for p in overrides.pop('plant_sim')
+                                           if p.name != 'lockstep_min_subscribers'] + \
+            [channel, virtual]
+        overrides['can_bridge'] = [Parameter('lockstep', value=True), channel, virtual,
+                                   Parameter('lockstep_min_subscribers', value=listeners)]
     nodes, executor = [], None
     try:
         nodes = build_graph(context, parameter_overrides=overrides,
-                            with_supervisor=scenario.target is None)
+                            with_supervisor=scenario.target is None, backend=backend)
         driver = ScenarioDriver(scenario, context=context)
         nodes.append(driver)
         if bag is not None:

@@ -232,3 +232,74 @@
       open_torque: 1.0
     # steady publishing rate of engagement_status [Hz, 0.1 to 1000.0, read-only]
     status_rate: 10.0
+
+/**/can_bridge:
+  ros__parameters:
+    # configure and activate at start (false: wait for lifecycle transitions) [-, read-only]
+    autostart: true
+    can:
+      # python-can interface: virtual (in-process emulator), socketcan on the rig, ... [-, read-only]
+      interface: 'virtual'
+      # python-can channel (can0 on the rig) [-, read-only]
+      channel: 'clutch'
+      # CAN bit rate (for interfaces that take one) [bit/s, 10000 to 1000000, read-only]
+      bitrate: 500000
+      # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
+      mapping_file: ''
+      # period of the receive poll [s, 0.0001 to 0.1, read-only]
+      poll_period: 0.0005
+    # DBC database ('': the packaged config/clutch_actuator.dbc) [-, read-only]
+    dbc_file: ''
+    # no valid encoder frame for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
+    receive_timeout: 0.02
+    # the command frame is repeated at least this often while enabled [s, 0.001 to 1.0, read-only]
+    keepalive_period: 0.01
+    # on bus-off or a lost bus: 'none' (stay faulted) or 'reopen' (reopen the bus after restart_backoff) [-]
+    restart_policy: 'none'
+    # first wait before reopening the bus (doubled on each failure) [s, 0.01 to 60.0]
+    restart_backoff: 0.5
+    # lockstep: wall time after which an unanswered sample is published again [s, 0.001 to 10.0, read-only]
+    lockstep_resend_period: 0.05
+    # lockstep: stay at the first sample until joint_states has this many subscribers [-, 0 to 100, read-only]
+    lockstep_min_subscribers: 0
+    # frame_id of the published headers [-, read-only]
+    frame_id: ''
+
+/**/amplifier_emulator:
+  ros__parameters:
+    can:
+      # python-can interface of the emulated device [-, read-only]
+      interface: 'virtual'
+      # python-can channel [-, read-only]
+      channel: 'clutch'
+      # CAN bit rate (for interfaces that take one) [bit/s, 10000 to 1000000, read-only]
+      bitrate: 500000
+      # YAML mapping of logical names ('': default) [-, read-only]
+      mapping_file: ''
+      # lockstep: period of the receive poll [s, 0.0001 to 0.1, read-only]
+      poll_period: 0.0005
+    # DBC database ('': the packaged one) [-, read-only]
+    dbc_file: ''
+    # amplifier watchdog: an enabled command older than this gives 0 V and FaultCommandTimeout [s, 0.0 to 10.0]
+    command_timeout: 0.02
+    # lockstep: wall time after which the frames of an unanswered sample are sent again [s, 0.001 to 10.0, read-only]
+    lockstep_resend_period: 0.05
+    fault:
+      # each sent frame dropped with this probability [-, 0.0 to 1.0]
+      drop_probability: 0.0
+      # every N-th sent frame dropped (0: off) [-, 0 to 1000000]
+      drop_every: 0
+      # frames leave this many samples late [-, 0 to 10000]
+      delay_samples: 0
+      # the encoder count stays where it is [-]
+      freeze_encoder: false
+      # added to the raw encoder count [count, -2147483648 to 2147483647]
+      encoder_offset: 0
+      # the checksums of the sent frames are wrong [-]
+      corrupt_checksum: false
+      # the device sends nothing [-]
+      silent: false
+      # error frames sent per sample [-, 0 to 100]
+      error_frames: 0
+      # seed of the drop generator [-, 0 to 2147483647]
+      seed: 0

@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from clutch_actuator.core.config import to_yaml  # noqa: E402
-from clutch_actuator.nodes import controller, plant_sim, supervisor  # noqa: E402
+from clutch_actuator.nodes import (  # noqa: E402
+    amplifier_emulator, can_bridge, controller, plant_sim, supervisor)
 
 HEADER = """\
 # Parameters of the clutch_actuator node graph, in ROS 2 params-file format:
@@ -83,6 +84,8 @@ def render():
                                                 controller.NODE_SPECS))
     text += '\n' + node_block('supervisor', own(supervisor.config_specs() +
                                                 supervisor.NODE_SPECS))
+    text += '\n' + node_block('can_bridge', own(can_bridge.NODE_SPECS))
+    text += '\n' + node_block('amplifier_emulator', own(amplifier_emulator.NODE_SPECS))
     return text
 
 

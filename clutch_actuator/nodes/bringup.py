@@ -7,6 +7,10 @@
 composes ``plant_sim``, ``controller`` and ``supervisor`` in the namespace
 ``/clutch`` (``--namespace`` changes it), and with ``--record DIR`` the
 ``recorder`` writing a bag to DIR. Every node reads the same params file.
+
+``--backend can`` replaces ``plant_sim`` by ``can_bridge``, and, while its
+``can.interface`` is 'virtual', by ``amplifier_emulator`` on the same
+in-process bus (with ``socketcan`` / ``can0`` the bridge alone talks to the rig).
 """
 
 import argparse
@@ -21,8 +25,11 @@ import rclpy
 DEFAULT_NAMESPACE = '/clutch'
 
 
+BACKENDS = ('sim', 'can')
+
+
 def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
-                with_supervisor=True):
+                with_supervisor=True, backend='sim'):
     """
     Create the graph's nodes on a context (the caller adds them to an executor).
 
@@ -31,12 +38,27 @@ def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
     :param parameter_overrides: dict node name -> list of rclpy Parameters
     :param with_supervisor: include the supervisor (scenarios that publish targets
         themselves leave it out)
+    :param backend: 'sim' (``plant_sim``) or 'can' (``can_bridge``, plus
+        ``amplifier_emulator`` when the bridge's ``can.interface`` is 'virtual')
     """
+    if backend not in BACKENDS:
+        raise ValueError(f'backend {backend!r}: expected one of {", ".join(BACKENDS)}')
     overrides = parameter_overrides or {}
-    nodes = [PlantSimNode(context=context, namespace=namespace,
-                          parameter_overrides=overrides.get('plant_sim', [])),
-             ControllerNode(context=context, namespace=namespace,
-                            parameter_overrides=overrides.get('controller', []))]
+    if backend == 'can':
+        from clutch_actuator.nodes.amplifier_emulator import AmplifierEmulatorNode
+        from clutch_actuator.nodes.can_bridge import CanBridgeNode
+        bridge = CanBridgeNode(context=context, namespace=namespace,
+                               parameter_overrides=overrides.get('can_bridge', []))
+        nodes = [bridge]
+        if bridge.cfg['can.interface'] == 'virtual':
+            nodes.append(AmplifierEmulatorNode(
+                context=context, namespace=namespace,
+                parameter_overrides=overrides.get('amplifier_emulator', [])))
+    else:
+        nodes = [PlantSimNode(context=context, namespace=namespace,
+                              parameter_overrides=overrides.get('plant_sim', []))]
+    nodes.append(ControllerNode(context=context, namespace=namespace,
+                                parameter_overrides=overrides.get('controller', [])))
     if with_supervisor:
         nodes.append(SupervisorNode(context=context, namespace=namespace,
                                     parameter_overrides=overrides.get('supervisor', [])))
@@ -50,10 +72,13 @@ def main(args=None):
     parser.add_argument('--namespace', default=DEFAULT_NAMESPACE,
                         help=f'namespace of the graph (default {DEFAULT_NAMESPACE})')
     parser.add_argument('--record', metavar='DIR', help='also record a bag into DIR')
+    parser.add_argument('--backend', choices=BACKENDS, default='sim',
+                        help='sim: plant_sim; can: can_bridge (+ amplifier_emulator on a '
+                        'virtual bus)')
     opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
 
     def build(context):
-        nodes = build_graph(context, opts.namespace)
+        nodes = build_graph(context, opts.namespace, backend=opts.backend)
         if opts.record:
             from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
             nodes.append(RecorderNode(opts.record, namespace=opts.namespace, context=context,

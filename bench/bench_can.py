@@ -1,0 +1,111 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+CAN backend timing beside plant_sim: closed-loop rate, frame latency, lockstep speed.
+
+Run: ``.venv/bin/python bench/bench_can.py [--duration S]`` after
+``source scripts/env.sh``. Prints figures; asserts nothing.
+
+1. Real time, each backend in turn (``build_graph(backend=...)`` in one
+   EventsExecutor with a probe node): joint_states rate. For 'can' also the
+   latency from an Encoder frame to the next AmplifierCommand frame, read by a
+   monitor bus on the same virtual channel (p50 / p99): bridge receive poll,
+   joint_states, controller, motor_voltage, command frame.
+2. The ``launch`` scenario in lockstep on both backends: wall time.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import sys
+import time
+import uuid
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+import can  # noqa: E402
+from clutch_actuator.core.config import default_config_path  # noqa: E402
+from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
+from clutch_actuator.nodes.common import CONTROL_QOS, make_executor  # noqa: E402
+from clutch_actuator.scenarios import run_scenario  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+
+def real_time(backend, duration):
+    """Run the graph in real time; return (joint_states rate, latencies in s)."""
+    context = Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
+               context=context)
+    channel = f'bench-{uuid.uuid4().hex}'
+    ch = [Parameter('can.channel', value=channel)]
+    overrides = {'can_bridge': ch, 'amplifier_emulator': ch}
+    monitor = can.Bus(interface='virtual', channel=channel) if backend == 'can' else None
+    nodes, executor, count = [], None, [0]
+    latencies = []
+    try:
+        nodes = build_graph(context, parameter_overrides=overrides, backend=backend)
+        probe = rclpy.create_node('bench_probe', namespace=DEFAULT_NAMESPACE, context=context)
+        probe.create_subscription(JointState, 'joint_states',
+                                  lambda _: count.__setitem__(0, count[0] + 1), CONTROL_QOS)
+        nodes.append(probe)
+        executor = make_executor(context)
+        for node in nodes:
+            executor.add_node(node)
+        ids = None
+        if monitor is not None:
+            protocol = nodes[0].protocol
+            ids = (protocol.frame_id('encoder'), protocol.frame_id('amplifier_command'))
+        encoder_at = None
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.001)
+            while monitor is not None:
+                msg = monitor.recv(timeout=0.0)
+                if msg is None:
+                    break
+                if msg.arbitration_id == ids[0]:
+                    encoder_at = msg.timestamp
+                elif msg.arbitration_id == ids[1] and encoder_at is not None:
+                    latencies.append(msg.timestamp - encoder_at)
+                    encoder_at = None
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        if monitor is not None:
+            monitor.shutdown()
+        rclpy.try_shutdown(context=context)
+    return count[0] / duration, np.array(latencies)
+
+
+def main():
+    """Print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--duration', type=float, default=5.0, help='real-time phase [s]')
+    opts = parser.parse_args()
+    print('real time (target 1000 Hz):')
+    for backend in ('sim', 'can'):
+        rate, lat = real_time(backend, opts.duration)
+        line = f'  {backend:4s} joint_states {rate:7.1f} Hz'
+        if lat.size:
+            line += (f'; encoder -> command frame p50 {1e3 * np.percentile(lat, 50):.3f} ms, '
+                     f'p99 {1e3 * np.percentile(lat, 99):.3f} ms ({lat.size} samples)')
+        print(line)
+    print('lockstep launch scenario (10 s simulated):')
+    for backend in ('sim', 'can'):
+        metrics, _, _ = run_scenario('launch', backend=backend)
+        print(f'  {backend:4s} wall {metrics["wall_time_s"]:.1f} s, real-time factor '
+              f'{metrics["real_time_factor"]:.2f}, kiss {metrics["kiss_time_s"]} s, '
+              f'sync {metrics["sync_time_s"]} s, {metrics["final_state"]}')
+
+
+if __name__ == '__main__':
+    main()

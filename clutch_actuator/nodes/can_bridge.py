@@ -1,0 +1,607 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``can_bridge``: the motor amplifier and Hall encoder on a CAN bus, as ``plant_sim`` is.
+
+A lifecycle node. ``configure`` loads the DBC (``dbc_file``, '' for the
+packaged ``config/clutch_actuator.dbc``; ``can.mapping_file`` an optional YAML
+file with the logical-name mapping) and opens the bus (``can.interface``,
+``can.channel``, ``can.bitrate``); ``activate`` enables the amplifier;
+``deactivate`` sends 0 V with enable = 0; ``cleanup`` and ``shutdown`` send the
+same frame if the bus is open and close it. With ``autostart`` (default) the
+node configures and activates itself, so ``bringup`` needs no lifecycle manager.
+
+Topics, as ``plant_sim``: subscribes ``motor_voltage`` (std_msgs/Float64;
+non-finite or outside the DBC and supply range gives 0 V, counted); publishes
+``joint_states`` (joint ``motor``: unwrapped encoder count / resolution +
+offset, velocity by differencing counts per sample, effort k_t times the
+amplifier's measured current), ``drivetrain_state`` (from the rig's sensor
+frames, when the DBC has them) and ``/diagnostics``.
+
+Frames: one AmplifierCommand per new voltage, and the same value again every
+``keepalive_period`` while enabled. The bus is polled on a steady-clock timer
+(``bus.recv(timeout=0)``, no reader thread); every bad frame is dropped and
+counted per reason. No valid encoder frame for ``receive_timeout`` while
+active (before the first one after activation: 1 s at least): 0 V and
+disable, FAULT (diagnostics ERROR and a log line), latched until an explicit
+deactivate / activate. A bus-off error frame or repeated bus
+errors are a fault too; ``restart_policy`` 'reopen' reopens the bus after
+``restart_backoff`` (doubled on every failure, at most 8 times). A refused
+send (full transmit queue, OS error) is counted, never raised.
+
+Lockstep (deterministic, simulated time): ``amplifier_emulator`` steps exactly
+once per accepted command frame and then sends the frames of the new sample.
+The bridge publishes ``drivetrain_state`` and ``joint_states`` once every frame
+of a sample has arrived, stamped ``n * dt`` for its ``n``-th sample (the same
+time the emulator publishes on ``/clock``), and answers each sample with
+exactly one command frame: the voltage of the controller's
+``controller_state`` stamped with that sample's time (``motor_voltage`` has no
+stamp to match). Keep-alive frames and the receive timeout are off in
+lockstep; an unanswered sample is published again after
+``lockstep_resend_period``.
+"""
+
+from collections import Counter
+import math
+from pathlib import Path
+
+import can
+from clutch_actuator.can.protocol import EncoderTracker, Inbox, Protocol, Sender
+from clutch_actuator.core.errors import ConfigError, ParameterError
+from clutch_actuator.nodes.common import (
+    CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
+from clutch_actuator_interfaces.msg import ControllerState
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+import yaml
+
+TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
+          'drivetrain_state': 'drivetrain_state', 'controller_state': 'controller_state'}
+
+COMMAND = 'amplifier_command'
+STATUS = 'amplifier_status'
+ENCODER = 'encoder'
+SENSOR_FRAMES = ('input_shaft', 'output_shaft', 'inertia_disk')
+RECEIVED = (STATUS, ENCODER) + SENSOR_FRAMES
+
+CAN_ERR_BUSOFF = 0x040
+"""SocketCAN error class (linux/can/error.h): the controller went bus-off."""
+MAX_RX_PER_POLL = 1000
+"""Most frames one poll reads (a flood never starves the executor)."""
+BUS_ERRORS_TO_RESTART = 10
+"""Consecutive receive or send errors that count as a lost bus."""
+STARTUP_TIMEOUT = 1.0
+"""Longest wait [s] for the first encoder frame after activation (then receive_timeout)."""
+REFUSED_INTERFACES = {'udp_multicast': 'its traffic leaves the loopback interface'}
+
+
+def _policy(value):
+    return None if value in ('none', 'reopen') else "'none' or 'reopen'"
+
+
+NODE_SPECS = [
+    ParamSpec('lockstep', False, 'one command frame per sample, samples stamped n * dt '
+              '(with amplifier_emulator in lockstep)', '-', None, read_only=True),
+    ParamSpec('autostart', True, 'configure and activate at start (false: wait for '
+              'lifecycle transitions)', '-', None, read_only=True),
+    ParamSpec('can.interface', 'virtual', 'python-can interface: virtual (in-process '
+              'emulator), socketcan on the rig, ...', '-', None, read_only=True),
+    ParamSpec('can.channel', 'clutch', 'python-can channel (can0 on the rig)', '-', None,
+              read_only=True),
+    ParamSpec('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
+              (10000, 1000000), read_only=True, integer=True),
+    ParamSpec('can.mapping_file', '', 'YAML file mapping logical names to DBC messages '
+              "and signals ('': the default mapping)", '-', None, read_only=True),
+    ParamSpec('can.poll_period', 0.0005, 'period of the receive poll', 's', (1e-4, 0.1),
+              read_only=True),
+    ParamSpec('dbc_file', '', "DBC database ('': the packaged config/clutch_actuator.dbc)",
+              '-', None, read_only=True),
+    ParamSpec('receive_timeout', 0.02, 'no valid encoder frame for this long while active: '
+              '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
+    ParamSpec('keepalive_period', 0.01, 'the command frame is repeated at least this often '
+              'while enabled', 's', (1e-3, 1.0), read_only=True),
+    ParamSpec('restart_policy', 'none', "on bus-off or a lost bus: 'none' (stay faulted) or "
+              "'reopen' (reopen the bus after restart_backoff)", '-', None,
+              validator=_policy),
+    ParamSpec('restart_backoff', 0.5, 'first wait before reopening the bus (doubled on each '
+              'failure)', 's', (0.01, 60.0)),
+    ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
+              'unanswered sample is published again', 's', (1e-3, 10.0), read_only=True),
+    ParamSpec('lockstep_min_subscribers', 0, 'lockstep: stay at the first sample until '
+              'joint_states has this many subscribers', '-', (0, 100), read_only=True,
+              integer=True),
+    ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
+]
+
+
+def packaged_dbc_path():
+    """Return ``clutch_actuator.dbc`` next to the packaged ``clutch_actuator.yaml``."""
+    from clutch_actuator.core.config import default_config_path
+    return default_config_path().parent / 'clutch_actuator.dbc'
+
+
+def open_bus(interface, channel, bitrate):
+    """
+    Open a python-can bus; raise :class:`ParameterError` naming the bad parameter.
+
+    :param interface: python-can interface name
+    :param channel: channel name
+    :param bitrate: bit rate [bit/s] (ignored by the virtual interface)
+    """
+    if interface in REFUSED_INTERFACES:
+        raise ParameterError('can.interface', interface,
+                             f'another interface ({REFUSED_INTERFACES[interface]})')
+    if interface not in can.VALID_INTERFACES:
+        raise ParameterError('can.interface', interface,
+                             'one of ' + ', '.join(sorted(set(can.VALID_INTERFACES) -
+                                                          set(REFUSED_INTERFACES))))
+    kwargs = {'interface': interface, 'channel': channel}
+    if interface != 'virtual':
+        kwargs['bitrate'] = int(bitrate)
+    try:
+        return can.Bus(**kwargs)
+    except (can.CanError, OSError, ValueError, ImportError) as err:
+        detail = ' '.join(str(err).split()) or type(err).__name__
+        raise ParameterError('can.channel', channel,
+                             f'a channel {interface} can open ({detail})') from err
+
+
+def load_protocol(dbc_file, mapping_file=''):
+    """
+    Load the DBC and the mapping; raise :class:`ParameterError` naming the bad parameter.
+
+    :param dbc_file: DBC path ('' for the packaged one)
+    :param mapping_file: YAML mapping path ('' for the default mapping)
+    """
+    path = Path(dbc_file) if dbc_file else packaged_dbc_path()
+    if not path.is_file():
+        raise ParameterError('dbc_file', str(path), 'an existing DBC file')
+    mapping = None
+    if mapping_file:
+        try:
+            mapping = yaml.safe_load(Path(mapping_file).read_text())
+        except (OSError, yaml.YAMLError) as err:
+            raise ParameterError('can.mapping_file', mapping_file,
+                                 f'a readable YAML mapping ({type(err).__name__})') from err
+    try:
+        protocol = Protocol(path, mapping)
+    except ValueError as err:
+        where = 'can.mapping_file' if mapping_file else 'dbc_file'
+        raise ParameterError(where, mapping_file or str(path),
+                             ' '.join(str(err).split())) from err
+    for name in (COMMAND, ENCODER):
+        if not protocol.has(name):
+            raise ParameterError('dbc_file', str(path), f'a database with {name!r}')
+    return protocol
+
+
+class CanBridgeNode(LifecycleNode):
+    """Lifecycle node bridging the graph's topics to the amplifier and encoder on CAN."""
+
+    def __init__(self, node_name='can_bridge', topics=None, qos=CONTROL_QOS, **kwargs):
+        """
+        Create the node (unconfigured; configured and activated when ``autostart``).
+
+        :param node_name: ROS node name
+        :param topics: overrides of the topic names in :data:`TOPICS`
+        :param qos: QoS of the control-rate topics
+        :param kwargs: passed to ``rclpy.lifecycle.LifecycleNode``
+        :raises ParameterError: ``autostart`` and configuring failed
+        """
+        super().__init__(node_name, **kwargs)
+        topics = {**TOPICS, **(topics or {})}
+        values = declare_node_params(self, model_param_specs() + NODE_SPECS,
+                                     on_change=self._on_change)
+        self.cfg = values
+        self.params = model_params_from_values(values)
+        sp = self.params.sensors
+        self.dt = sp.sample_period
+        self.resolution = sp.encoder_resolution
+        self.encoder_offset = sp.encoder_offset
+        self.kt = self.params.motor.torque_constant
+        self.supply = self.params.motor.supply_voltage
+        self.lockstep = bool(values['lockstep'])
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.time_source = lambda: self.wall.now().nanoseconds * 1e-9
+        self.lifecycle = 'unconfigured'
+        self.bus = self.protocol = self.inbox = self.sender = None
+        self.config_error = ''
+        self.stats = Counter()
+        self._reset_run_state()
+        self.pub_js = self.create_publisher(JointState, topics['joint_states'], qos)
+        self.pub_dt = self.create_publisher(JointState, topics['drivetrain_state'], qos)
+        if self.lockstep:
+            self.create_subscription(ControllerState, topics['controller_state'],
+                                     self._on_answer, qos)
+        else:
+            self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
+        self.timer = self.create_timer(values['can.poll_period'], self.poll, clock=self.wall)
+        self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: CAN bridge',
+                                                hardware_id='CAN amplifier and encoder')
+        self.diagnostics.set_callback(self._diagnose)
+        if values['autostart']:
+            self.trigger_configure()
+            if self.lifecycle != 'inactive':
+                raise ConfigError(f'{self.get_name()}: {self.config_error}')
+            self.trigger_activate()
+
+    def _on_change(self, changes):
+        self.cfg.update(changes)
+        return None
+
+    def _reset_run_state(self):
+        self.active = False
+        self.fault = ''
+        self.voltage = 0.0
+        self.enabled = False
+        self.last_tx = None
+        self.last_encoder = None
+        self.activated_at = None
+        self.samples = 0
+        self.waiting = None          # lockstep: stamp of the sample awaiting its answer
+        self.published_at = None
+        self.last_js = None
+        self.status = None
+        self.sensors = {}
+        self.seen = set()
+        self.prev_count = None
+        self.prev_lost = 0
+        self.tracker = None
+        self.restart_at = None
+        self.backoff = None
+        self.restarts_failed = 0
+        self.bus_errors_in_row = 0
+
+    # --- lifecycle ----------------------------------------------------------
+
+    def on_configure(self, state):
+        """Load the DBC and mapping and open the bus; FAILURE with a clear log on bad input."""
+        try:
+            self.protocol = load_protocol(self.cfg['dbc_file'], self.cfg['can.mapping_file'])
+            self.bus = open_bus(self.cfg['can.interface'], self.cfg['can.channel'],
+                                self.cfg['can.bitrate'])
+        except ParameterError as err:
+            self.config_error = ' '.join(str(err).split())
+            self.get_logger().error(f'configure failed: {self.config_error}')
+            self.protocol = None
+            return TransitionCallbackReturn.FAILURE
+        self.inbox = Inbox(self.protocol, [n for n in RECEIVED if self.protocol.has(n)])
+        self.sender = Sender(self.protocol, COMMAND)
+        lo, hi = self.protocol.limits(COMMAND, 'voltage')
+        self.v_limits = (max(lo, -self.supply), min(hi, self.supply))
+        self.sample_set = {n for n in RECEIVED if self.protocol.has(n)}
+        self._reset_run_state()
+        self.config_error = ''
+        self.lifecycle = 'inactive'
+        self.get_logger().info(
+            f'bus {self.cfg["can.interface"]}:{self.cfg["can.channel"]} open, '
+            f'DBC {self.protocol.path}')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        """Enable the amplifier (real time: a 0 V, enable = 1 frame) and start publishing."""
+        self._reset_run_state()
+        self.tracker = EncoderTracker(self.protocol.bits(ENCODER, 'count'), self.resolution)
+        for receiver in self.inbox.receivers.values():
+            receiver.reset()
+        self.active = True
+        self.enabled = True
+        self.activated_at = self.time_source()
+        if not self.lockstep:
+            self._send(0.0, True)
+        self.lifecycle = 'active'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state):
+        """Command 0 V with enable = 0 and stop publishing."""
+        self.active = False
+        self.enabled = False
+        self._send(0.0, False)
+        self.lifecycle = 'inactive'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state):
+        """Send 0 V, disabled, if the bus is open, and close it."""
+        self._close()
+        self.lifecycle = 'unconfigured'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state=None):
+        """Leave the amplifier at 0 V, disabled, and close the bus (also from ``run_nodes``)."""
+        self._close()
+        self.lifecycle = 'finalized'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        """Make safe after a failed transition."""
+        self._close()
+        self.lifecycle = 'unconfigured'
+        return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self):
+        """Leave the amplifier at 0 V, close the bus, then destroy the node."""
+        self._close()
+        return super().destroy_node()
+
+    def _close(self):
+        self.active = False
+        self.enabled = False
+        if self.bus is not None:
+            self._send(0.0, False)
+            try:
+                self.bus.shutdown()
+            except (can.CanError, OSError) as err:
+                self.get_logger().warning(f'closing the bus: {err}')
+            self.bus = None
+
+    # --- commands -----------------------------------------------------------
+
+    def _valid_voltage(self, value):
+        lo, hi = self.v_limits
+        if isinstance(value, float) and math.isfinite(value) and lo <= value <= hi:
+            return value
+        self.stats['invalid_commands'] += 1
+        return 0.0
+
+    def _send(self, voltage, enable):
+        """Put one command frame on the bus; return True if the bus took it."""
+        if self.bus is None or self.sender is None:
+            return False
+        try:
+            message = self.sender.message({'voltage': voltage, 'enable': int(bool(enable))})
+        except ValueError as err:
+            self.stats['encode_errors'] += 1
+            self.get_logger().error(f'command not encoded: {err}', throttle_duration_sec=1.0)
+            return False
+        self.last_tx = self.time_source()
+        try:
+            self.bus.send(message, timeout=0.0)
+        except (can.CanError, OSError) as err:
+            self.stats['tx_errors'] += 1
+            self.bus_errors_in_row += 1
+            self.get_logger().warning(f'send refused: {err}', throttle_duration_sec=1.0)
+            return False
+        self.bus_errors_in_row = 0
+        self.stats['tx_frames'] += 1
+        return True
+
+    def _on_voltage(self, msg):
+        voltage = self._valid_voltage(msg.data)
+        if self.active and not self.fault:
+            self.voltage = voltage
+            self._send(voltage, True)
+
+    def _on_answer(self, msg):
+        if not self.active or self.fault or self.waiting is None:
+            return
+        if abs(stamp_to_sec(msg.header.stamp) - self.waiting) > 0.25 * self.dt:
+            return          # an answer to another sample
+        if self.samples == 1 and self.pub_js.get_subscription_count() < \
+                self.cfg['lockstep_min_subscribers']:
+            return          # not everyone is listening yet: sample 0 goes out again
+        self.voltage = self._valid_voltage(msg.voltage)
+        if self._send(self.voltage, True):
+            self.waiting = None
+
+    def set_fault(self, reason):
+        """
+        Latch FAULT: command 0 V, disabled, until deactivate / activate.
+
+        :param reason: what happened, for the log and the diagnostics
+        """
+        if self.fault:
+            return
+        self.fault = reason
+        self.stats['faults'] += 1
+        self.voltage = 0.0
+        self.enabled = False
+        self._send(0.0, False)
+        self.get_logger().error(f'FAULT: {reason}; 0 V, amplifier disabled until '
+                                'deactivate / activate')
+
+    # --- receiving ----------------------------------------------------------
+
+    def poll(self, now=None):
+        """
+        Read every waiting frame, then check timeouts, keep-alive, resend and restart.
+
+        :param now: steady time [s] (None: the node's :attr:`time_source`)
+        """
+        now = self.time_source() if now is None else now
+        if self.bus is None:
+            self._maybe_reopen(now)
+            return
+        for _ in range(MAX_RX_PER_POLL):
+            try:
+                message = self.bus.recv(timeout=0.0)
+            except (can.CanError, OSError) as err:
+                self.stats['rx_errors'] += 1
+                self.bus_errors_in_row += 1
+                self.get_logger().warning(f'receive failed: {err}', throttle_duration_sec=1.0)
+                break
+            if message is None:
+                break
+            try:
+                self._on_frame(message, now)
+            except Exception as err:  # a bad frame must never stop the bridge
+                self.stats['handler_errors'] += 1
+                self.get_logger().error(f'frame handler: {type(err).__name__}: {err}',
+                                        throttle_duration_sec=1.0)
+            if self.bus is None:
+                return          # bus-off: closed for a restart
+        if self.bus_errors_in_row >= BUS_ERRORS_TO_RESTART:
+            self._lost_bus(now, f'{self.bus_errors_in_row} bus errors in a row')
+            return
+        if not self.active:
+            return
+        if self.lockstep:
+            if self.waiting is not None and self.published_at is not None and \
+                    now - self.published_at >= self.cfg['lockstep_resend_period']:
+                self._publish_again(now)
+            return
+        since = self.last_encoder if self.last_encoder is not None else self.activated_at
+        limit = self.cfg['receive_timeout'] if self.last_encoder is not None else \
+            max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
+        if not self.fault and now - since > limit:
+            self.stats['timeouts'] += 1
+            self.set_fault(f'no valid encoder frame for {now - since:.3f} s '
+                           f'(receive_timeout {self.cfg["receive_timeout"]} s)')
+        if self.last_tx is None or now - self.last_tx >= self.cfg['keepalive_period']:
+            self._send(self.voltage if self.enabled else 0.0, self.enabled)
+
+    def _on_frame(self, message, now):
+        self.stats['rx_frames'] += 1
+        if message.is_error_frame:
+            self.stats['error_frames'] += 1
+            if message.arbitration_id & CAN_ERR_BUSOFF:
+                self.inbox.accept(message)
+                self._lost_bus(now, 'bus-off')
+                return
+        decoded = self.inbox.accept(message)
+        if decoded is None or not self.active:
+            return
+        name = decoded.name
+        self.stats[f'rx_{name}'] += 1
+        if name == STATUS:
+            self.status = decoded.values
+        elif name == ENCODER:
+            self._on_encoder(decoded, now)
+        else:
+            self.sensors[name] = decoded.values
+        if self.lockstep:
+            self.seen.add(name)
+            if self.seen >= self.sample_set:
+                self.seen = set()
+                self._publish_sample(now)
+        elif name == ENCODER:
+            self._publish_sample(now)
+
+    def _on_encoder(self, decoded, now):
+        self.last_encoder = now
+        count = self.tracker.update(decoded['count'])
+        lost = self.inbox.receivers[ENCODER].lost
+        steps = 1 + max(0, lost - self.prev_lost)
+        self.prev_lost = lost
+        if self.prev_count is None:
+            self.velocity = 0.0
+        else:
+            self.velocity = (count - self.prev_count) / (self.resolution * self.dt * steps)
+        self.prev_count = count
+        self.position = count / self.resolution + self.encoder_offset
+
+    # --- publishing ---------------------------------------------------------
+
+    def _publish_sample(self, now):
+        if self.prev_count is None:
+            return
+        if self.lockstep:
+            stamp_s = self.samples * self.dt
+        else:
+            stamp_s = self.get_clock().now().nanoseconds * 1e-9
+        self.samples += 1
+        stamp = sec_to_stamp(stamp_s)
+        frame = self.cfg['frame_id']
+        current = float(self.status['current']) if self.status else 0.0
+        if any(n in self.sensors for n in SENSOR_FRAMES):
+            dts = JointState()
+            dts.header.stamp, dts.header.frame_id = stamp, frame
+            dts.name = list(SENSOR_FRAMES)
+            dts.velocity = [float(self.sensors.get(n, {}).get('speed', 0.0))
+                            for n in SENSOR_FRAMES]
+            dts.effort = [float(self.sensors.get(n, {}).get('torque', 0.0))
+                          for n in SENSOR_FRAMES]
+            self.pub_dt.publish(dts)
+        else:
+            dts = None
+        js = JointState()
+        js.header.stamp, js.header.frame_id = stamp, frame
+        js.name = ['motor']
+        js.position = [float(self.position)]
+        js.velocity = [float(self.velocity)]
+        js.effort = [float(self.kt * current)]
+        self.pub_js.publish(js)
+        self.last_js = (dts, js)
+        self.waiting = stamp_s
+        self.published_at = now
+
+    def _publish_again(self, now):
+        dts, js = self.last_js
+        if dts is not None:
+            self.pub_dt.publish(dts)
+        self.pub_js.publish(js)
+        self.stats['lockstep_resends'] += 1
+        self.published_at = now
+
+    # --- bus loss and restart -----------------------------------------------
+
+    def _lost_bus(self, now, reason):
+        self.stats['bus_off'] += 1
+        self.set_fault(reason)
+        if self.cfg['restart_policy'] != 'reopen':
+            return
+        try:
+            self.bus.shutdown()
+        except (can.CanError, OSError):
+            pass
+        self.bus = None
+        self.backoff = self.cfg['restart_backoff'] * 2 ** min(self.restarts_failed, 8)
+        self.restart_at = now + self.backoff
+        self.get_logger().warning(f'{reason}: reopening the bus in {self.backoff:.2f} s')
+
+    def _maybe_reopen(self, now):
+        if self.restart_at is None or now < self.restart_at:
+            return
+        try:
+            self.bus = open_bus(self.cfg['can.interface'], self.cfg['can.channel'],
+                                self.cfg['can.bitrate'])
+        except ParameterError as err:
+            self.restarts_failed += 1
+            self.backoff = self.cfg['restart_backoff'] * 2 ** min(self.restarts_failed, 8)
+            self.restart_at = now + self.backoff
+            self.get_logger().warning(f'reopen failed ({err}); next try in '
+                                      f'{self.backoff:.2f} s', throttle_duration_sec=5.0)
+            return
+        self.stats['restarts'] += 1
+        self.restarts_failed = 0
+        self.restart_at = None
+        self.bus_errors_in_row = 0
+        self.get_logger().info('bus reopened; still FAULT until deactivate / activate')
+
+    # --- diagnostics --------------------------------------------------------
+
+    def _diagnose(self):
+        drops = self.inbox.total_drops() if self.inbox is not None else Counter()
+        bus_state = 'closed'
+        if self.bus is not None:
+            state = getattr(self.bus, 'state', None)
+            bus_state = getattr(state, 'name', str(state)).lower()
+        values = {'lifecycle': self.lifecycle, 'bus': bus_state,
+                  'interface': self.cfg['can.interface'], 'channel': self.cfg['can.channel'],
+                  'samples': self.samples, 'voltage_v': f'{self.voltage:.3f}',
+                  'enabled': self.enabled, 'fault': self.fault or 'none',
+                  'dropped': sum(drops.values())}
+        values.update({f'drops.{k}': v for k, v in sorted(drops.items())})
+        values.update(sorted(self.stats.items()))
+        if self.inbox is not None:
+            values['lost_frames'] = sum(r.lost for r in self.inbox.receivers.values())
+        if self.fault:
+            return DiagnosticsPublisher.ERROR, f'FAULT: {self.fault}', values
+        if self.config_error:
+            return DiagnosticsPublisher.ERROR, f'configure failed: {self.config_error}', values
+        if self.lifecycle != 'active':
+            return DiagnosticsPublisher.WARN, self.lifecycle, values
+        if self.stats['error_frames'] or self.stats['tx_errors'] or self.stats['rx_errors']:
+            return DiagnosticsPublisher.WARN, 'bus errors', values
+        return DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time', values
+
+
+def main(args=None):
+    """Run ``can_bridge`` alone (``ros2 run clutch_actuator can_bridge``)."""
+    return run_nodes(lambda context: CanBridgeNode(context=context), args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
