@@ -44,6 +44,7 @@ lockstep; an unanswered sample is published again after
 from collections import Counter
 import math
 from pathlib import Path
+import time
 
 import can
 from clutch_actuator.can.protocol import EncoderTracker, Inbox, Protocol, Sender
@@ -572,6 +573,17 @@ class CanBridgeNode(LifecycleNode):
 
     # --- diagnostics --------------------------------------------------------
 
+    def _rates(self):
+        """Frame rates [1/s] since the last diagnostics update, per received message and sent."""
+        now = time.monotonic()
+        counts = {k: v for k, v in self.stats.items() if k.startswith(('rx_', 'tx_frames'))}
+        previous, since = getattr(self, '_rate_base', ({}, None))
+        self._rate_base = (dict(counts), now)
+        if since is None or now <= since:
+            return {}
+        return {f'rate.{k}': f'{(v - previous.get(k, 0)) / (now - since):.1f}'
+                for k, v in sorted(counts.items())}
+
     def _diagnose(self):
         drops = self.inbox.total_drops() if self.inbox is not None else Counter()
         bus_state = 'closed'
@@ -585,6 +597,7 @@ class CanBridgeNode(LifecycleNode):
                   'dropped': sum(drops.values())}
         values.update({f'drops.{k}': v for k, v in sorted(drops.items())})
         values.update(sorted(self.stats.items()))
+        values.update(self._rates())
         if self.inbox is not None:
             values['lost_frames'] = sum(r.lost for r in self.inbox.receivers.values())
         if self.fault:
