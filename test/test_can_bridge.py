@@ -299,3 +299,38 @@ def test_error_frames_counted_and_bus_off_reopens(rig):
     assert rig.node.fault          # latched until deactivate / activate
     level, message, values = rig.node._diagnose()
     assert message.startswith('FAULT') and values['bus_off'] == 1
+
+
+def test_dropped_encoder_frames_are_counted_as_lost(rig):
+    """Fault drop_every: every other encoder frame missing, counted as lost, no FAULT."""
+    msg = Float64()
+    msg.data = 6.0
+    rig.node._on_voltage(msg)
+    rig.run(20)
+    published = len(rig.joints)
+    rig.emu.set_faults(drop_every=2, frames=('encoder',))
+    rig.run(40)
+    assert len(rig.joints) - published == 20
+    assert rig.node.inbox.receivers['encoder'].lost >= 19
+    assert not rig.node.fault
+    # The velocity over a gap is the count difference per sample, not per frame.
+    last, before = rig.joints[-1], rig.joints[-2]
+    step = (last.position[0] - before.position[0]) / (2 * DT)
+    assert last.velocity[0] == pytest.approx(step, rel=1e-6)
+
+
+def test_encoder_offset_shifts_the_published_position(rig):
+    """Fault encoder_offset: the published position moves by the offset in counts."""
+    rig.run(10)
+    home = rig.joints[-1].position[0]
+    rig.emu.set_faults(encoder_offset=29)
+    rig.run(3)
+    assert rig.joints[-1].position[0] - home == pytest.approx(29 / 145.0, abs=1e-9)
+
+
+def test_delayed_frames_beyond_the_timeout_latch_fault(rig):
+    """Fault delay_samples: a 40-sample delay leaves 40 ms without frames -> FAULT."""
+    rig.run(10)
+    rig.emu.set_faults(delay_samples=40)
+    rig.run(30)
+    assert 'encoder' in rig.node.fault
