@@ -39,7 +39,9 @@ import math
 import random
 
 import can
-from clutch_actuator.can.protocol import checksum, Protocol, Receiver, Sender, wrap_count
+from clutch_actuator.can.protocol import (
+    checksum, COMMAND, DEVICE_FRAMES, ENCODER, Protocol, Receiver, Sender, STATUS,
+    wrap_count)
 from clutch_actuator.core.errors import ParameterError
 from clutch_actuator.core.plant import ClutchPlant
 
@@ -49,11 +51,7 @@ FAULT_FIELDS = ('over_current', 'under_voltage', 'over_temperature', 'command_ti
 FAULT_COMMAND_TIMEOUT = 1 << FAULT_FIELDS.index('command_timeout')
 """Fault bit: the command watchdog expired while enabled."""
 
-COMMAND = 'amplifier_command'
-STATUS = 'amplifier_status'
-ENCODER = 'encoder'
-SENSOR_FRAMES = ('input_shaft', 'output_shaft', 'inertia_disk')
-TX_FRAMES = (STATUS, ENCODER) + SENSOR_FRAMES
+TX_FRAMES = DEVICE_FRAMES
 
 # SocketCAN error-frame classes (linux/can/error.h): protocol violation, bus error.
 CAN_ERR_PROT = 0x008

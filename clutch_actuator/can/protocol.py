@@ -63,7 +63,8 @@ from pathlib import Path
 
 import can
 import cantools
-from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.core.config import config_file
+from clutch_actuator.core.errors import ClutchActuatorError, ConfigError
 from crccheck.crc import Crc8SaeJ1850
 
 #: Why a received frame was dropped.
@@ -166,19 +167,21 @@ class Decoded:
         return self.values[field]
 
 
+# Logical names of the frames the bridge and the device exchange (DEFAULT_MAPPING keys).
+COMMAND = 'amplifier_command'
+STATUS = 'amplifier_status'
+ENCODER = 'encoder'
+SENSOR_FRAMES = ('input_shaft', 'output_shaft', 'inertia_disk')
+DEVICE_FRAMES = (STATUS, ENCODER) + SENSOR_FRAMES
+"""Frames the amplifier/encoder device sends each sample."""
+
+
 def default_dbc_path():
     """Locate ``config/clutch_actuator.dbc``: source tree, then the installed share folder."""
-    here = Path(__file__).resolve()
-    candidates = [here.parents[2] / 'config' / 'clutch_actuator.dbc']
-    # Installed: <prefix>/lib/python3.X/site-packages/clutch_actuator/can/protocol.py
-    if len(here.parents) > 5:
-        candidates.append(here.parents[5] / 'share' / 'clutch_actuator' / 'config' /
-                          'clutch_actuator.dbc')
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise ProtocolError('cannot find config/clutch_actuator.dbc; looked in ' +
-                        ', '.join(str(c) for c in candidates))
+    try:
+        return config_file('clutch_actuator.dbc')
+    except ConfigError as err:
+        raise ProtocolError(str(err)) from None
 
 
 def checksum(frame_id, data, checksum_byte=7):

@@ -15,19 +15,28 @@ from .errors import ConfigError
 from .params import from_dict, ModelParams
 
 
-def default_config_path():
-    """Locate ``config/clutch_actuator.yaml``: source tree, then the installed share folder."""
+def config_file(name):
+    """
+    Locate a file of ``config/``: the source tree, then the installed share folder.
+
+    :param name: file name, e.g. ``clutch_actuator.yaml``
+    :raises ConfigError: the file is in neither place
+    """
     here = Path(__file__).resolve()
-    candidates = [here.parents[2] / 'config' / 'clutch_actuator.yaml']
-    # Installed: <prefix>/lib/python3.X/site-packages/clutch_actuator/core/params.py
+    candidates = [here.parents[2] / 'config' / name]
+    # Installed: <prefix>/lib/python3.X/site-packages/clutch_actuator/core/config.py
     if len(here.parents) > 5:
-        candidates.append(here.parents[5] / 'share' / 'clutch_actuator' / 'config' /
-                          'clutch_actuator.yaml')
+        candidates.append(here.parents[5] / 'share' / 'clutch_actuator' / 'config' / name)
     for path in candidates:
         if path.is_file():
             return path
-    raise ConfigError('cannot find config/clutch_actuator.yaml; looked in ' +
+    raise ConfigError(f'cannot find config/{name}; looked in ' +
                       ', '.join(str(c) for c in candidates))
+
+
+def default_config_path():
+    """Locate ``config/clutch_actuator.yaml`` (see :func:`config_file`)."""
+    return config_file('clutch_actuator.yaml')
 
 
 def read_params_file(path):

@@ -47,7 +47,9 @@ from pathlib import Path
 import time
 
 import can
-from clutch_actuator.can.protocol import EncoderTracker, Inbox, Protocol, Sender
+from clutch_actuator.can.protocol import (
+    COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
+    STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
@@ -62,11 +64,7 @@ import yaml
 TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
           'drivetrain_state': 'drivetrain_state', 'controller_state': 'controller_state'}
 
-COMMAND = 'amplifier_command'
-STATUS = 'amplifier_status'
-ENCODER = 'encoder'
-SENSOR_FRAMES = ('input_shaft', 'output_shaft', 'inertia_disk')
-RECEIVED = (STATUS, ENCODER) + SENSOR_FRAMES
+RECEIVED = DEVICE_FRAMES
 
 CAN_ERR_BUSOFF = 0x040
 """SocketCAN error class (linux/can/error.h): the controller went bus-off."""
