@@ -304,6 +304,23 @@ def test_stamp_conversion_is_nanosecond_exact():
             common.sec_to_stamp(bad)
 
 
+def test_integer_nanosecond_stamps_rewrite_in_place():
+    stamp = Time(sec=7, nanosec=5)
+    common.set_stamp(stamp, 12 * 10 ** 9 + 345)
+    assert (stamp.sec, stamp.nanosec) == (12, 345)
+    assert common.stamp_to_ns(stamp) == 12 * 10 ** 9 + 345
+    common.set_stamp(stamp, -250_000_000)
+    assert (stamp.sec, stamp.nanosec) == (-1, 750_000_000)
+    assert common.sec_to_ns(1.9999999999) == 2 * 10 ** 9
+    assert common.sec_to_ns(0.001) * 3 == common.sec_to_ns(0.003)
+    for t in (0.0, 0.5, 12.345678901, -0.25):
+        assert common.sec_to_stamp(t) == Time(sec=common.sec_to_ns(t) // 10 ** 9,
+                                              nanosec=common.sec_to_ns(t) % 10 ** 9)
+    for bad in (math.nan, -math.inf, 2.0 ** 40, True):
+        with pytest.raises(ValueError, match='time'):
+            common.sec_to_ns(bad)
+
+
 def test_run_nodes_reports_bad_parameters_in_one_line(capsys):
     def build(context):
         raise ParameterError('model.motor.resistance', -1.0, 'a value in [0.001, 100.0] ohm')

@@ -14,7 +14,8 @@ What the thin rclpy node adapters share.
 * The Jazzy ``main`` loop for one or several nodes in one process
   (:func:`run_nodes`, :func:`make_executor`).
 * ``builtin_interfaces/Time`` to and from float seconds (:func:`stamp_to_sec`,
-  :func:`sec_to_stamp`).
+  :func:`sec_to_stamp`) and integer nanoseconds (:func:`stamp_to_ns`,
+  :func:`set_stamp`, :func:`sec_to_ns`).
 """
 
 import math
@@ -271,6 +272,46 @@ def stamp_to_sec(stamp):
     return (stamp.sec * _NS + stamp.nanosec) / _NS
 
 
+def stamp_to_ns(stamp):
+    """
+    Return a ``builtin_interfaces/Time`` as integer nanoseconds.
+
+    :param stamp: message with ``sec`` and ``nanosec``
+    """
+    return stamp.sec * _NS + stamp.nanosec
+
+
+def set_stamp(stamp, ns):
+    """
+    Write integer nanoseconds into an existing ``builtin_interfaces/Time``.
+
+    The control-rate publishers keep one message each and only rewrite its
+    fields, which costs a fraction of building a new Header and Time per sample.
+
+    :param stamp: the Time to overwrite (e.g. ``msg.header.stamp``)
+    :param ns: time [ns], an int
+    """
+    stamp.sec, stamp.nanosec = divmod(ns, _NS)
+
+
+def sec_to_ns(t):
+    """
+    Return float seconds as integer nanoseconds, rounded to the nearest one.
+
+    The rounding is done on the exact binary value of ``t`` (no float product).
+
+    :param t: time [s], finite
+    :raises ValueError: ``t`` is not finite or outside the int32 seconds range of a stamp
+    """
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
+        raise ValueError(f'time {t!r}: expected a finite number of seconds')
+    num, den = t.as_integer_ratio()
+    ns = (2 * num * _NS + den) // (2 * den)  # round half up, in integers
+    if not -2 ** 31 <= ns // _NS < 2 ** 31:
+        raise ValueError(f'time {t!r}: expected seconds within the int32 range of a stamp')
+    return ns
+
+
 def sec_to_stamp(t):
     """
     Return float seconds as a ``builtin_interfaces/Time``, rounded to the nearest nanosecond.
@@ -282,17 +323,12 @@ def sec_to_stamp(t):
         ``nanosec`` in [0, 1e9)
     :raises ValueError: ``t`` is not finite or outside the int32 seconds range
     """
-    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
-        raise ValueError(f'time {t!r}: expected a finite number of seconds')
-    num, den = t.as_integer_ratio()
-    ns = (2 * num * _NS + den) // (2 * den)  # round half up, in integers
-    sec, nanosec = divmod(ns, _NS)
-    if not -2 ** 31 <= sec < 2 ** 31:
-        raise ValueError(f'time {t!r}: expected seconds within the int32 range of a stamp')
+    sec, nanosec = divmod(sec_to_ns(t), _NS)
     return Time(sec=sec, nanosec=nanosec)
 
 
 __all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DIAGNOSTICS_QOS', 'DiagnosticsPublisher', 'ERROR',
            'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params', 'make_executor',
-           'model_param_specs', 'model_params_from_values', 'run_nodes', 'sec_to_stamp',
-           'stamp_to_sec', 'unknown_parameter_overrides']
+           'model_param_specs', 'model_params_from_values', 'run_nodes', 'sec_to_ns',
+           'sec_to_stamp', 'set_stamp', 'stamp_to_ns', 'stamp_to_sec',
+           'unknown_parameter_overrides']

@@ -12,7 +12,8 @@ sample once none has come for 1.5 periods (it ticks at half the stale timeout):
 the law then outputs 0 V with a reason as soon as the measurement is older
 than ``controller.stale_timeout``.
 Non-finite inputs give 0 V too (STYLE 8). The target subscriber only stores
-the newest message.
+the newest message. ``controller_state`` goes out with every update in
+lockstep (the plant waits for it) and in real time while it has a subscriber.
 
 With ``lockstep`` the update runs once per joint_states sample instead, as soon
 as the position target of that sample has arrived (the supervisor publishes
@@ -28,7 +29,7 @@ from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
+    model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns)
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -89,12 +90,13 @@ class ControllerNode(Node):
         self.joint = values['joint']
         self.lockstep = bool(values['lockstep'])
         self.period = 1.0 / values['rate']
-        self.measurement = None     # (stamp s, position, velocity)
+        self.measurement = None     # (stamp s, position, velocity, stamp ns)
         self.target = None          # (stamp s, (p, v, a), motor_off), the newest
         self.targets = collections.deque(maxlen=16)   # lockstep: recent targets by stamp
         self.sequence = 0
         self.answered = None        # lockstep: stamp of the last answered sample
         self.last_msgs = None
+        self._out = (Float64(), ControllerState())   # rewritten by every update
         self.stats = {'updates': 0, 'overruns': 0, 'stale': 0, 'faults': 0, 'max_period': 0.0}
         self.last_fault = ''
         self.last_update = None
@@ -136,20 +138,21 @@ class ControllerNode(Node):
             position, velocity = msg.position[i], msg.velocity[i]
         except (ValueError, IndexError):
             position = velocity = math.nan
-        stamp = stamp_to_sec(msg.header.stamp)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        stamp = stamp_ns / 1e9
         if self.lockstep and self.answered is not None and abs(stamp - self.answered) < 1e-9:
             if self.last_msgs is not None:       # the plant sent the sample again
                 for pub, out in zip((self.pub_v, self.pub_state), self.last_msgs):
                     pub.publish(out)
             return
-        self.measurement = (stamp, position, velocity)
+        self.measurement = (stamp, position, velocity, stamp_ns)
         if self.lockstep:
             self._lockstep_update()
         else:
-            self._update(self._clock_now(), self.target)
+            self._update(*self._clock_now(), self.target)
 
     def _on_target(self, msg):
-        self.target = (stamp_to_sec(msg.header.stamp),
+        self.target = (stamp_to_ns(msg.header.stamp) / 1e9,
                        (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
         if self.lockstep:
             self.targets.append(self.target)
@@ -167,7 +170,7 @@ class ControllerNode(Node):
         if target is None:
             return                               # wait for this sample's target
         self.answered = stamp
-        self._update(stamp, target)
+        self._update(stamp, self.measurement[3], target)
 
     def _target_for(self, stamp):
         """Lockstep: the target stamped for this sample (never a later one if it exists)."""
@@ -179,21 +182,23 @@ class ControllerNode(Node):
             min(self.targets, key=lambda t: t[0])
 
     def _clock_now(self):
-        return self.get_clock().now().nanoseconds * 1e-9
+        """Return the node's clock as (float s, int ns)."""
+        ns = self.get_clock().now().nanoseconds
+        return ns * 1e-9, ns
 
     def _tick(self):
         """Watchdog: update without a new sample when none came for 1.5 periods."""
-        now = self._clock_now()
+        now, now_ns = self._clock_now()
         if self.last_update is None or now - self.last_update > 1.5 * self.period:
-            self._update(now, self.target)
+            self._update(now, now_ns, self.target)
 
-    def _update(self, now, target_msg):
+    def _update(self, now, now_ns, target_msg):
+        """Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's)."""
         self.last_update = now
         if self.measurement is None:
             out = self.ctl.step(now, math.nan, math.nan, now, None)
-            stamp = now
         else:
-            stamp, position, velocity = self.measurement
+            stamp, position, velocity, _ = self.measurement
             target = target_msg[1] if target_msg is not None else None
             if target_msg is not None and target_msg[2]:
                 self.ctl.reset()
@@ -210,13 +215,21 @@ class ControllerNode(Node):
             if out.fault != self.last_fault:
                 self.get_logger().warning(f'0 V: {out.fault}', throttle_duration_sec=1.0)
         self.last_fault = out.fault
-        self._publish(out, stamp if self.lockstep else now)
+        self._publish(out, now_ns)
 
-    def _publish(self, out, stamp_s):
-        v = Float64()
+    def _publish(self, out, stamp_ns):
+        v, state = self._out
         v.data = float(out.voltage)
-        state = ControllerState()
-        state.header.stamp = sec_to_stamp(stamp_s)
+        self.pub_v.publish(v)
+        if self.lockstep or self.pub_state.get_subscription_count():
+            self._publish_state(out, stamp_ns)
+        self.last_msgs = (v, state)
+
+    def _publish_state(self, out, stamp_ns):
+        # In real time only built when someone listens (recorder, monitor, test);
+        # in lockstep it is the plant's answer, so always.
+        state = self._out[1]
+        set_stamp(state.header.stamp, stamp_ns)
         state.reference = float(out.reference)
         state.position = float(out.position)
         state.error = float(out.error)
@@ -226,9 +239,7 @@ class ControllerNode(Node):
         state.period = float(out.period)
         state.sequence = self.sequence
         self.sequence += 1
-        self.pub_v.publish(v)
         self.pub_state.publish(state)
-        self.last_msgs = (v, state)
 
     def _diagnose(self):
         s = self.stats

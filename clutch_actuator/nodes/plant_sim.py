@@ -8,7 +8,9 @@ Subscribes ``motor_voltage`` (std_msgs/Float64); publishes ``joint_states``
 amplifier's current measurement), ``drivetrain_state`` (joints ``input_shaft``,
 ``output_shaft``, ``inertia_disk``: speeds, and in effort the torque-sensor
 readings; the disk has no torque sensor, effort 0) and ``actuator_state``
-(ground truth). A command older than ``command_timeout`` counts as 0 V, as a
+(ground truth; only built and published while it has a subscriber, since
+nothing in the control loop needs it). Each sample rewrites one message per
+topic instead of building new ones. A command older than ``command_timeout`` counts as 0 V, as a
 real amplifier's command watchdog does.
 
 Time: real time by default (a timer at the sample period). With ``lockstep``
@@ -20,11 +22,12 @@ reports, the same value the controller published on ``motor_voltage``.
 """
 
 import math
+import time
 
 from clutch_actuator.core.plant import ClutchPlant
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
+    model_params_from_values, ParamSpec, run_nodes, sec_to_ns, set_stamp, stamp_to_ns)
 from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -71,24 +74,26 @@ class PlantSimNode(Node):
         self.cfg = values
         self.plant = ClutchPlant(self.params)
         self.dt = self.params.sensors.sample_period
+        self.dt_ns = sec_to_ns(self.dt)
         self.lockstep = bool(values['lockstep'])
         self.sequence = 0
         self.voltage = 0.0
         self.voltage_time = None
         self.timeouts = 0
         self.steps = 0
-        self._sim_time = 0.0
+        self._sim_ns = 0
         self._sent_at = None
+        self._msgs = self._make_messages(values['frame_id'])
 
         self.pub_js = self.create_publisher(JointState, topics['joint_states'], qos)
         self.pub_dt = self.create_publisher(JointState, topics['drivetrain_state'], qos)
         self.pub_truth = self.create_publisher(ActuatorState, topics['actuator_state'], qos)
-        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
             self.pub_clock = self.create_publisher(ClockMsg, topics['clock'], 10)
             self.create_subscription(ControllerState, topics['controller_state'],
                                      self._on_answer, qos)
-            self.create_timer(values['lockstep_resend_period'], self._resend, clock=self._wall)
+            self.create_timer(values['lockstep_resend_period'], self._resend,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
             self._publish(self.plant.last)
         else:
             self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
@@ -108,16 +113,15 @@ class PlantSimNode(Node):
 
     # --- inputs -------------------------------------------------------------
 
-    def _now(self):
-        return self._sim_time if self.lockstep else \
-            self.get_clock().now().nanoseconds * 1e-9
+    def _now_ns(self):
+        return self._sim_ns if self.lockstep else self.get_clock().now().nanoseconds
 
     def _on_voltage(self, msg):
         self.voltage = msg.data
-        self.voltage_time = self._wall.now().nanoseconds * 1e-9
+        self.voltage_time = time.monotonic()
 
     def _on_answer(self, msg):
-        if abs(stamp_to_sec(msg.header.stamp) - self._sim_time) > 0.25 * self.dt:
+        if abs(stamp_to_ns(msg.header.stamp) - self._sim_ns) * 4 > self.dt_ns:
             return          # an answer to an earlier sample (duplicate or late)
         if self.steps == 0 and self.pub_js.get_subscription_count() < \
                 self.cfg['lockstep_min_subscribers']:
@@ -128,7 +132,7 @@ class PlantSimNode(Node):
     # --- stepping -----------------------------------------------------------
 
     def _tick(self):
-        now = self._wall.now().nanoseconds * 1e-9
+        now = time.monotonic()
         fresh = self.voltage_time is not None and \
             now - self.voltage_time <= self.cfg['command_timeout']
         if not fresh and self.voltage_time is not None and self.voltage != 0.0:
@@ -138,57 +142,72 @@ class PlantSimNode(Node):
     def _advance(self, voltage):
         sample = self.plant.step(voltage, self.dt)
         self.steps += 1
-        self._sim_time = self.steps * self.dt
+        self._sim_ns = self.steps * self.dt_ns
         self._publish(sample)
 
     def _resend(self):
         """Lockstep: publish the current sample again if nobody answered it."""
-        now = self._wall.now().nanoseconds * 1e-9
-        if self._sent_at is not None and now - self._sent_at >= \
+        if self._sent_at is not None and time.monotonic() - self._sent_at >= \
                 self.cfg['lockstep_resend_period']:
             self._publish(self.plant.last)
 
-    def _publish(self, sample):
-        stamp = sec_to_stamp(self._now())
-        s, tr = sample.sensed, sample.truth
-        kt = self.params.motor.torque_constant
-        frame = self.cfg['frame_id']
-        if self.lockstep:
-            clock = ClockMsg()
-            clock.clock = stamp
-            self.pub_clock.publish(clock)
+    # --- publishing ---------------------------------------------------------
+
+    @staticmethod
+    def _make_messages(frame_id):
+        """Build the published messages once; each sample only rewrites their values."""
         js = JointState()
-        js.header.stamp, js.header.frame_id = stamp, frame
+        js.header.frame_id = frame_id
         js.name = ['motor']
-        js.position = [float(s.motor_position)]
-        js.velocity = [float(s.motor_velocity)]
-        js.effort = [float(kt * s.motor_current)]
+        js.position, js.velocity, js.effort = [0.0], [0.0], [0.0]
         dts = JointState()
-        dts.header.stamp, dts.header.frame_id = stamp, frame
+        dts.header.frame_id = frame_id
         dts.name = ['input_shaft', 'output_shaft', 'inertia_disk']
-        dts.velocity = [float(s.input_speed), float(s.output_speed), float(s.disk_speed)]
-        dts.effort = [float(s.input_torque), float(s.output_torque), 0.0]
+        dts.velocity, dts.effort = [0.0] * 3, [0.0] * 3
         truth = ActuatorState()
-        truth.header.stamp, truth.header.frame_id = stamp, frame
-        for name in ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
-                     'plate_velocity', 'stroke', 'normal_force', 'link_torque',
-                     'clutch_torque', 'slip_speed', 'slip_power', 'dissipated_energy'):
-            setattr(truth, name, float(getattr(tr, name)))
-        truth.phase = int(tr.phase)
-        truth.self_energizing = bool(tr.self_energizing)
-        truth.sequence = self.sequence
-        self.sequence += 1
-        self.pub_truth.publish(truth)
+        truth.header.frame_id = frame_id
+        return js, dts, truth, ClockMsg()
+
+    TRUTH_FIELDS = ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
+                    'plate_velocity', 'stroke', 'normal_force', 'link_torque',
+                    'clutch_torque', 'slip_speed', 'slip_power', 'dissipated_energy')
+
+    def _publish(self, sample):
+        ns = self._now_ns()
+        s = sample.sensed
+        js, dts, truth, clock = self._msgs
+        if self.lockstep:
+            set_stamp(clock.clock, ns)
+            self.pub_clock.publish(clock)
+        if self.pub_truth.get_subscription_count():
+            # Ground truth is for recording and tests: built only when someone listens.
+            tr = sample.truth
+            set_stamp(truth.header.stamp, ns)
+            for name in self.TRUTH_FIELDS:
+                setattr(truth, name, float(getattr(tr, name)))
+            truth.phase = int(tr.phase)
+            truth.self_energizing = bool(tr.self_energizing)
+            truth.sequence = self.sequence
+            self.sequence += 1
+            self.pub_truth.publish(truth)
+        set_stamp(dts.header.stamp, ns)
+        v, e = dts.velocity, dts.effort
+        v[0], v[1], v[2] = s.input_speed, s.output_speed, s.disk_speed
+        e[0], e[1] = s.input_torque, s.output_torque
         self.pub_dt.publish(dts)
+        set_stamp(js.header.stamp, ns)
+        js.position[0] = s.motor_position
+        js.velocity[0] = s.motor_velocity
+        js.effort[0] = self.params.motor.torque_constant * s.motor_current
         self.pub_js.publish(js)
-        self._sent_at = self._wall.now().nanoseconds * 1e-9
+        self._sent_at = time.monotonic()
 
     def _diagnose(self):
         level = DiagnosticsPublisher.OK
         message = 'lockstep' if self.lockstep else 'real time'
         if self.timeouts:
             level, message = DiagnosticsPublisher.WARN, f'{self.timeouts} command timeouts'
-        return level, message, {'samples': self.steps, 'sim_time_s': f'{self._sim_time:.3f}',
+        return level, message, {'samples': self.steps, 'sim_time_s': f'{self._sim_ns * 1e-9:.3f}',
                                 'voltage_v': f'{self.voltage:.3f}',
                                 'command_timeouts': self.timeouts,
                                 'engine_speed_setpoint': self.plant.engine_speed_setpoint}

@@ -23,7 +23,8 @@ import math
 from clutch_actuator.core.supervisor import Measurement, State, Supervisor, SupervisorConfig
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec, STATUS_QOS)
+    model_params_from_values, ParamSpec, run_nodes, sec_to_ns, sec_to_stamp, set_stamp,
+    stamp_to_sec, STATUS_QOS)
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -109,6 +110,7 @@ class SupervisorNode(Node):
         self.last_key = None
         self.last_status = None
         self.started = False
+        self._target_msg = PositionTarget()         # rewritten by every publish
         self.pub_target = self.create_publisher(PositionTarget, topics['position_target'], qos)
         self.pub_status = self.create_publisher(EngagementStatus, topics['engagement_status'],
                                                 STATUS_QOS)
@@ -207,8 +209,8 @@ class SupervisorNode(Node):
 
     def _publish_target(self, t):
         p, v, a = self.sup.target_at(t)
-        msg = PositionTarget()
-        msg.header.stamp = sec_to_stamp(t)
+        msg = self._target_msg
+        set_stamp(msg.header.stamp, sec_to_ns(t))
         msg.position, msg.velocity, msg.acceleration = float(p), float(v), float(a)
         msg.motor_off = bool(self.last_status.motor_off) if self.last_status else False
         msg.sequence = self.sequence
