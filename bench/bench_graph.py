@@ -14,7 +14,10 @@ asserts nothing. Phases, one after the other:
 3. the controller in a process of its own (``scripts/ros2 run clutch_actuator
    controller``, and/or the source tree's module), plant_sim and supervisor
    here;
-4. the ``launch`` and ``free_motion`` scenarios in lockstep time.
+4. the ``launch`` and ``free_motion`` scenarios in lockstep time;
+5. the floor: ``bench_middleware.py``'s hollow nodes (the graph's topics,
+   types and QoS, no work in them) in real time and in lockstep, so each
+   target can be read against what rclpy and Fast DDS alone cost here.
 
 Every ROS participant, children included, uses this run's own ROS_DOMAIN_ID
 (from the pid unless ``--domain-id``) with discovery on localhost. Children
@@ -42,6 +45,7 @@ from clutch_actuator.nodes.common import make_executor  # noqa: E402
 from clutch_actuator.nodes.plant_sim import PlantSimNode  # noqa: E402
 from clutch_actuator.nodes.supervisor import SupervisorNode  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
+from bench_middleware import run_phase as hollow_phase  # noqa: E402
 from graph_probe import (bare_sleep_loop, EngagementCycler, find_process, GraphProbe,  # noqa: E402
                          own_cpu_seconds, pair_latencies, process_command, ProcessCpu,
                          summary, update_latencies)
@@ -465,6 +469,7 @@ def main():
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID of the run (default: from the pid, 1 to 100)')
     parser.add_argument('--skip-lockstep', action='store_true', help='leave out phase 4')
+    parser.add_argument('--skip-floor', action='store_true', help='leave out phase 5')
     args = parser.parse_args()
     duration = 5.0 if args.quick else args.duration
     cross = min(duration, CROSS_MAX_S)
@@ -557,7 +562,23 @@ def main():
             _line(name, f'{m["real_time_factor"]:.1f}x real time, wall {m["wall_time_s"]:.2f} s, '
                   f'{m["samples"]} samples, final state {final}')
 
-    print('\nsummary (one process unless stated; targets beside the measured values)')
+    floor = {}
+    if not args.skip_floor:
+        print(f'\n[5] the floor: hollow nodes with the graph\'s message pattern and no work, '
+              f'{cross:g} s each (bench_middleware.py)')
+        for name in ('graph', 'graph lockstep'):
+            r = floor[name] = hollow_phase(name, cross, domain_id)
+            text = f'CPU {r["cpu_pct"]:.1f} % of one core, round trip p50 / p99 ' \
+                f'{r["latency_p50_us"]:.0f} / {r["latency_p99_us"]:.0f} us'
+            if 'x_real_time' in r:
+                text += f', {r["x_real_time"]:.1f}x real time'
+            else:
+                text += f', period p99 {r["period_p99_ms"]:.3f} ms, ' \
+                    f'> 1.5 ms {r["missed_pct"]:.2f} %'
+            _line(f'hollow {name}', text)
+
+    print('\nsummary (one process unless stated; targets beside the measured values; the '
+          'floor of [5] under the table)')
     _row('figure', 'measured', 'target', 'verdict')
     print(f'|{"-" * 48}|{"-" * 26}|{"-" * 24}|{"-" * 9}|')
     limit = 1.1 * bare['period']['p99']
@@ -601,6 +622,12 @@ def main():
         else:
             _row(f'lockstep {name}', f'{m["real_time_factor"]:.1f}x', '>= 10x',
                  m['real_time_factor'] >= 10.0)
+    if floor:
+        rt, ls = floor['graph'], floor['graph lockstep']
+        print(f'floor (hollow graph, no work): CPU {rt["cpu_pct"]:.1f} %, period p99 '
+              f'{rt["period_p99_ms"]:.3f} ms, > 1.5 ms {rt["missed_pct"]:.2f} %, '
+              f'round trip p50 / p99 {rt["latency_p50_us"]:.0f} / {rt["latency_p99_us"]:.0f} us; '
+              f'lockstep {ls["x_real_time"]:.1f}x')
     return 0
 
 

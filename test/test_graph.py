@@ -17,7 +17,8 @@ from clutch_actuator.nodes.controller import ControllerNode
 from clutch_actuator.nodes.plant_sim import PlantSimNode
 from clutch_actuator.nodes.supervisor import SupervisorNode
 from clutch_actuator.scenarios import run_scenario
-from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+from clutch_actuator_interfaces.msg import (
+    ActuatorState, ControllerState, EngagementCommand, EngagementStatus)
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -263,3 +264,66 @@ def test_launch_command_is_carried_out_at_its_stamp(harness):
     launches = [(when, m) for when, m in h.statuses if m.state == State.APPROACH]
     assert launches
     assert h.nodes[1].sup.plan.trajectory.t0 == pytest.approx(1.05, abs=1e-9)
+
+
+def test_controller_state_is_built_only_while_subscribed_in_real_time(harness):
+    h = harness
+    controller = h.nodes[0]
+    t = 1.0
+    for _ in range(30):
+        t += 0.001
+        h.advance(t)
+    assert h.voltages, 'controller silent'
+    assert controller.sequence == 0          # nobody listens: no ControllerState built
+    states = []
+    h.test.create_subscription(ControllerState, 'controller_state', states.append,
+                               QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    deadline = time.monotonic() + 5.0
+    while controller.pub_state.get_subscription_count() == 0 and time.monotonic() < deadline:
+        h.spin(0.01)
+    for _ in range(30):
+        t += 0.001
+        h.advance(t)
+    assert len(states) >= 20
+    assert [s.sequence for s in states] == list(range(states[0].sequence,
+                                                      states[0].sequence + len(states)))
+    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    assert all(math.isfinite(s.voltage) for s in states)
+
+
+def test_ground_truth_is_published_only_with_a_subscriber(ros_context):
+    plant = PlantSimNode(context=ros_context, namespace='/clutch',
+                         parameter_overrides=[Parameter('lockstep', value=True),
+                                              Parameter('lockstep_resend_period', value=10.0)])
+    listener = rclpy.create_node('truth_listener', namespace='/clutch', context=ros_context)
+    executor = make_executor(ros_context)
+    try:
+        executor.add_node(plant)
+        executor.add_node(listener)
+        for _ in range(5):
+            plant._advance(1.0)              # explicit steps: no controller needed
+        assert plant.sequence == 0
+        got = []
+        listener.create_subscription(ActuatorState, 'actuator_state', got.append,
+                                     QoSProfile(depth=100,
+                                                reliability=ReliabilityPolicy.BEST_EFFORT))
+        deadline = time.monotonic() + 5.0
+        while plant.pub_truth.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        sent = []
+        for _ in range(5):
+            plant._advance(1.0)
+            sent.append((plant.steps, plant.plant.last.truth.motor_current))
+            executor.spin_once(timeout_sec=0.01)
+        deadline = time.monotonic() + 2.0
+        while len(got) < 5 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        assert [m.sequence for m in got] == [0, 1, 2, 3, 4]
+        for msg, (step, current) in zip(got, sent):
+            assert msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec == step * 10 ** 6
+            assert msg.motor_current == current
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
+        plant.destroy_node()
