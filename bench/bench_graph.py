@@ -40,12 +40,12 @@ sys.path.insert(0, str(ROOT))   # the source tree's package, as bench_plant.py u
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
+from bench_middleware import run_phase as hollow_phase  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
 from clutch_actuator.nodes.common import make_executor  # noqa: E402
 from clutch_actuator.nodes.plant_sim import PlantSimNode  # noqa: E402
 from clutch_actuator.nodes.supervisor import SupervisorNode  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
-from bench_middleware import run_phase as hollow_phase  # noqa: E402
 from graph_probe import (bare_sleep_loop, EngagementCycler, find_process, GraphProbe,  # noqa: E402
                          own_cpu_seconds, pair_latencies, process_command, ProcessCpu,
                          summary, update_latencies)
@@ -564,7 +564,7 @@ def main():
 
     floor = {}
     if not args.skip_floor:
-        print(f'\n[5] the floor: hollow nodes with the graph\'s message pattern and no work, '
+        print(f"\n[5] the floor: hollow nodes with the graph's message pattern and no work, "
               f'{cross:g} s each (bench_middleware.py)')
         for name in ('graph', 'graph lockstep'):
             r = floor[name] = hollow_phase(name, cross, domain_id)
