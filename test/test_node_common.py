@@ -343,25 +343,35 @@ def build(context):
     node = rclpy.create_node('sigterm_probe', context=context)
     pub = node.create_publisher(Float64, 'probe_voltage', 10)
 
-    def ready():
-        timer.cancel()
-        print('ready', flush=True)
-
     def on_shutdown():
         pub.publish(Float64(data=0.0))
         with open(sys.argv[1], 'w') as f:
             f.write('context ok' if context.ok() else 'context invalid')
 
+    listener = rclpy.create_node('sigterm_listener', context=context)
+    got = []
+    listener.create_subscription(Float64, 'probe_voltage', lambda m: got.append(m.data), 10)
+
+    def on_flushed():
+        with open(sys.argv[1], 'a') as f:
+            f.write(f', flushed {got}' + (', context ok' if context.ok() else ''))
+
+    def ready():
+        if pub.get_subscription_count():
+            timer.cancel()
+            print('ready', flush=True)
+
     timer = node.create_timer(0.01, ready)
     node.on_shutdown = on_shutdown
-    return [node]
+    listener.on_flushed = on_flushed
+    return [node, listener]
 
 
 sys.exit(run_nodes(build, args=['probe']))
 """
 
 
-def test_run_nodes_stops_on_sigterm_and_calls_on_shutdown(tmp_path):
+def test_run_nodes_stops_on_sigterm_calls_on_shutdown_then_on_flushed(tmp_path):
     marker = tmp_path / 'shutdown.txt'
     proc = subprocess.Popen([sys.executable, '-c', SIGTERM_SCRIPT, str(marker)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -377,7 +387,9 @@ def test_run_nodes_stops_on_sigterm_and_calls_on_shutdown(tmp_path):
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
         assert proc.returncode == 0, err
-        assert marker.read_text() == 'context ok'
+        # on_shutdown ran with a valid context; its message was delivered before
+        # on_flushed of the other node, which still had a valid context too.
+        assert marker.read_text() == 'context ok, flushed [0.0], context ok'
     finally:
         if proc.poll() is None:
             proc.kill()

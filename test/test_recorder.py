@@ -23,8 +23,9 @@ import subprocess
 import time
 
 from clutch_actuator.core.config import default_config_path
+from clutch_actuator.core.supervisor import State
 from clutch_actuator.nodes.bringup import build_graph
-from clutch_actuator.nodes.common import CONTROL_QOS, make_executor
+from clutch_actuator.nodes.common import COMMAND_QOS, CONTROL_QOS, make_executor, STATUS_QOS
 from clutch_actuator.nodes.recorder import DEFAULT_TOPICS, params_files_from_args, RecorderNode
 from clutch_actuator.recording.bag import (BagWriter, CUSTOM_GIT, CUSTOM_PARAMS, RecordingError,
                                            recover, SequenceTracker)
@@ -336,6 +337,56 @@ def test_recorder_process_closes_the_bag_on_sigint(ros_context, tmp_path):
     assert len(topics[f'{ns}/controller_state']) > 100
     report = yaml.safe_load((bag / 'recording_report.yaml').read_text())
     assert report['topics']['/sigint_test_extra']['type'] == 'std_msgs/msg/String'
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(90)
+def test_bringup_record_keeps_the_final_zero_volts_on_sigterm(ros_context, tmp_path):
+    bag = tmp_path / 'bringup'
+    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', 'bringup', '--record',
+           str(bag), '--ros-args', '--params-file', str(default_config_path())]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ), start_new_session=True)
+    node = rclpy.create_node('bringup_watcher', namespace='/clutch', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    statuses = []
+    node.create_subscription(EngagementStatus, 'engagement_status', statuses.append,
+                             STATUS_QOS)
+    try:
+        deadline = time.monotonic() + 40.0
+        while not statuses and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            executor.spin_once(timeout_sec=0.05)
+        assert statuses, 'bringup never published engagement_status'
+        # LAUNCH: the motor is energized during the approach (at home it is off).
+        launch = node.create_publisher(EngagementCommand, 'engagement_command', COMMAND_QOS)
+        while launch.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        launch.publish(EngagementCommand(command=EngagementCommand.LAUNCH))
+        while statuses[-1].state != State.APPROACH and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert statuses[-1].state == State.APPROACH, statuses[-1].detail
+        end = time.monotonic() + 1.0          # a second of the approach
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        stop(proc, signal.SIGKILL)
+        executor.shutdown()
+        node.destroy_node()
+    assert proc.returncode == 0, err
+    topics = read_any(bag)
+    volts = topics['/clutch/motor_voltage']
+    states = topics['/clutch/controller_state']
+    assert len(volts) > 500 and len(states) > 500
+    assert sum(abs(m.data) > 0.05 for _, m in volts[-300:]) > 100, 'motor not energized'
+    # The controller's on_shutdown 0 V, and every update after it (the plant still
+    # ticks while run_nodes flushes), reached the bag before it was closed.
+    assert volts[-1][1].data == 0.0
+    assert states[-1][1].voltage == 0.0 and states[-1][1].sequence > 500
 
 
 # -- (c) bad input ------------------------------------------------------------------

@@ -183,6 +183,17 @@ def _flush(executor, context, duration):
             break
 
 
+def _call_hooks(nodes, name, prog):
+    for node in nodes:
+        hook = getattr(node, name, None)
+        if callable(hook):
+            try:
+                hook()
+            except Exception as err:  # the other nodes still get theirs
+                print(f'{prog}: error: {node.get_name()}.{name}: {type(err).__name__}: {err}',
+                      file=sys.stderr)
+
+
 def run_nodes(build, args=None, spin_period=0.05, prog=None):
     """
     Run one or several nodes in one process until SIGINT, SIGTERM or shutdown.
@@ -193,7 +204,9 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
     ``spin_once(timeout_sec=spin_period)``. On the way out, while the context
     is still valid, ``node.on_shutdown()`` of every node that has one (to
     publish 0 V or a safe state), about 50 ms of spinning so those messages go
-    out, then the nodes are destroyed and the context shut down.
+    out and are delivered, then ``node.on_flushed()`` of every node that has
+    one (a recorder closes its bag there, with the final messages in it), then
+    the nodes are destroyed and the context shut down.
 
     :param build: ``callable(context) -> node or list of nodes``; it may raise
         ClutchActuatorError, ValueError or an rclpy ParameterException for bad
@@ -233,16 +246,10 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
     finally:
         try:
             if context.ok():
-                for node in nodes:
-                    hook = getattr(node, 'on_shutdown', None)
-                    if callable(hook):
-                        try:
-                            hook()
-                        except Exception as err:  # the other nodes still get theirs
-                            print(f'{prog}: error: {node.get_name()}.on_shutdown: '
-                                  f'{type(err).__name__}: {err}', file=sys.stderr)
+                _call_hooks(nodes, 'on_shutdown', prog)
                 if executor is not None:
                     _flush(executor, context, 0.05)
+                _call_hooks(nodes, 'on_flushed', prog)
             for node in nodes:
                 if executor is not None:
                     executor.remove_node(node)

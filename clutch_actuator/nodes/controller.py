@@ -100,6 +100,7 @@ class ControllerNode(Node):
         self.stats = {'updates': 0, 'overruns': 0, 'stale': 0, 'faults': 0, 'max_period': 0.0}
         self.last_fault = ''
         self.last_update = None
+        self.shut_down = False      # after on_shutdown: every update outputs 0 V
         self.pub_v = self.create_publisher(Float64, topics['motor_voltage'], qos)
         self.pub_state = self.create_publisher(ControllerState, topics['controller_state'], qos)
         self.create_subscription(JointState, topics['joint_states'], self._on_joints, qos)
@@ -195,7 +196,9 @@ class ControllerNode(Node):
     def _update(self, now, now_ns, target_msg):
         """Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's)."""
         self.last_update = now
-        if self.measurement is None:
+        if self.shut_down:
+            out = self.ctl.safe('shutting down', self.period)
+        elif self.measurement is None:
             out = self.ctl.step(now, math.nan, math.nan, now, None)
         else:
             stamp, position, velocity, _ = self.measurement
@@ -212,7 +215,7 @@ class ControllerNode(Node):
         self.stats['max_period'] = max(self.stats['max_period'], out.period)
         if out.fault:
             self.stats['faults'] += 1
-            if out.fault != self.last_fault:
+            if out.fault != self.last_fault and not self.shut_down:
                 self.get_logger().warning(f'0 V: {out.fault}', throttle_duration_sec=1.0)
         self.last_fault = out.fault
         self._publish(out, now_ns)
@@ -252,7 +255,8 @@ class ControllerNode(Node):
         return level, message, {**s, 'mode': 'lockstep' if self.lockstep else 'timer'}
 
     def on_shutdown(self):
-        """Leave the actuator at 0 V."""
+        """Leave the actuator at 0 V: publish it now, and only 0 V from any later update."""
+        self.shut_down = True
         v = Float64()
         v.data = 0.0
         self.pub_v.publish(v)

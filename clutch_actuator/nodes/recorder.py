@@ -469,8 +469,14 @@ class RecorderNode(Node):
                                     f'`recorder --recover {self.bag.path}` may save it')
         return self.final_report
 
-    def on_shutdown(self):
-        """Close the bag, publish the final status and print the report (context still valid)."""
+    def on_flushed(self):
+        """
+        Close the bag, publish the final status and print the report.
+
+        ``run_nodes`` calls this after the other nodes' ``on_shutdown`` messages
+        (the controller's final 0 V) have gone out, so they are in the bag;
+        the context is still valid.
+        """
         if self.stopped or self.bag is None:
             return
         report = self.close()
