@@ -42,7 +42,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 from bench_middleware import run_phase as hollow_phase  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
-from clutch_actuator.nodes.common import make_executor  # noqa: E402
+from clutch_actuator.nodes.common import make_executor, spin_until_complete  # noqa: E402
 from clutch_actuator.nodes.plant_sim import PlantSimNode  # noqa: E402
 from clutch_actuator.nodes.supervisor import SupervisorNode  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
@@ -51,8 +51,10 @@ from graph_probe import (bare_sleep_loop, EngagementCycler, find_process, GraphP
                          summary, update_latencies)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
+from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from rclpy.task import Future  # noqa: E402
 
 PARAMS_FILE = ROOT / 'config' / 'clutch_actuator.yaml'
 PERIOD_S = 1e-3
@@ -66,11 +68,13 @@ class Stop(Exception):
 
 
 _SIGNALLED = []
+_STOP = Future()            # completed by SIGTERM / SIGHUP: ends a measured window early
 
 
 def _on_signal(signum, frame):
     # Only note it: raised inside a node's callback, the executor would log it and go on.
     _SIGNALLED.append(signal.Signals(signum).name)
+    _STOP.set_result(True)
 
 
 def _check_stop():
@@ -162,11 +166,12 @@ def _measure(executor, probe, duration, warmup, ready, extra_cpu=None):
     cpu0, child0, wall0 = own_cpu_seconds(), extra_cpu and extra_cpu.seconds(), time.perf_counter()
     start_ns = time.perf_counter_ns()
     cycler.start()
-    end = time.monotonic() + duration
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
-        cycler.poll()
-        _check_stop()
+    # The run loop of every executable (run_nodes): spin_until_complete, with the
+    # engagement schedule on a 50 Hz steady-clock timer of the probe.
+    timer = probe.create_timer(0.02, cycler.poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    spin_until_complete(executor, probe.context, _STOP, timeout_sec=duration)
+    probe.destroy_timer(timer)
+    _check_stop()
     probe.recording = False
     wall = time.perf_counter() - wall0
     record = {'wall': wall, 'cpu': own_cpu_seconds() - cpu0, 'start_ns': start_ns,

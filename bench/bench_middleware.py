@@ -12,7 +12,9 @@ messages built once and no physics, control law or state machine. What they
 cost is the floor under ``bench_graph.py``'s figures on this machine: the
 node graph can only be cheaper than this by exchanging fewer messages.
 
-Phases (each in one process and one EventsExecutor driven by ``spin_once``):
+Phases (each in one process and one EventsExecutor, driven like the
+executables by ``spin_until_complete`` and, for comparison, by a loop on
+``spin_once``):
 
 1. ``timer``: a 1 kHz rclpy timer with an empty callback;
 2. ``pair``: the smallest closed loop -- a 1 kHz timer publishes joint_states,
@@ -39,7 +41,8 @@ import time
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # the source tree's package
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-from clutch_actuator.nodes.common import CONTROL_QOS, make_executor  # noqa: E402
+from clutch_actuator.nodes.common import (  # noqa: E402
+    CONTROL_QOS, make_executor, spin_until_complete)
 from clutch_actuator_interfaces.msg import (  # noqa: E402
     ActuatorState, ControllerState, PositionTarget)
 from graph_probe import bare_sleep_loop  # noqa: E402
@@ -47,6 +50,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.task import Future  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
@@ -167,13 +171,15 @@ class HollowSupervisor(Node):
         self.pub.publish(self.target)
 
 
-def run_phase(name, duration, domain_id):
+def run_phase(name, duration, domain_id, spin='until'):
     """
     Run one phase; return a dict of its figures.
 
     :param name: 'timer', 'pair', 'graph', 'pair lockstep' or 'graph lockstep'
     :param duration: measured wall time [s] (after 1 s of warm-up)
     :param domain_id: ROS domain of the phase
+    :param spin: 'until' (``spin_until_complete``, as ``run_nodes`` does) or
+        'once' (a loop on ``spin_once(timeout_sec=0.01)``)
     """
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
@@ -206,10 +212,13 @@ def run_phase(name, duration, domain_id):
             plant.ticks.clear()
             samples0 = plant.samples
         cpu0, t0 = _cpu(), time.monotonic()
-        while time.monotonic() - t0 < duration:
-            executor.spin_once(timeout_sec=0.01)
+        if spin == 'until':
+            spin_until_complete(executor, context, Future(), timeout_sec=duration)
+        else:
+            while time.monotonic() - t0 < duration:
+                executor.spin_once(timeout_sec=0.01)
         wall, cpu = time.monotonic() - t0, _cpu() - cpu0
-        out = {'phase': name, 'cpu_pct': 100.0 * cpu / wall}
+        out = {'phase': name, 'spin': spin, 'cpu_pct': 100.0 * cpu / wall}
         if plant is not None and not lockstep:
             ticks = plant.ticks
         if ticks:
@@ -241,6 +250,9 @@ def main(argv=None):
     """Run the phases and print a table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=10.0, help='seconds per phase')
+    parser.add_argument('--spin', nargs='+', choices=('until', 'once'),
+                        default=['until', 'once'],
+                        help='run loops to measure (default: both, until first)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS domain (default: from this process id)')
     args = parser.parse_args(argv)
@@ -250,10 +262,11 @@ def main(argv=None):
     bare = bare_sleep_loop(args.duration) * 1e-6
     print(f'bare time.sleep(0.001) loop: period p50 / p99 {np.percentile(bare, 50):.3f} / '
           f'{np.percentile(bare, 99):.3f} ms, > 1.5 ms {100.0 * np.mean(bare > 1.5):.2f} %')
-    print(f'{"phase":<16}{"CPU % of a core":>16}{"rate Hz":>10}{"x real time":>12}'
+    print(f'{"phase":<16}{"spin":>6}{"CPU % of a core":>16}{"rate Hz":>10}{"x real time":>12}'
           f'{"round trip p50 / p99 us":>26}{"period p50 / p99 ms":>22}{"> 1.5 ms %":>12}')
-    for name in ('timer', 'pair', 'graph', 'pair lockstep', 'graph lockstep'):
-        r = run_phase(name, args.duration, domain)
+    for name, spin in [(n, s) for n in ('timer', 'pair', 'graph', 'pair lockstep',
+                                        'graph lockstep') for s in args.spin]:
+        r = run_phase(name, args.duration, domain, spin)
         rate = f'{r["rate_hz"]:.0f}' if 'rate_hz' in r else '-'
         speed = f'{r["x_real_time"]:.1f}' if 'x_real_time' in r else '-'
         lat = f'{r["latency_p50_us"]:.0f} / {r["latency_p99_us"]:.0f}' \
@@ -261,7 +274,7 @@ def main(argv=None):
         period = f'{r["period_p50_ms"]:.3f} / {r["period_p99_ms"]:.3f}' \
             if 'period_p50_ms' in r else '-'
         missed = f'{r["missed_pct"]:.2f}' if 'missed_pct' in r else '-'
-        print(f'{name:<16}{r["cpu_pct"]:>16.1f}{rate:>10}{speed:>12}{lat:>26}{period:>22}'
+        print(f'{name:<16}{spin:>6}{r["cpu_pct"]:>16.1f}{rate:>10}{speed:>12}{lat:>26}{period:>22}'
               f'{missed:>12}', flush=True)
     return 0
 

@@ -22,7 +22,7 @@ import math
 import os
 import time
 
-from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
+from clutch_actuator.nodes.common import COMMAND_QOS, MONITOR_QOS, STATUS_QOS
 from clutch_actuator_interfaces.msg import ControllerState, EngagementCommand, EngagementStatus
 import numpy as np
 from rcl_interfaces.msg import Log
@@ -33,9 +33,7 @@ from std_msgs.msg import Float64
 
 # Best effort like the graph's 1 kHz publishers (a reliable subscription would
 # not match them), deep enough that the probe itself drops nothing.
-PROBE_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
-                       history=HistoryPolicy.KEEP_LAST, depth=100,
-                       durability=DurabilityPolicy.VOLATILE)
+PROBE_QOS = MONITOR_QOS
 
 # /rosout is published reliable and transient-local; a volatile reader matches it.
 ROSOUT_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,

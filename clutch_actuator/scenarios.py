@@ -25,15 +25,17 @@ from clutch_actuator.core import kpi
 from clutch_actuator.core.supervisor import State
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE
 from clutch_actuator.nodes.common import (
-    COMMAND_QOS, CONTROL_QOS, make_executor, sec_to_stamp, stamp_to_sec, STATUS_QOS)
+    COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, sec_to_stamp, spin_until_complete,
+    stamp_to_sec, STATUS_QOS)
 from clutch_actuator_interfaces.msg import (
     ControllerState, EngagementCommand, EngagementStatus, PositionTarget)
 import numpy as np
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 
@@ -94,8 +96,7 @@ class ScenarioDriver(Node):
         if scenario.target is not None:
             self.target_pub = self.create_publisher(PositionTarget, 'position_target',
                                                     CONTROL_QOS)
-        # Best effort like the graph's publishers, deep enough to keep every sample.
-        depth = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        depth = MONITOR_QOS
         self.create_subscription(JointState, 'joint_states', self._on_joints, depth)
         self.create_subscription(JointState, 'drivetrain_state', self._on_drive, depth)
         self.create_subscription(ControllerState, 'controller_state', self._on_ctl, depth)
@@ -104,6 +105,10 @@ class ScenarioDriver(Node):
         self.dt = 1e-3
         self.sequence = 0
         self.commands_sent = False
+        self.finished = Future()    # done once a sample at or after the scenario's end arrived
+        self.matched = Future()     # done once the graph subscribes to the driver's topics
+        self._match_timer = self.create_timer(0.01, self._check_matched,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def send_commands(self):
         """Publish the scenario's commands, each stamped with the time it must act."""
@@ -121,10 +126,17 @@ class ScenarioDriver(Node):
             return False
         return self.target_pub is None or self.target_pub.get_subscription_count() > 0
 
+    def _check_matched(self):
+        if self.ready():
+            self._match_timer.cancel()
+            self.matched.set_result(True)
+
     def _on_joints(self, msg):
         t = stamp_to_sec(msg.header.stamp)
         self.joints[t] = (msg.position[0], msg.velocity[0], msg.effort[0])
         self.last_stamp = max(self.last_stamp, t)
+        if self.last_stamp >= self.scenario.duration and not self.finished.done():
+            self.finished.set_result(True)
         if self.target_pub is not None:
             for when in ((t, t + self.dt) if self.sequence == 0 else (t + self.dt,)):
                 p, v, a = self.scenario.target(when)
@@ -218,11 +230,10 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
             executor.add_node(node)
         deadline = time.monotonic() + wall_timeout
         started = time.monotonic()
-        while not driver.ready() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
+        spin_until_complete(executor, context, driver.matched, timeout_sec=wall_timeout)
         driver.send_commands()
-        while driver.last_stamp < scenario.duration and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        spin_until_complete(executor, context, driver.finished,
+                            timeout_sec=max(0.0, deadline - time.monotonic()))
         wall = time.monotonic() - started
         series = driver.series()
         statuses = list(driver.statuses)

@@ -22,13 +22,12 @@ import sys
 from clutch_actuator import scenarios as scenario_module
 from clutch_actuator.analysis import bagdata, engagement, report
 from clutch_actuator.core.plant import ClutchPlant
-from clutch_actuator.nodes.common import COMMAND_QOS, sec_to_stamp
+from clutch_actuator.nodes.common import COMMAND_QOS, MONITOR_QOS, sec_to_stamp
 from clutch_actuator.tools import analyze
 from clutch_actuator_interfaces.msg import (
     ActuatorState, EngagementCommand, EngagementStatus, PositionTarget)
 import numpy as np
 import pytest
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -53,7 +52,7 @@ class RecordingDriver(scenario_module.ScenarioDriver):
     def __init__(self, scenario, *args, **kwargs):
         super().__init__(scenario, *args, **kwargs)
         self._clock_ns = 0
-        depth = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        depth = MONITOR_QOS
         for topic, kind in (('actuator_state', ActuatorState),
                             ('position_target', PositionTarget),
                             ('motor_voltage', Float64)):

@@ -12,7 +12,7 @@ import time
 
 from clutch_actuator.core.supervisor import Fault, State
 from clutch_actuator.nodes.common import (
-    COMMAND_QOS, CONTROL_QOS, make_executor, sec_to_stamp, STATUS_QOS)
+    COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, sec_to_stamp, STATUS_QOS)
 from clutch_actuator.nodes.controller import ControllerNode
 from clutch_actuator.nodes.plant_sim import PlantSimNode
 from clutch_actuator.nodes.supervisor import SupervisorNode
@@ -22,7 +22,6 @@ from clutch_actuator_interfaces.msg import (
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -99,7 +98,7 @@ class Harness:
         self.cmd = self.test.create_publisher(EngagementCommand, 'engagement_command',
                                               COMMAND_QOS)
         self.voltages, self.statuses = [], []
-        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        deep = MONITOR_QOS
         self.test.create_subscription(Float64, 'motor_voltage',
                                       lambda m: self.voltages.append((self.now, m.data)), deep)
         self.test.create_subscription(EngagementStatus, 'engagement_status',
@@ -276,8 +275,7 @@ def test_controller_state_is_built_only_while_subscribed_in_real_time(harness):
     assert h.voltages, 'controller silent'
     assert controller.sequence == 0          # nobody listens: no ControllerState built
     states = []
-    h.test.create_subscription(ControllerState, 'controller_state', states.append,
-                               QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    h.test.create_subscription(ControllerState, 'controller_state', states.append, MONITOR_QOS)
     deadline = time.monotonic() + 5.0
     while controller.pub_state.get_subscription_count() == 0 and time.monotonic() < deadline:
         h.spin(0.01)
@@ -305,9 +303,7 @@ def test_ground_truth_is_published_only_with_a_subscriber(ros_context):
             plant._advance(1.0)              # explicit steps: no controller needed
         assert plant.sequence == 0
         got = []
-        listener.create_subscription(ActuatorState, 'actuator_state', got.append,
-                                     QoSProfile(depth=100,
-                                                reliability=ReliabilityPolicy.BEST_EFFORT))
+        listener.create_subscription(ActuatorState, 'actuator_state', got.append, MONITOR_QOS)
         deadline = time.monotonic() + 5.0
         while plant.pub_truth.get_subscription_count() == 0 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)

@@ -22,6 +22,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
+from rclpy.task import Future
+from std_msgs.msg import Float64
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.ros
@@ -409,10 +411,64 @@ def test_make_executor_runs_timers(ros_context):
         node.destroy_node()
 
 
+def test_spin_until_complete_returns_when_a_callback_completes_the_future(ros_context):
+    node = make_node(ros_context)
+    executor = common.make_executor(ros_context)
+    done, ticks = Future(), []
+
+    def tick():
+        ticks.append(1)
+        if len(ticks) == 3:
+            done.set_result('third tick')
+
+    try:
+        node.create_timer(0.01, tick)
+        executor.add_node(node)
+        assert common.spin_until_complete(executor, ros_context, done, timeout_sec=30.0)
+        assert done.result() == 'third tick' and len(ticks) == 3
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_spin_until_complete_keeps_its_deadline_under_continuous_load(ros_context):
+    # A ping-pong keeps the executor's queue busy without a pause; the deadline
+    # must still end the call (spin_until_future_complete alone would not return).
+    ping, pong = make_node(ros_context, 'ping'), make_node(ros_context, 'pong')
+    executor = common.make_executor(ros_context)
+    count = []
+    pub_ping = ping.create_publisher(Float64, 'ping', common.CONTROL_QOS)
+    pub_pong = pong.create_publisher(Float64, 'pong', common.CONTROL_QOS)
+    pong.create_subscription(Float64, 'ping', pub_pong.publish, common.CONTROL_QOS)
+
+    def on_pong(msg):
+        count.append(1)
+        pub_ping.publish(msg)
+
+    ping.create_subscription(Float64, 'pong', on_pong, common.CONTROL_QOS)
+    try:
+        executor.add_node(ping)
+        executor.add_node(pong)
+        assert spin_until(executor, lambda: pub_ping.get_subscription_count() and
+                          pub_pong.get_subscription_count())
+        pub_ping.publish(Float64(data=1.0))
+        never = Future()
+        assert common.spin_until_complete(executor, ros_context, never, timeout_sec=0.3) is False
+        assert not never.done()
+        assert len(count) > 100, 'the ping-pong did not run'
+    finally:
+        executor.shutdown()
+        ping.destroy_node()
+        pong.destroy_node()
+
+
 def test_qos_profiles():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     assert common.CONTROL_QOS.reliability == ReliabilityPolicy.BEST_EFFORT
     assert common.CONTROL_QOS.depth == 1
+    # A monitor matches the best-effort publishers and keeps a second of 1 kHz samples.
+    assert common.MONITOR_QOS.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert common.MONITOR_QOS.depth == 1000
     assert common.STATUS_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert common.COMMAND_QOS.reliability == ReliabilityPolicy.RELIABLE
     assert common.COMMAND_QOS.durability == DurabilityPolicy.VOLATILE

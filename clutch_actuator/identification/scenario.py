@@ -14,14 +14,13 @@ stepping :class:`~clutch_actuator.core.plant.ClutchPlant` with the same
 voltages.
 """
 
-import time
-
 from clutch_actuator.core.config import default_config_path, load_model_params
 from clutch_actuator.identification.excitation import (
     identification_sequence, motor_bench_params, motor_bench_sequence)
 from clutch_actuator.identification.fit import IdentificationError, SETUPS
 from clutch_actuator.nodes.bringup import DEFAULT_NAMESPACE
-from clutch_actuator.nodes.common import CONTROL_QOS, make_executor, stamp_to_sec
+from clutch_actuator.nodes.common import (
+    CONTROL_QOS, make_executor, MONITOR_QOS, spin_until_complete, stamp_to_sec)
 from clutch_actuator.nodes.plant_sim import PlantSimNode
 from clutch_actuator_interfaces.msg import ControllerState
 import numpy as np
@@ -29,7 +28,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -55,11 +54,13 @@ class ExcitationDriver(Node):
         self.dt = float(sample_period)
         self.samples = {}
         self.last_index = -1
+        self.finished = Future()    # done once the sample of index ``samples_needed - 1`` arrived
+        self.samples_needed = None
         self.pub_state = self.create_publisher(ControllerState, 'controller_state',
                                                CONTROL_QOS)
         self.pub_voltage = self.create_publisher(Float64, 'motor_voltage', CONTROL_QOS)
         # Best effort like the plant's publisher, deep enough to keep every sample.
-        depth = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        depth = MONITOR_QOS
         self.create_subscription(JointState, 'joint_states', self._on_joints, depth)
 
     def voltage_for(self, index):
@@ -82,6 +83,8 @@ class ExcitationDriver(Node):
         voltage = self.voltage_for(index)
         self.samples.setdefault(index, (stamp, voltage) + tuple(sample))
         self.last_index = max(self.last_index, index)
+        if self.samples_needed is not None and self.last_index >= self.samples_needed - 1:
+            self.finished.set_result(True)
         answer = ControllerState()
         answer.header.stamp = msg.header.stamp
         answer.position = float(sample[0])
@@ -175,19 +178,17 @@ def run_identification(params_file=None, duration=None, excitation=None, setup='
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
-        deadline = time.monotonic() + wall_timeout
-        while driver.last_index < n - 1:
-            if time.monotonic() > deadline:
-                raise IdentificationError(
-                    f'identification run: timed out after {wall_timeout:.0f} s at sample '
-                    f'{driver.last_index + 1} of {n}')
-            executor.spin_once(timeout_sec=0.05)
+        driver.samples_needed = n
+        if driver.last_index >= n - 1:
+            driver.finished.set_result(True)
+        if not spin_until_complete(executor, context, driver.finished, timeout_sec=wall_timeout):
+            raise IdentificationError(
+                f'identification run: timed out after {wall_timeout:.0f} s at sample '
+                f'{driver.last_index + 1} of {n}')
         out = driver.arrays(n)
         if bag is not None:
             # Let the recorder take what is still queued before its bag closes.
-            flush_until = time.monotonic() + 0.2
-            while time.monotonic() < flush_until:
-                executor.spin_once(timeout_sec=0.01)
+            spin_until_complete(executor, context, Future(), timeout_sec=0.2, idle_period=0.01)
     finally:
         if executor is not None:
             executor.shutdown()

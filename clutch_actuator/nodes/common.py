@@ -4,7 +4,8 @@
 What the thin rclpy node adapters share.
 
 * QoS profiles for the graph's topics (:data:`CONTROL_QOS`, :data:`STATUS_QOS`,
-  :data:`COMMAND_QOS`, :data:`DIAGNOSTICS_QOS`).
+  :data:`COMMAND_QOS`, :data:`DIAGNOSTICS_QOS`) and for subscribers that keep
+  every control-rate sample (:data:`MONITOR_QOS`).
 * Parameters (:mod:`clutch_actuator.nodes.parameters`, re-exported here):
   :class:`ParamSpec`, :func:`declare_params`, :func:`declare_node_params`,
   :func:`model_param_specs`, :func:`model_params_from_values`,
@@ -12,7 +13,7 @@ What the thin rclpy node adapters share.
 * ``diagnostic_msgs`` on ``/diagnostics`` from a wall-clock timer
   (:class:`DiagnosticsPublisher`).
 * The Jazzy ``main`` loop for one or several nodes in one process
-  (:func:`run_nodes`, :func:`make_executor`).
+  (:func:`run_nodes`, :func:`make_executor`, :func:`spin_until_complete`).
 * ``builtin_interfaces/Time`` to and from float seconds (:func:`stamp_to_sec`,
   :func:`sec_to_stamp`) and integer nanoseconds (:func:`stamp_to_ns`,
   :func:`set_stamp`, :func:`sec_to_ns`).
@@ -23,7 +24,6 @@ import os
 import signal
 import sys
 import threading
-import time
 
 from builtin_interfaces.msg import Time
 from clutch_actuator.core.errors import ClutchActuatorError
@@ -37,6 +37,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 
 # -- QoS ----------------------------------------------------------------------
@@ -46,6 +47,13 @@ from rclpy.signals import SignalHandlerOptions
 # control tick on a slow reader; losses are counted through `sequence`.
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                          history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.VOLATILE)
+
+# Subscribers that keep every sample of a control-rate topic (recorder,
+# scenario driver, test probes): best effort to match the publishers, and deep
+# enough that a busy executor drops nothing.
+MONITOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                         history=HistoryPolicy.KEEP_LAST, depth=1000,
                          durability=DurabilityPolicy.VOLATILE)
 
 # Supervisor status: published on change and at a low rate; every transition
@@ -159,8 +167,9 @@ def make_executor(context):
     """
     Return the executor for ``context``: EventsExecutor if importable, else single-threaded.
 
-    Only ever drive it with ``spin_once(timeout_sec=...)`` in a loop with a
-    deadline: ``spin()`` of the EventsExecutor in these rclpy wheels hangs.
+    Drive it with :func:`spin_until_complete` (or ``spin_once(timeout_sec=...)``
+    in a loop): ``spin()`` of the EventsExecutor in these rclpy wheels hangs,
+    and so does ``spin_until_future_complete`` without a timeout.
 
     :param context: an initialised rclpy Context
     """
@@ -171,16 +180,49 @@ def make_executor(context):
     return EventsExecutor(context=context)
 
 
+def spin_until_complete(executor, context, future, timeout_sec=None, idle_period=0.05):
+    """
+    Spin ``executor`` until ``future`` is done, ``timeout_sec`` has passed or the context ends.
+
+    One ``spin_until_future_complete`` call dispatches event after event in the
+    EventsExecutor's C++ loop, without a return to Python per event: about
+    15 % fewer CPU cycles per callback than looping on ``spin_once``
+    (``bench/bench_middleware.py`` measures both). Its own timeout is only
+    looked at while no event is queued, so under continuous load (lockstep)
+    the deadline comes from a timer thread that completes the wake-up future,
+    which the executor notices between two events. A signal handler that
+    completes ``future`` stops the spinning the same way.
+
+    :param executor: executor from :func:`make_executor` with the nodes added
+    :param context: its rclpy Context
+    :param future: an ``rclpy.task.Future`` that some callback (or signal
+        handler) completes when the caller's condition holds
+    :param timeout_sec: give up after this many seconds (None: no limit)
+    :param idle_period: longest wait while idle [s]; also how soon a Python
+        signal handler runs when nothing else happens
+    :return: True if ``future`` is done
+    """
+    wake = Future()
+    future.add_done_callback(lambda _: wake.set_result(True))
+    timer = None
+    if timeout_sec is not None:
+        timer = threading.Timer(max(0.0, timeout_sec), wake.set_result, args=(False,))
+        timer.daemon = True
+        timer.start()
+    try:
+        while not wake.done() and context.ok():
+            try:
+                executor.spin_until_future_complete(wake, timeout_sec=idle_period)
+            except ExternalShutdownException:
+                break
+    finally:
+        if timer is not None:
+            timer.cancel()
+    return future.done()
+
+
 def _flush(executor, context, duration):
-    deadline = time.monotonic() + duration
-    while context.ok():
-        remaining = deadline - time.monotonic()
-        if remaining <= 0.0:
-            break
-        try:
-            executor.spin_once(timeout_sec=min(0.01, remaining))
-        except ExternalShutdownException:
-            break
+    spin_until_complete(executor, context, Future(), timeout_sec=duration, idle_period=0.01)
 
 
 def _call_hooks(nodes, name, prog):
@@ -199,20 +241,21 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
     Run one or several nodes in one process until SIGINT, SIGTERM or shutdown.
 
     The Jazzy main pattern: ``rclpy.init`` without rclpy's signal handlers;
-    Python handlers for SIGINT and SIGTERM that only set a stop flag;
+    Python handlers for SIGINT and SIGTERM that only complete a stop future;
     ``build(context)``; the executor from :func:`make_executor` driven by
-    ``spin_once(timeout_sec=spin_period)``. On the way out, while the context
-    is still valid, ``node.on_shutdown()`` of every node that has one (to
-    publish 0 V or a safe state), about 50 ms of spinning so those messages go
-    out and are delivered, then ``node.on_flushed()`` of every node that has
-    one (a recorder closes its bag there, with the final messages in it), then
-    the nodes are destroyed and the context shut down.
+    :func:`spin_until_complete` until a signal completes the stop future. On
+    the way out, while the context is still valid, ``node.on_shutdown()`` of
+    every node that has one (to publish 0 V or a safe state), about 50 ms of
+    spinning so those messages go out and are delivered, then
+    ``node.on_flushed()`` of every node that has one (a recorder closes its bag
+    there, with the final messages in it), then the nodes are destroyed and the
+    context shut down.
 
     :param build: ``callable(context) -> node or list of nodes``; it may raise
         ClutchActuatorError, ValueError or an rclpy ParameterException for bad
         parameters, which is printed as one line ``<prog>: error: <message>``
     :param args: command line for ``rclpy.init`` (None: ``sys.argv``)
-    :param spin_period: longest wait of one ``spin_once`` [s]; also how soon a
+    :param spin_period: longest idle wait of the executor [s]; also how soon a
         signal is noticed
     :param prog: program name for error messages (default: ``sys.argv[0]``'s name)
     :return: exit code: 0 after a normal stop, 2 when ``build`` refused the parameters
@@ -220,11 +263,11 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
     prog = prog or os.path.basename(sys.argv[0] or '') or 'clutch_actuator'
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
-    stop = threading.Event()
+    stopped = Future()          # completed by SIGINT / SIGTERM
     previous = {}
     if threading.current_thread() is threading.main_thread():
         for signum in (signal.SIGINT, signal.SIGTERM):
-            previous[signum] = signal.signal(signum, lambda *_: stop.set())
+            previous[signum] = signal.signal(signum, lambda *_: stopped.set_result(True))
     nodes, executor = [], None
     try:
         try:
@@ -237,11 +280,8 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
-        while not stop.is_set() and context.ok():
-            try:
-                executor.spin_once(timeout_sec=spin_period)
-            except ExternalShutdownException:
-                break
+        while not stopped.done() and context.ok():
+            spin_until_complete(executor, context, stopped, idle_period=spin_period)
         return 0
     finally:
         try:
@@ -335,7 +375,7 @@ def sec_to_stamp(t):
 
 
 __all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DIAGNOSTICS_QOS', 'DiagnosticsPublisher', 'ERROR',
-           'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params', 'make_executor',
-           'model_param_specs', 'model_params_from_values', 'run_nodes', 'sec_to_ns',
-           'sec_to_stamp', 'set_stamp', 'stamp_to_ns', 'stamp_to_sec',
-           'unknown_parameter_overrides']
+           'MONITOR_QOS', 'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params',
+           'make_executor', 'model_param_specs', 'model_params_from_values', 'run_nodes',
+           'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'spin_until_complete', 'stamp_to_ns',
+           'stamp_to_sec', 'unknown_parameter_overrides']

@@ -47,8 +47,8 @@ import struct
 import sys
 import time
 
-from clutch_actuator.nodes.common import (declare_params, DiagnosticsPublisher, ERROR, OK,
-                                          ParamSpec, run_nodes, WARN)
+from clutch_actuator.nodes.common import (declare_params, DiagnosticsPublisher, ERROR,
+                                          MONITOR_QOS, OK, ParamSpec, run_nodes, WARN)
 from clutch_actuator.recording.bag import (BagWriter, DEFAULT_CHUNK_SIZE,
                                            DEFAULT_MAX_CHUNK_DURATION, ensure_type,
                                            make_typestore, RecordingError, recover,
@@ -87,9 +87,7 @@ CONTROL_TOPICS = frozenset({'joint_states', 'drivetrain_state', 'actuator_state'
                             'motor_voltage', 'position_target', 'controller_state', '/clock'})
 DEPTH = 1000
 
-_BEST_EFFORT = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
-                          history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
-                          durability=DurabilityPolicy.VOLATILE)
+_BEST_EFFORT = MONITOR_QOS
 _RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=DEPTH, durability=DurabilityPolicy.VOLATILE)
 _LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
