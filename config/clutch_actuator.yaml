@@ -232,6 +232,8 @@
       open_torque: 1.0
     # steady publishing rate of engagement_status [Hz, 0.1 to 1000.0, read-only]
     status_rate: 10.0
+    # TCU cycle: position_target is published every this long, one cycle ahead (the controller interpolates between the samples) [s, 0.0001 to 0.1, read-only]
+    target_period: 0.01
 
 /**/can_bridge:
   ros__parameters:

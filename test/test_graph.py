@@ -11,6 +11,7 @@ import math
 import time
 
 from clutch_actuator.core.supervisor import Fault, State
+from clutch_actuator.core.trajectory import Quintic
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, sec_to_stamp, STATUS_QOS)
 from clutch_actuator.nodes.controller import ControllerNode
@@ -18,7 +19,7 @@ from clutch_actuator.nodes.plant_sim import PlantSimNode
 from clutch_actuator.nodes.supervisor import SupervisorNode
 from clutch_actuator.scenarios import run_scenario
 from clutch_actuator_interfaces.msg import (
-    ActuatorState, ControllerState, EngagementCommand, EngagementStatus)
+    ActuatorState, ControllerState, EngagementCommand, EngagementStatus, PositionTarget)
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -323,3 +324,80 @@ def test_ground_truth_is_published_only_with_a_subscriber(ros_context):
         executor.shutdown()
         listener.destroy_node()
         plant.destroy_node()
+
+
+def test_controller_interpolates_between_coarse_targets(ros_context):
+    sim = [Parameter('use_sim_time', value=True)]
+    controller = ControllerNode(context=ros_context, namespace='/clutch',
+                                parameter_overrides=sim)
+    h = Harness(ros_context, [controller])
+    states = []
+    h.test.create_subscription(ControllerState, 'controller_state', states.append, MONITOR_QOS)
+    targets = h.test.create_publisher(PositionTarget, 'position_target', CONTROL_QOS)
+    try:
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not (
+                targets.get_subscription_count() and h.js.get_subscription_count() and
+                controller.pub_state.get_subscription_count()):
+            h.spin(0.01)
+        # The supervisor's 10 ms samples of one quintic (an approach that ends at 1.05 s).
+        q = Quintic(t0=1.0, duration=0.05, start=-3.0, end=-2.8)
+        knots = [1.0 + 0.01 * k for k in range(7)]
+        for t in knots:
+            p, v, a = q.sample(t)
+            msg = PositionTarget(position=p, velocity=v, acceleration=a)
+            msg.header.stamp = sec_to_stamp(t)
+            targets.publish(msg)
+            h.spin(0.005)
+        assert len(controller.targets) == len(knots)
+        samples = [1.0 + 0.001 * k for k in range(1, 61)]
+        for t in samples:
+            h.advance(t, position=q.sample(t)[0])
+        h.spin(0.05)
+        got = {round(s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, 6): s.reference
+               for s in states}
+        assert len(got) >= 50
+        for t, reference in got.items():
+            assert reference == pytest.approx(q.sample(t)[0], abs=1e-9), t
+    finally:
+        h.close()
+
+
+def test_lockstep_supervisor_covers_the_next_sample_even_after_missing_one(ros_context):
+    # Targets go out once per 10 ms cycle. A sample the supervisor never saw (lost
+    # across processes) must not leave the controller without a target for the
+    # next sample: in lockstep it would wait for ever.
+    lockstep = [Parameter('lockstep', value=True), Parameter('use_sim_time', value=True)]
+    supervisor = SupervisorNode(context=ros_context, namespace='/clutch',
+                                parameter_overrides=lockstep)
+    h = Harness(ros_context, [supervisor])
+    sent = []                           # (time of the last sample sent, target stamp)
+    last_sample = [None]
+    h.test.create_subscription(
+        PositionTarget, 'position_target',
+        lambda m: sent.append((last_sample[0], m.header.stamp.sec +
+                               m.header.stamp.nanosec * 1e-9)), MONITOR_QOS)
+    try:
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not (
+                h.js.get_subscription_count() and h.dt.get_subscription_count() and
+                supervisor.pub_target.get_subscription_count()):
+            h.spin(0.01)
+        missing = {0.010, 0.011, 0.025}
+        for k in range(0, 41):
+            t = round(1.0 + 0.001 * k, 6)
+            last_sample[0] = t
+            if round(t - 1.0, 6) in missing:
+                continue                # neither joint_states nor drivetrain_state arrive
+            h.advance(t)
+        h.spin(0.05)
+        handled = [round(1.0 + 0.001 * k, 6) for k in range(41)
+                   if round(0.001 * k, 6) not in missing]
+        assert supervisor.samples == len(handled)
+        for s in handled:
+            newest = max(stamp for sample, stamp in sent if sample is not None and sample <= s)
+            assert newest >= s + 0.001 - 1e-9, (s, newest)
+        stamps = sorted({stamp for _, stamp in sent})
+        assert len(stamps) <= 7             # one per 10 ms cycle (and sample 0), not per sample
+    finally:
+        h.close()

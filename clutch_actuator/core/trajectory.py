@@ -8,9 +8,60 @@ at its end, with continuous position, velocity and acceleration, which the
 sliding-mode law (32) needs since it uses the desired acceleration. From rest
 it is the minimum-jerk profile 10 s^3 - 15 s^4 + 6 s^5; from a moving state it
 re-plans mid-motion (kiss point found, HOLD, release) without a jump.
+
+:func:`hermite5` is the same polynomial between two given states: the
+controller uses it to fill in the 1 kHz reference between the supervisor's
+10 ms target samples (fine interpolation, as a motion controller does between
+the coarse cycles of its set-point generator). It reproduces a quintic exactly
+and keeps position, velocity and acceleration continuous across samples.
 """
 
 from dataclasses import dataclass
+
+
+def quintic_coefficients(h, p0, v0, a0, p1, v1, a1):
+    """
+    Return c0..c5 of the quintic from (p0, v0, a0) at x = 0 to (p1, v1, a1) at x = h.
+
+    With u_k = c_k h^k and the end residuals A (position), B (velocity), C
+    (acceleration) left by the start state's Taylor terms, the three end
+    conditions give u3 = 10A - 4Bh + Ch^2/2, u4 = -15A + 7Bh - Ch^2,
+    u5 = 6A - 3Bh + Ch^2/2.
+
+    :param h: length of the interval [s], positive
+    """
+    A = p1 - p0 - v0 * h - 0.5 * a0 * h * h
+    Bh = (v1 - v0 - a0 * h) * h
+    Ch2 = (a1 - a0) * h * h
+    return (p0, v0, 0.5 * a0, (10 * A - 4 * Bh + 0.5 * Ch2) / h ** 3,
+            (-15 * A + 7 * Bh - Ch2) / h ** 4, (6 * A - 3 * Bh + 0.5 * Ch2) / h ** 5)
+
+
+def _evaluate(c, x):
+    c0, c1, c2, c3, c4, c5 = c
+    pos = c0 + x * (c1 + x * (c2 + x * (c3 + x * (c4 + x * c5))))
+    vel = c1 + x * (2 * c2 + x * (3 * c3 + x * (4 * c4 + x * 5 * c5)))
+    acc = 2 * c2 + x * (6 * c3 + x * (12 * c4 + x * 20 * c5))
+    return pos, vel, acc
+
+
+def hermite5(t0, state0, t1, state1, t):
+    """
+    Return (position, velocity, acceleration) at ``t`` between two trajectory samples.
+
+    Outside [t0, t1] the nearer sample is held.
+
+    :param t0: time of the first sample [s]
+    :param state0: (position, velocity, acceleration) at ``t0``
+    :param t1: time of the second sample [s], after ``t0``
+    :param state1: (position, velocity, acceleration) at ``t1``
+    :param t: time [s]
+    """
+    if t <= t0 or not t1 > t0:
+        return tuple(state0)
+    if t >= t1:
+        return tuple(state1)
+    return _evaluate(quintic_coefficients(t1 - t0, *state0, *state1), t - t0)
 
 
 @dataclass(frozen=True)
@@ -38,13 +89,6 @@ class Quintic:
         """Time at which the segment reaches ``end`` [s]."""
         return self.t0 + self.duration
 
-    def _coefficients(self):
-        T, d, v0, a0 = self.duration, self.end - self.start, self.v0, self.a0
-        c3 = (20 * d - 12 * v0 * T - 3 * a0 * T * T) / (2 * T ** 3)
-        c4 = (-30 * d + 16 * v0 * T + 3 * a0 * T * T) / (2 * T ** 4)
-        c5 = (12 * d - 6 * v0 * T - a0 * T * T) / (2 * T ** 5)
-        return self.start, v0, a0 / 2.0, c3, c4, c5
-
     def sample(self, t):
         """
         Return (position, velocity, acceleration) at time ``t``.
@@ -55,9 +99,6 @@ class Quintic:
             return self.start, self.v0, self.a0
         if t >= self.t_end:
             return self.end, 0.0, 0.0
-        c0, c1, c2, c3, c4, c5 = self._coefficients()
-        x = t - self.t0
-        pos = c0 + x * (c1 + x * (c2 + x * (c3 + x * (c4 + x * c5))))
-        vel = c1 + x * (2 * c2 + x * (3 * c3 + x * (4 * c4 + x * 5 * c5)))
-        acc = 2 * c2 + x * (6 * c3 + x * (12 * c4 + x * 20 * c5))
-        return pos, vel, acc
+        c = quintic_coefficients(self.duration, self.start, self.v0, self.a0, self.end, 0.0,
+                                 0.0)
+        return _evaluate(c, t - self.t0)

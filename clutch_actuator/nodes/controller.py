@@ -11,14 +11,21 @@ between updates. A watchdog timer at ``rate`` runs the update without a new
 sample once none has come for 1.5 periods (it ticks at half the stale timeout):
 the law then outputs 0 V with a reason as soon as the measurement is older
 than ``controller.stale_timeout``.
-Non-finite inputs give 0 V too (STYLE 8). The target subscriber only stores
-the newest message. ``controller_state`` goes out with every update in
+
+The reference of a sample comes from the ``position_target`` samples around
+its stamp: the supervisor sends one per TCU cycle (10 ms), a cycle ahead, and
+the controller fills in the 1 kHz reference with the quintic Hermite through
+the two (position, velocity, acceleration) samples (``core.trajectory.hermite5``),
+so the reference and its first two derivatives stay continuous. Targets sent
+every sample (the free-motion scenario) are used as they are.
+Non-finite inputs give 0 V too (STYLE 8). The target subscriber keeps the
+last 16 targets. ``controller_state`` goes out with every update in
 lockstep (the plant waits for it) and in real time while it has a subscriber.
 
 With ``lockstep`` the update runs once per joint_states sample instead, as soon
-as the position target of that sample has arrived (the supervisor publishes
-it one sample ahead), so the result does not depend on message arrival order;
-a repeated sample is answered again with the same output.
+as a position target stamped at or after that sample has arrived (the
+supervisor publishes them a cycle ahead), so the result does not depend on
+message arrival order; a repeated sample is answered again with the same output.
 """
 
 import collections
@@ -27,6 +34,7 @@ import math
 
 from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
+from clutch_actuator.core.trajectory import hermite5
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns)
@@ -34,6 +42,8 @@ from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+
+_SAME_TIME = 1e-7       # stamps closer than this [s] are the same sample
 
 TOPICS = {'joint_states': 'joint_states', 'position_target': 'position_target',
           'motor_voltage': 'motor_voltage', 'controller_state': 'controller_state'}
@@ -91,8 +101,7 @@ class ControllerNode(Node):
         self.lockstep = bool(values['lockstep'])
         self.period = 1.0 / values['rate']
         self.measurement = None     # (stamp s, position, velocity, stamp ns)
-        self.target = None          # (stamp s, (p, v, a), motor_off), the newest
-        self.targets = collections.deque(maxlen=16)   # lockstep: recent targets by stamp
+        self.targets = collections.deque(maxlen=16)   # recent (stamp s, (p, v, a), motor_off)
         self.sequence = 0
         self.answered = None        # lockstep: stamp of the last answered sample
         self.last_msgs = None
@@ -150,13 +159,12 @@ class ControllerNode(Node):
         if self.lockstep:
             self._lockstep_update()
         else:
-            self._update(*self._clock_now(), self.target)
+            self._update(*self._clock_now(), self._target_at(stamp))
 
     def _on_target(self, msg):
-        self.target = (stamp_to_ns(msg.header.stamp) / 1e9,
-                       (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
+        self.targets.append((stamp_to_ns(msg.header.stamp) / 1e9,
+                             (msg.position, msg.velocity, msg.acceleration), msg.motor_off))
         if self.lockstep:
-            self.targets.append(self.target)
             self._lockstep_update()
 
     # --- updates ------------------------------------------------------------
@@ -174,13 +182,33 @@ class ControllerNode(Node):
         self._update(stamp, self.measurement[3], target)
 
     def _target_for(self, stamp):
-        """Lockstep: the target stamped for this sample (never a later one if it exists)."""
-        tol = 0.25 * self.period
-        if not self.targets or max(t[0] for t in self.targets) < stamp - tol:
+        """Lockstep: the reference of this sample, once a target at or after it has come."""
+        if not self.targets or max(t[0] for t in self.targets) < stamp - 0.25 * self.period:
             return None
-        earlier = [t for t in self.targets if t[0] <= stamp + tol]
-        return max(earlier, key=lambda t: t[0]) if earlier else \
-            min(self.targets, key=lambda t: t[0])
+        return self._target_at(stamp)
+
+    def _target_at(self, t):
+        """
+        Return the reference at ``t`` as (t, (p, v, a), motor_off), or None without targets.
+
+        Between the two targets around ``t`` (by stamp) the quintic Hermite
+        through both (position, velocity, acceleration) samples; at a target's
+        stamp that target; after the newest the newest is held, before the
+        oldest the oldest. motor_off holds if either of the two says so.
+        """
+        before = after = None
+        for target in self.targets:
+            if target[0] <= t + _SAME_TIME:
+                if before is None or target[0] >= before[0]:
+                    before = target
+            elif after is None or target[0] < after[0]:
+                after = target
+        if before is None:
+            return after
+        if after is None or t - before[0] <= _SAME_TIME:
+            return before
+        state = hermite5(before[0], before[1], after[0], after[1], t)
+        return t, state, before[2] or after[2]
 
     def _clock_now(self):
         """Return the node's clock as (float s, int ns)."""
@@ -191,7 +219,7 @@ class ControllerNode(Node):
         """Watchdog: update without a new sample when none came for 1.5 periods."""
         now, now_ns = self._clock_now()
         if self.last_update is None or now - self.last_update > 1.5 * self.period:
-            self._update(now, now_ns, self.target)
+            self._update(now, now_ns, self._target_at(now))
 
     def _update(self, now, now_ns, target_msg):
         """Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's)."""

@@ -4,9 +4,12 @@
 ``supervisor``: the TCU-style engagement state machine as a node.
 
 Subscribes ``engagement_command`` (EngagementCommand), ``joint_states`` and
-``drivetrain_state``; publishes ``position_target`` (PositionTarget, one
-sample ahead: the target for the next sample, so the controller never waits
-for it) and ``engagement_status`` (on every change and at ``status_rate``).
+``drivetrain_state``; publishes ``position_target`` (PositionTarget) once per
+TCU cycle (``target_period``, 10 ms), stamped one cycle ahead, so the
+controller, which interpolates between consecutive targets, never waits for
+one; and ``engagement_status`` (on every change and at ``status_rate``). The
+state machine itself steps on every sample, so the kiss point and the
+synchronization are found at the sensors' resolution.
 
 A command whose header stamp lies in the future is carried out at the first
 sample at or after that time (scenarios schedule commands exactly this way in
@@ -72,6 +75,9 @@ def config_specs():
 NODE_SPECS = [
     ParamSpec('status_rate', 10.0, 'steady publishing rate of engagement_status', 'Hz',
               (0.1, 1000.0), read_only=True),
+    ParamSpec('target_period', 0.01, 'TCU cycle: position_target is published every this '
+              'long, one cycle ahead (the controller interpolates between the samples)', 's',
+              (1e-4, 0.1), read_only=True),
     ParamSpec('lockstep', False, 'handle each sample once joint_states and drivetrain_state '
               'of that sample have arrived (simulated time)', '-', None, read_only=True),
 ]
@@ -100,6 +106,9 @@ class SupervisorNode(Node):
         self.dt = params.sensors.sample_period
         self.lockstep = bool(values['lockstep'])
         self.status_every = max(1, round(1.0 / (values['status_rate'] * self.dt)))
+        self.target_every = max(1, round(values['target_period'] / self.dt))
+        self.horizon = self.target_every * self.dt   # how far ahead a target is stamped
+        self.target_until = None    # stamp of the newest cycle target sent [s]
         self.joints = collections.OrderedDict()     # stamp -> position (lockstep pairing)
         self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out)
         self.latest_drive = (0.0, 0.0, 0.0, 0.0)
@@ -183,7 +192,9 @@ class SupervisorNode(Node):
 
     def _handle(self, stamp, position, drive):
         if self.lockstep and self.last_status is not None and stamp <= self.sup.time:
-            self._publish_target(stamp + self.dt)         # repeated sample: same target
+            # A repeated sample: the plant is waiting, perhaps because the newest
+            # target was lost on the way to the controller. Send it again.
+            self.pub_target.publish(self._target_msg)
             return
         while self.pending and self.pending[0][0] <= stamp + 1e-9:
             _, _, msg = self.pending.pop(0)
@@ -194,7 +205,12 @@ class SupervisorNode(Node):
         if not self.started:
             self.started = True
             self._publish_target(stamp)
-        self._publish_target(stamp + self.dt)
+        if self.target_until is None or stamp + self.dt > self.target_until + 1e-9:
+            # The next sample would lie beyond the newest target: send the next
+            # cycle's. By time, not by counting samples, so a sample this node
+            # missed cannot leave the controller waiting (in lockstep: forever).
+            self._publish_target(stamp + self.horizon)
+            self.target_until = stamp + self.horizon
         self.samples += 1
         self._publish_status(status, force=self.samples % self.status_every == 0)
 

@@ -1,4 +1,7 @@
-# Desired motor trajectory sample, published by the supervisor on `position_target`.
+# Desired motor trajectory sample, published by the supervisor on `position_target`
+# once per TCU cycle, stamped with the time it holds for; the controller fills in
+# the samples between two targets with the quintic through both (continuous
+# position, velocity and acceleration).
 #
 # Motor-side angles [rad], velocities [rad/s] and accelerations [rad/s^2].
 
