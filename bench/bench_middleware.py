@@ -19,9 +19,11 @@ executables by ``spin_until_complete`` and, for comparison, by a loop on
 1. ``timer``: a 1 kHz rclpy timer with an empty callback;
 2. ``pair``: the smallest closed loop -- a 1 kHz timer publishes joint_states,
    a second node answers each with motor_voltage, the first receives it;
-3. ``graph``: the graph's pattern -- per sample joint_states,
-   drivetrain_state and actuator_state out; controller answers with
-   motor_voltage and controller_state, supervisor with position_target;
+3. ``graph``: the graph's pattern -- per sample joint_states and
+   drivetrain_state out (actuator_state only while subscribed), the
+   controller answers with motor_voltage (controller_state too in lockstep,
+   or while subscribed), the supervisor listens to both sensor topics and
+   sends position_target every 10th sample (its 10 ms cycle);
 4. ``pair lockstep`` / ``graph lockstep``: the same, but the next sample goes
    out as soon as the answer arrives (plus ``/clock`` in the graph), as in
    the lockstep mode; the figure is samples per wall second / 1000.
@@ -109,7 +111,8 @@ class HollowPlant(Node):
                 self.clock.clock = self.js.header.stamp
                 self.pub_clock.publish(self.clock)
             self.truth.header.stamp = self.dts.header.stamp = self.js.header.stamp
-            self.pub_truth.publish(self.truth)
+            if self.pub_truth.get_subscription_count():     # as plant_sim: only when heard
+                self.pub_truth.publish(self.truth)
             self.pub_dt.publish(self.dts)
         self.sent = time.perf_counter_ns()
         self.ticks.append(self.sent)
@@ -126,15 +129,16 @@ class HollowPlant(Node):
 class HollowController(Node):
     """Answer each joint_states with motor_voltage (and controller_state in the graph)."""
 
-    def __init__(self, context, graph):
+    def __init__(self, context, graph, lockstep):
         """
         Create the controller.
 
         :param context: rclpy context
         :param graph: also subscribe position_target and publish controller_state
+        :param lockstep: controller_state always (the plant's answer), else only when heard
         """
         super().__init__('controller', context=context)
-        self.graph = graph
+        self.graph, self.lockstep = graph, lockstep
         self.v, self.state = Float64(), ControllerState()
         self.pub_v = self.create_publisher(Float64, 'motor_voltage', CONTROL_QOS)
         self.pub_state = self.create_publisher(ControllerState, 'controller_state', CONTROL_QOS)
@@ -146,13 +150,13 @@ class HollowController(Node):
     def _on_joints(self, msg):
         self.v.data = msg.position[0]
         self.pub_v.publish(self.v)
-        if self.graph:
+        if self.graph and (self.lockstep or self.pub_state.get_subscription_count()):
             self.state.header.stamp = msg.header.stamp
             self.pub_state.publish(self.state)
 
 
 class HollowSupervisor(Node):
-    """Answer each joint_states with position_target; listen to drivetrain_state."""
+    """Send position_target every 10th joint_states (the TCU cycle); listen to drivetrain_state."""
 
     def __init__(self, context):
         """
@@ -162,13 +166,16 @@ class HollowSupervisor(Node):
         """
         super().__init__('supervisor', context=context)
         self.target = PositionTarget()
+        self.samples = 0
         self.pub = self.create_publisher(PositionTarget, 'position_target', CONTROL_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joints, CONTROL_QOS)
         self.create_subscription(JointState, 'drivetrain_state', lambda msg: None, CONTROL_QOS)
 
     def _on_joints(self, msg):
-        self.target.header.stamp = msg.header.stamp
-        self.pub.publish(self.target)
+        self.samples += 1
+        if self.samples % 10 == 1:
+            self.target.header.stamp = msg.header.stamp
+            self.pub.publish(self.target)
 
 
 def run_phase(name, duration, domain_id, spin='until'):
@@ -193,7 +200,8 @@ def run_phase(name, duration, domain_id, spin='until'):
             nodes = [node]
         else:
             graph = name.startswith('graph')
-            nodes = [HollowPlant(context, graph, lockstep), HollowController(context, graph)]
+            nodes = [HollowPlant(context, graph, lockstep),
+                     HollowController(context, graph, lockstep)]
             if graph:
                 nodes.append(HollowSupervisor(context))
         executor = make_executor(context)

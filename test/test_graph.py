@@ -291,7 +291,7 @@ def test_controller_state_is_built_only_while_subscribed_in_real_time(harness):
     assert all(math.isfinite(s.voltage) for s in states)
 
 
-def test_ground_truth_is_published_only_with_a_subscriber(ros_context):
+def test_ground_truth_and_clock_are_published_only_with_a_subscriber(ros_context):
     plant = PlantSimNode(context=ros_context, namespace='/clutch',
                          parameter_overrides=[Parameter('lockstep', value=True),
                                               Parameter('lockstep_resend_period', value=10.0)])
@@ -303,10 +303,12 @@ def test_ground_truth_is_published_only_with_a_subscriber(ros_context):
         for _ in range(5):
             plant._advance(1.0)              # explicit steps: no controller needed
         assert plant.sequence == 0
-        got = []
+        got, clocks = [], []
         listener.create_subscription(ActuatorState, 'actuator_state', got.append, MONITOR_QOS)
+        listener.create_subscription(Clock, '/clock', clocks.append, MONITOR_QOS)
         deadline = time.monotonic() + 5.0
-        while plant.pub_truth.get_subscription_count() == 0 and time.monotonic() < deadline:
+        while (plant.pub_truth.get_subscription_count() == 0 or
+               plant.pub_clock.get_subscription_count() == 0) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         sent = []
         for _ in range(5):
@@ -317,6 +319,8 @@ def test_ground_truth_is_published_only_with_a_subscriber(ros_context):
         while len(got) < 5 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         assert [m.sequence for m in got] == [0, 1, 2, 3, 4]
+        # /clock too goes out once someone listens (nodes with use_sim_time, recorders).
+        assert [c.clock.nanosec for c in clocks] == [step * 10 ** 6 for step, _ in sent]
         for msg, (step, current) in zip(got, sent):
             assert msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec == step * 10 ** 6
             assert msg.motor_current == current

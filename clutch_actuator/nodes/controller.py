@@ -10,17 +10,19 @@ command follows the measurement with the least delay), with the measured period
 between updates. A watchdog timer at ``rate`` runs the update without a new
 sample once none has come for 1.5 periods (it ticks at half the stale timeout):
 the law then outputs 0 V with a reason as soon as the measurement is older
-than ``controller.stale_timeout``.
+than ``controller.stale_timeout``. Non-finite inputs give 0 V too (STYLE 8).
+``controller_state`` goes out with every update in lockstep (the plant waits
+for it) and in real time while it has a subscriber; ``motor_voltage`` while it
+has one (always the plant in real time; in lockstep only a recorder or the
+CAN bridge).
 
 The reference of a sample comes from the ``position_target`` samples around
-its stamp: the supervisor sends one per TCU cycle (10 ms), a cycle ahead, and
-the controller fills in the 1 kHz reference with the quintic Hermite through
-the two (position, velocity, acceleration) samples (``core.trajectory.hermite5``),
-so the reference and its first two derivatives stay continuous. Targets sent
-every sample (the free-motion scenario) are used as they are.
-Non-finite inputs give 0 V too (STYLE 8). The target subscriber keeps the
-last 16 targets. ``controller_state`` goes out with every update in
-lockstep (the plant waits for it) and in real time while it has a subscriber.
+its stamp (the last 16 are kept): the supervisor sends one per TCU cycle
+(10 ms), a cycle ahead, and the controller fills in the 1 kHz reference with
+the quintic Hermite through the two (position, velocity, acceleration)
+samples (``core.trajectory.hermite5``), so the reference and its first two
+derivatives stay continuous. Targets sent every sample (the free-motion
+scenario) are used as they are.
 
 With ``lockstep`` the update runs once per joint_states sample instead, as soon
 as a position target stamped at or after that sample has arrived (the
@@ -251,7 +253,10 @@ class ControllerNode(Node):
     def _publish(self, out, stamp_ns):
         v, state = self._out
         v.data = float(out.voltage)
-        self.pub_v.publish(v)
+        if self.pub_v.get_subscription_count():
+            # In lockstep the plant takes the voltage from controller_state; only a
+            # recorder or the CAN bridge listens here then.
+            self.pub_v.publish(v)
         if self.lockstep or self.pub_state.get_subscription_count():
             self._publish_state(out, stamp_ns)
         self.last_msgs = (v, state)

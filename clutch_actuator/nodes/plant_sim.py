@@ -176,7 +176,9 @@ class PlantSimNode(Node):
         ns = self._now_ns()
         s = sample.sensed
         js, dts, truth, clock = self._msgs
-        if self.lockstep:
+        if self.lockstep and self.pub_clock.get_subscription_count():
+            # Only nodes with use_sim_time (and recorders) listen; the graph's nodes
+            # take the time from the stamps.
             set_stamp(clock.clock, ns)
             self.pub_clock.publish(clock)
         if self.pub_truth.get_subscription_count():
