@@ -14,7 +14,8 @@ asserts nothing. Phases, one after the other:
 3. the controller in a process of its own (``scripts/ros2 run clutch_actuator
    controller``, and/or the source tree's module), plant_sim and supervisor
    here;
-4. the ``launch`` and ``free_motion`` scenarios in lockstep time;
+4. lockstep time: the graph alone (a LAUNCH, 10 s), then the ``launch`` and
+   ``free_motion`` scenarios (with the scenario driver keeping every sample);
 5. the floor: ``bench_middleware.py``'s hollow nodes (the graph's topics,
    types and QoS, no work in them) in real time and in lockstep, so each
    target can be read against what rclpy and Fast DDS alone cost here.
@@ -42,10 +43,12 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 from bench_middleware import run_phase as hollow_phase  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
-from clutch_actuator.nodes.common import make_executor, spin_until_complete  # noqa: E402
+from clutch_actuator.nodes.common import (  # noqa: E402
+    COMMAND_QOS, make_executor, spin_until_complete)
 from clutch_actuator.nodes.plant_sim import PlantSimNode  # noqa: E402
 from clutch_actuator.nodes.supervisor import SupervisorNode  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
+from clutch_actuator_interfaces.msg import EngagementCommand  # noqa: E402
 from graph_probe import (bare_sleep_loop, EngagementCycler, find_process, GraphProbe,  # noqa: E402
                          own_cpu_seconds, pair_latencies, process_command, ProcessCpu,
                          summary, update_latencies)
@@ -53,6 +56,8 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 
@@ -437,6 +442,57 @@ def phase_lockstep(domain_id):
     return out
 
 
+def phase_lockstep_graph(domain_id, duration=10.0):
+    """
+    Run the graph alone in lockstep (no scenario driver): LAUNCH at 0.2 s, ``duration`` s.
+
+    What the scenarios add on top (the driver keeps every sample of three
+    topics) is then visible as the difference. Returns a dict with the
+    simulated and wall time, the factor and the final state.
+
+    :param domain_id: ROS domain of the run
+    :param duration: simulated time [s]
+    """
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               args=['--ros-args', '--params-file', str(PARAMS_FILE)])
+    nodes = []
+    try:
+        overrides = {name: [Parameter('lockstep', value=True)]
+                     for name in ('plant_sim', 'controller', 'supervisor')}
+        overrides['plant_sim'].append(Parameter('lockstep_min_subscribers', value=2))
+        nodes = build_graph(context, parameter_overrides=overrides)
+        plant, supervisor = nodes[0], nodes[2]
+        commander = Node('bench_commander', namespace=DEFAULT_NAMESPACE, context=context)
+        nodes.append(commander)
+        pub = commander.create_publisher(EngagementCommand, 'engagement_command', COMMAND_QOS)
+        executor = make_executor(context)
+        for node in nodes:
+            executor.add_node(node)
+        steps = int(round(duration / plant.dt))
+        done = Future()
+        commander.create_timer(0.005, lambda: plant.steps >= steps and done.set_result(True),
+                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if not _spin_until(executor, lambda: pub.get_subscription_count() > 0, 30.0):
+            return {'error': 'the supervisor did not subscribe to engagement_command'}
+        launch = EngagementCommand(command=EngagementCommand.LAUNCH)
+        launch.header.stamp.nanosec = 200_000_000        # carried out at 0.2 s
+        pub.publish(launch)
+        first = plant.steps
+        wall0 = time.monotonic()
+        spin_until_complete(executor, context, done, timeout_sec=300.0)
+        wall = time.monotonic() - wall0
+        simulated = (plant.steps - first) * plant.dt
+        executor.shutdown()
+        return {'simulated_s': simulated, 'wall_s': wall, 'real_time_factor': simulated / wall,
+                'final_state': supervisor.last_status.state_name
+                if supervisor.last_status else None}
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 # --- the run ------------------------------------------------------------------
 
 def _installed_differs():
@@ -558,6 +614,13 @@ def main():
         # No child is left; run_scenario's rclpy.init installs rclpy's own handlers.
         for signum in (signal.SIGTERM, signal.SIGHUP):
             signal.signal(signum, signal.SIG_DFL)
+        lg = results['lockstep_graph'] = phase_lockstep_graph(domain_id)
+        if 'error' in lg:
+            _line('graph alone (launch)', f'failed: {lg["error"]}')
+        else:
+            _line('graph alone (launch, no driver)',
+                  f'{lg["real_time_factor"]:.1f}x real time, {lg["simulated_s"]:.1f} s in '
+                  f'{lg["wall_s"]:.2f} s, final state {lg["final_state"]}')
         results['lockstep'] = phase_lockstep(domain_id)
         for name, m in results['lockstep'].items():
             if 'error' in m:
@@ -621,6 +684,13 @@ def main():
              None)
         _row(f'across ({kind}): CPU here / controller',
              f'{r["cpu_pct"]:.1f} / {r["child_cpu_pct"]:.1f} %', '-', None)
+    lg = results.get('lockstep_graph')
+    if lg is not None:
+        if 'error' in lg:
+            _row('lockstep graph alone', 'failed', '>= 10x', False)
+        else:
+            _row('lockstep graph alone (launch)', f'{lg["real_time_factor"]:.1f}x', '>= 10x',
+                 lg['real_time_factor'] >= 10.0)
     for name, m in results.get('lockstep', {}).items():
         if 'error' in m:
             _row(f'lockstep {name}', 'failed', '>= 10x', False)
