@@ -34,6 +34,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,7 +80,8 @@ _STOP = Future()            # completed by SIGTERM / SIGHUP: ends a measured win
 def _on_signal(signum, frame):
     # Only note it: raised inside a node's callback, the executor would log it and go on.
     _SIGNALLED.append(signal.Signals(signum).name)
-    _STOP.set_result(True)
+    # From a thread: the main thread may hold the Future's lock right now.
+    threading.Thread(target=_STOP.set_result, args=(True,), daemon=True).start()
 
 
 def _check_stop():

@@ -20,6 +20,7 @@ from clutch_actuator.nodes.supervisor import SupervisorNode
 from clutch_actuator.scenarios import run_scenario
 from clutch_actuator_interfaces.msg import (
     ActuatorState, ControllerState, EngagementCommand, EngagementStatus, PositionTarget)
+import numpy as np
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -76,12 +77,18 @@ def test_reverse_slips_longer_saturates_and_transmits_less(scenarios):
     assert abs(series['slip'][-1]) > 1.0
 
 
-def test_lockstep_is_deterministic():
-    first, _, _ = run_scenario('free_motion', wall_timeout=60.0)
-    again, _, _ = run_scenario('free_motion', wall_timeout=60.0)
+@pytest.mark.parametrize('name', ['free_motion', 'launch'])
+def test_lockstep_is_deterministic(scenarios, name):
+    # free_motion: a target every sample from the driver; launch: the supervisor's
+    # 10 ms targets, the controller's interpolation and its wait for them.
+    first, first_series, first_statuses = scenarios[name]
+    again, series, statuses = run_scenario(name, wall_timeout=120.0)
     for key in ('tracking_rms_rad', 'steady_state_error_rad', 'max_voltage_v',
-                'peak_current_a', 'samples'):
+                'peak_current_a', 'samples', 'kiss_time_s', 'sync_time_s'):
         assert first[key] == again[key], key
+    for key in ('voltage', 'reference', 'position', 'output_torque'):
+        assert np.array_equal(first_series[key], series[key]), key
+    assert [s[:3] for s in first_statuses] == [s[:3] for s in statuses]
 
 
 # --- node-level behaviour with a test-driven clock ---------------------------
@@ -342,6 +349,7 @@ def test_controller_interpolates_between_coarse_targets(ros_context):
         deadline = time.monotonic() + 5.0
         while time.monotonic() < deadline and not (
                 targets.get_subscription_count() and h.js.get_subscription_count() and
+                h.clock.get_subscription_count() and
                 controller.pub_state.get_subscription_count()):
             h.spin(0.01)
         # The supervisor's 10 ms samples of one quintic (an approach that ends at 1.05 s).
@@ -405,3 +413,48 @@ def test_lockstep_supervisor_covers_the_next_sample_even_after_missing_one(ros_c
         assert len(stamps) <= 7             # one per 10 ms cycle (and sample 0), not per sample
     finally:
         h.close()
+
+
+def test_controller_target_book_replaces_resends_and_holds_at_the_ends(ros_context):
+    controller = ControllerNode(context=ros_context, namespace='/clutch')
+    try:
+        def target(t, p, motor_off=False):
+            msg = PositionTarget(position=p, velocity=0.0, acceleration=0.0,
+                                 motor_off=motor_off)
+            msg.header.stamp = sec_to_stamp(t)
+            controller._on_target(msg)
+
+        target(1.02, 2.0)
+        target(1.00, 0.0)                   # out of order
+        for _ in range(40):                 # resent again and again: one entry
+            target(1.01, 1.0)
+        assert sorted(t for t, _, _ in controller.targets) == [1.00, 1.01, 1.02]
+        assert controller._target_at(0.5)[1] == (0.0, 0.0, 0.0)     # before all: the first
+        assert controller._target_at(1.01)[1] == (1.0, 0.0, 0.0)    # at a stamp: that one
+        assert controller._target_at(3.0)[1] == (2.0, 0.0, 0.0)     # after all: the newest
+        p, v, a = controller._target_at(1.005)[1]
+        assert 0.0 < p < 1.0 and v > 0.0   # between: the quintic through both samples
+        target(1.03, 2.0, motor_off=True)
+        assert controller._target_at(1.025)[2] is True   # motor_off if either side says so
+        assert controller._target_at(1.015)[2] is False
+    finally:
+        controller.destroy_node()
+
+
+def test_controller_after_shutdown_repeats_only_zero_volts(ros_context):
+    controller = ControllerNode(context=ros_context, namespace='/clutch',
+                                parameter_overrides=[Parameter('lockstep', value=True)])
+    try:
+        controller.measurement = (1.0, 0.0, 0.0, 10 ** 9)
+        controller._update(1.0, 10 ** 9, (1.0, (0.5, 0.0, 0.0), False))
+        v, state = controller.last_msgs
+        assert v.data != 0.0 and state.voltage == v.data
+        controller.on_shutdown()
+        # A lockstep resend of that sample republishes last_msgs: now 0 V.
+        assert controller.last_msgs[0].data == 0.0 and controller.last_msgs[1].voltage == 0.0
+        controller.measurement = (1.001, 0.0, 0.0, 10 ** 9 + 10 ** 6)
+        controller._update(1.001, 10 ** 9 + 10 ** 6, (1.0, (0.5, 0.0, 0.0), False))
+        assert controller.last_msgs[0].data == 0.0
+        assert controller.ctl.last.fault == 'shutting down'
+    finally:
+        controller.destroy_node()

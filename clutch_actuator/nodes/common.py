@@ -190,8 +190,8 @@ def spin_until_complete(executor, context, future, timeout_sec=None, idle_period
     (``bench/bench_middleware.py`` measures both). Its own timeout is only
     looked at while no event is queued, so under continuous load (lockstep)
     the deadline comes from a timer thread that completes the wake-up future,
-    which the executor notices between two events. A signal handler that
-    completes ``future`` stops the spinning the same way.
+    which the executor notices between two events. A signal that completes
+    ``future`` (:func:`stop_future_on_signals`) stops the spinning the same way.
 
     :param executor: executor from :func:`make_executor` with the nodes added
     :param context: its rclpy Context
@@ -202,23 +202,67 @@ def spin_until_complete(executor, context, future, timeout_sec=None, idle_period
         signal handler runs when nothing else happens
     :return: True if ``future`` is done
     """
-    wake = Future()
-    future.add_done_callback(lambda _: wake.set_result(True))
+    expired = threading.Event()
+    current = [None]        # the Future of the spin_until_future_complete call under way
+
+    def wake(_=None):
+        inner = current[0]
+        if inner is not None:
+            inner.set_result(True)
+
+    def expire():
+        expired.set()
+        wake()
+
+    future.add_done_callback(wake)
     timer = None
     if timeout_sec is not None:
-        timer = threading.Timer(max(0.0, timeout_sec), wake.set_result, args=(False,))
+        timer = threading.Timer(max(0.0, timeout_sec), expire)
         timer.daemon = True
         timer.start()
     try:
-        while not wake.done() and context.ok():
+        while context.ok():
+            # A fresh Future per call: the executor adds a done callback to it each
+            # time, which must not pile up on one Future over a long run.
+            current[0] = Future()
+            # Checked after publishing the new Future: a wake-up that came just
+            # before found the old one, but its flag is already set.
+            if future.done() or expired.is_set():
+                break
             try:
-                executor.spin_until_future_complete(wake, timeout_sec=idle_period)
+                executor.spin_until_future_complete(current[0], timeout_sec=idle_period)
             except ExternalShutdownException:
                 break
     finally:
+        current[0] = None
         if timer is not None:
             timer.cancel()
     return future.done()
+
+
+def stop_future_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
+    """
+    Return (future, previous handlers): the future is completed when one of ``signals`` arrives.
+
+    The handler only starts a thread that completes the future: Python runs a
+    handler in the main thread between two bytecodes, possibly while that
+    thread holds the lock of an rclpy Future (``add_done_callback``), which a
+    ``set_result`` in the handler itself would wait for forever.
+
+    :param signals: signal numbers; only installed from the main thread
+    :return: (rclpy Future, dict signum -> previous handler) to restore later
+    """
+    stopped = Future()
+    previous = {}
+
+    def on_signal(signum, frame):
+        threading.Thread(target=stopped.set_result, args=(signal.Signals(signum).name,),
+                         daemon=True).start()
+
+    if threading.current_thread() is threading.main_thread():
+        for signum in signals:
+            previous[signum] = signal.signal(signum, on_signal)
+    return stopped, previous
 
 
 def _flush(executor, context, duration):
@@ -263,11 +307,7 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
     prog = prog or os.path.basename(sys.argv[0] or '') or 'clutch_actuator'
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
-    stopped = Future()          # completed by SIGINT / SIGTERM
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            previous[signum] = signal.signal(signum, lambda *_: stopped.set_result(True))
+    stopped, previous = stop_future_on_signals()
     nodes, executor = [], None
     try:
         try:
@@ -378,4 +418,4 @@ __all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DIAGNOSTICS_QOS', 'DiagnosticsPublishe
            'MONITOR_QOS', 'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params',
            'make_executor', 'model_param_specs', 'model_params_from_values', 'run_nodes',
            'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'spin_until_complete', 'stamp_to_ns',
-           'stamp_to_sec', 'unknown_parameter_overrides']
+           'stamp_to_sec', 'stop_future_on_signals', 'unknown_parameter_overrides']

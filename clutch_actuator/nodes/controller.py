@@ -13,8 +13,8 @@ the law then outputs 0 V with a reason as soon as the measurement is older
 than ``controller.stale_timeout``. Non-finite inputs give 0 V too (STYLE 8).
 ``controller_state`` goes out with every update in lockstep (the plant waits
 for it) and in real time while it has a subscriber; ``motor_voltage`` while it
-has one (always the plant in real time; in lockstep only a recorder or the
-CAN bridge).
+has one (the plant or the CAN bridge in real time; in lockstep, where both take
+the voltage from ``controller_state``, only a recorder).
 
 The reference of a sample comes from the ``position_target`` samples around
 its stamp (the last 16 are kept): the supervisor sends one per TCU cycle
@@ -164,8 +164,14 @@ class ControllerNode(Node):
             self._update(*self._clock_now(), self._target_at(stamp))
 
     def _on_target(self, msg):
-        self.targets.append((stamp_to_ns(msg.header.stamp) / 1e9,
-                             (msg.position, msg.velocity, msg.acceleration), msg.motor_off))
+        target = (stamp_to_ns(msg.header.stamp) / 1e9,
+                  (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
+        for i, known in enumerate(self.targets):
+            if abs(known[0] - target[0]) <= _SAME_TIME:
+                self.targets[i] = target         # sent again (lockstep resend): replace
+                break
+        else:
+            self.targets.append(target)
         if self.lockstep:
             self._lockstep_update()
 
@@ -254,8 +260,8 @@ class ControllerNode(Node):
         v, state = self._out
         v.data = float(out.voltage)
         if self.pub_v.get_subscription_count():
-            # In lockstep the plant takes the voltage from controller_state; only a
-            # recorder or the CAN bridge listens here then.
+            # In lockstep the plant (or the CAN bridge) takes the voltage from
+            # controller_state; only a recorder listens here then.
             self.pub_v.publish(v)
         if self.lockstep or self.pub_state.get_subscription_count():
             self._publish_state(out, stamp_ns)
@@ -290,8 +296,9 @@ class ControllerNode(Node):
     def on_shutdown(self):
         """Leave the actuator at 0 V: publish it now, and only 0 V from any later update."""
         self.shut_down = True
-        v = Float64()
+        v, state = self._out    # also what a lockstep resend of the last sample repeats
         v.data = 0.0
+        state.voltage = 0.0
         self.pub_v.publish(v)
 
 

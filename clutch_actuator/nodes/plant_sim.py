@@ -14,11 +14,12 @@ topic instead of building new ones. A command older than ``command_timeout`` cou
 real amplifier's command watchdog does.
 
 Time: real time by default (a timer at the sample period). With ``lockstep``
-the plant publishes ``/clock`` and advances one sample only once the
-controller has answered the current one. The answer is the controller's
-``controller_state`` stamped with the sample's time (std_msgs/Float64 on
-``motor_voltage`` carries no stamp to match); the voltage applied is the one it
-reports, the same value the controller published on ``motor_voltage``.
+the plant publishes ``/clock`` (while it has a subscriber) and advances one
+sample only once the controller has answered the current one. The answer is
+the controller's ``controller_state`` stamped with the sample's time
+(std_msgs/Float64 on ``motor_voltage`` carries no stamp to match); the voltage
+applied is the one it reports, the value the controller also puts on
+``motor_voltage`` when that topic has a subscriber.
 """
 
 import math

@@ -9,7 +9,10 @@ TCU cycle (``target_period``, 10 ms), stamped one cycle ahead, so the
 controller, which interpolates between consecutive targets, never waits for
 one; and ``engagement_status`` (on every change and at ``status_rate``). The
 state machine itself steps on every sample, so the kiss point and the
-synchronization are found at the sensors' resolution.
+synchronization are found at the sensors' resolution; what it decides reaches
+the controller with the next cycle's target, within two cycles (20 ms), as
+from a TCU task. The controller's own safe states (stale or non-finite
+sensors: 0 V) act at once.
 
 A command whose header stamp lies in the future is carried out at the first
 sample at or after that time (scenarios schedule commands exactly this way in
@@ -204,12 +207,12 @@ class SupervisorNode(Node):
                                t=stamp if self.lockstep else max(stamp, self._now()))
         if not self.started:
             self.started = True
-            self._publish_target(stamp)
+            self._publish_target(stamp, status.motor_off)
         if self.target_until is None or stamp + self.dt > self.target_until + 1e-9:
             # The next sample would lie beyond the newest target: send the next
             # cycle's. By time, not by counting samples, so a sample this node
             # missed cannot leave the controller waiting (in lockstep: forever).
-            self._publish_target(stamp + self.horizon)
+            self._publish_target(stamp + self.horizon, status.motor_off)
             self.target_until = stamp + self.horizon
         self.samples += 1
         self._publish_status(status, force=self.samples % self.status_every == 0)
@@ -220,15 +223,16 @@ class SupervisorNode(Node):
         if self.sup.check_stale(self._now()) and self.last_status is not None and \
                 self.last_status.state != State.FAULT:
             status = self.sup.status(self._now())
-            self._publish_target(self._now())
+            self._publish_target(self._now(), status.motor_off)
             self._publish_status(status, force=True)
 
-    def _publish_target(self, t):
+    def _publish_target(self, t, motor_off):
+        """Publish the target at ``t`` with the motor_off of the status just computed."""
         p, v, a = self.sup.target_at(t)
         msg = self._target_msg
         set_stamp(msg.header.stamp, sec_to_ns(t))
         msg.position, msg.velocity, msg.acceleration = float(p), float(v), float(a)
-        msg.motor_off = bool(self.last_status.motor_off) if self.last_status else False
+        msg.motor_off = bool(motor_off)
         msg.sequence = self.sequence
         self.sequence += 1
         self.pub_target.publish(msg)
