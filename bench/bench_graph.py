@@ -34,7 +34,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,7 +44,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 from bench_middleware import run_phase as hollow_phase  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
 from clutch_actuator.nodes.common import (  # noqa: E402
-    COMMAND_QOS, make_executor, spin_until_complete)
+    COMMAND_QOS, make_executor, spin_until_complete, stop_future_on_signals)
 from clutch_actuator.nodes.plant_sim import PlantSimNode  # noqa: E402
 from clutch_actuator.nodes.supervisor import SupervisorNode  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
@@ -73,20 +72,15 @@ class Stop(Exception):
     """SIGTERM or SIGHUP arrived: unwind so that every finally block runs."""
 
 
-_SIGNALLED = []
-_STOP = Future()            # completed by SIGTERM / SIGHUP: ends a measured window early
-
-
-def _on_signal(signum, frame):
-    # Only note it: raised inside a node's callback, the executor would log it and go on.
-    _SIGNALLED.append(signal.Signals(signum).name)
-    # From a thread: the main thread may hold the Future's lock right now.
-    threading.Thread(target=_STOP.set_result, args=(True,), daemon=True).start()
+# Completed (with the signal's name) by SIGTERM / SIGHUP, from main(): ends a
+# measured window early. Only noted there: raised inside a node's callback, the
+# executor would log the exception and go on.
+_STOP = Future()
 
 
 def _check_stop():
-    if _SIGNALLED:
-        raise Stop(_SIGNALLED[0])
+    if _STOP.done():
+        raise Stop(_STOP.result())
 
 
 # --- formatting ---------------------------------------------------------------
@@ -290,7 +284,7 @@ def phase_bare(duration):
     :param duration: wall time [s]
     """
     cpu0, wall0 = own_cpu_seconds(), time.perf_counter()
-    periods = bare_sleep_loop(duration, stop=lambda: bool(_SIGNALLED))
+    periods = bare_sleep_loop(duration, stop=_STOP.done)
     _check_stop()
     cpu = _pct(own_cpu_seconds() - cpu0, time.perf_counter() - wall0)
     return {'period': summary(periods, 1e-6), 'n': int(periods.size),
@@ -539,8 +533,8 @@ def main():
     warmup = 1.0 if args.quick else 2.0
     domain_id = args.domain_id if args.domain_id is not None else os.getpid() % 100 + 1
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
-    for signum in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(signum, _on_signal)
+    global _STOP
+    _STOP, _ = stop_future_on_signals((signal.SIGTERM, signal.SIGHUP))
 
     load = os.getloadavg()
     print('bench_graph: clutch_actuator node graph timing (figures only, no assertions)')

@@ -25,7 +25,8 @@ import time
 from clutch_actuator.core.config import default_config_path
 from clutch_actuator.core.supervisor import State
 from clutch_actuator.nodes.bringup import build_graph
-from clutch_actuator.nodes.common import COMMAND_QOS, CONTROL_QOS, make_executor, STATUS_QOS
+from clutch_actuator.nodes.common import (
+    COMMAND_QOS, CONTROL_QOS, make_executor, spin_until_complete, STATUS_QOS)
 from clutch_actuator.nodes.recorder import DEFAULT_TOPICS, params_files_from_args, RecorderNode
 from clutch_actuator.recording.bag import (BagWriter, CUSTOM_GIT, CUSTOM_PARAMS, RecordingError,
                                            recover, SequenceTracker)
@@ -112,13 +113,10 @@ def launch_bag(tmp_path_factory):
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
-        deadline = time.monotonic() + 40.0
-        while not driver.ready() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
+        assert spin_until_complete(executor, context, driver.matched, timeout_sec=40.0)
         driver.send_commands()
-        while driver.last_stamp < scenario.duration and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        assert driver.last_stamp >= scenario.duration, 'the lockstep run did not finish'
+        assert spin_until_complete(executor, context, driver.finished, timeout_sec=40.0), \
+            'the lockstep run did not finish'
         report = recorder.close()
     finally:
         if executor is not None:

@@ -54,8 +54,8 @@ class ExcitationDriver(Node):
         self.dt = float(sample_period)
         self.samples = {}
         self.last_index = -1
+        self.samples_needed = int(round(self.duration / self.dt))
         self.finished = Future()    # done once the sample of index ``samples_needed - 1`` arrived
-        self.samples_needed = None
         self.pub_state = self.create_publisher(ControllerState, 'controller_state',
                                                CONTROL_QOS)
         self.pub_voltage = self.create_publisher(Float64, 'motor_voltage', CONTROL_QOS)
@@ -83,7 +83,7 @@ class ExcitationDriver(Node):
         voltage = self.voltage_for(index)
         self.samples.setdefault(index, (stamp, voltage) + tuple(sample))
         self.last_index = max(self.last_index, index)
-        if self.samples_needed is not None and self.last_index >= self.samples_needed - 1:
+        if self.last_index >= self.samples_needed - 1 and not self.finished.done():
             self.finished.set_result(True)
         answer = ControllerState()
         answer.header.stamp = msg.header.stamp
@@ -178,9 +178,6 @@ def run_identification(params_file=None, duration=None, excitation=None, setup='
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
-        driver.samples_needed = n
-        if driver.last_index >= n - 1:
-            driver.finished.set_result(True)
         if not spin_until_complete(executor, context, driver.finished, timeout_sec=wall_timeout):
             raise IdentificationError(
                 f'identification run: timed out after {wall_timeout:.0f} s at sample '

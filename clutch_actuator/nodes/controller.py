@@ -17,7 +17,7 @@ has one (the plant or the CAN bridge in real time; in lockstep, where both take
 the voltage from ``controller_state``, only a recorder).
 
 The reference of a sample comes from the ``position_target`` samples around
-its stamp (the last 16 are kept): the supervisor sends one per TCU cycle
+its stamp (the newest 16 are kept, sorted by stamp): the supervisor sends one per TCU cycle
 (10 ms), a cycle ahead, and the controller fills in the 1 kHz reference with
 the quintic Hermite through the two (position, velocity, acceleration)
 samples (``core.trajectory.hermite5``), so the reference and its first two
@@ -30,7 +30,7 @@ supervisor publishes them a cycle ahead), so the result does not depend on
 message arrival order; a repeated sample is answered again with the same output.
 """
 
-import collections
+import bisect
 from dataclasses import fields
 import math
 
@@ -39,13 +39,19 @@ from clutch_actuator.core.controller import (
 from clutch_actuator.core.trajectory import hermite5
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns)
+    model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns, stamp_to_sec)
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 _SAME_TIME = 1e-7       # stamps closer than this [s] are the same sample
+TARGETS_KEPT = 16       # position targets kept, the newest by stamp
+
+
+def _stamp(target):
+    return target[0]
+
 
 TOPICS = {'joint_states': 'joint_states', 'position_target': 'position_target',
           'motor_voltage': 'motor_voltage', 'controller_state': 'controller_state'}
@@ -103,7 +109,7 @@ class ControllerNode(Node):
         self.lockstep = bool(values['lockstep'])
         self.period = 1.0 / values['rate']
         self.measurement = None     # (stamp s, position, velocity, stamp ns)
-        self.targets = collections.deque(maxlen=16)   # recent (stamp s, (p, v, a), motor_off)
+        self.targets = []           # (stamp s, (p, v, a), motor_off), ascending stamps
         self.sequence = 0
         self.answered = None        # lockstep: stamp of the last answered sample
         self.last_msgs = None
@@ -164,14 +170,16 @@ class ControllerNode(Node):
             self._update(*self._clock_now(), self._target_at(stamp))
 
     def _on_target(self, msg):
-        target = (stamp_to_ns(msg.header.stamp) / 1e9,
+        target = (stamp_to_sec(msg.header.stamp),
                   (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
-        for i, known in enumerate(self.targets):
-            if abs(known[0] - target[0]) <= _SAME_TIME:
-                self.targets[i] = target         # sent again (lockstep resend): replace
-                break
+        book = self.targets
+        i = bisect.bisect_left(book, target[0] - _SAME_TIME, key=_stamp)
+        if i < len(book) and book[i][0] <= target[0] + _SAME_TIME:
+            book[i] = target                     # sent again (lockstep resend): replace
         else:
-            self.targets.append(target)
+            book.insert(i, target)               # almost always at the end
+            if len(book) > TARGETS_KEPT:
+                del book[0]
         if self.lockstep:
             self._lockstep_update()
 
@@ -191,7 +199,7 @@ class ControllerNode(Node):
 
     def _target_for(self, stamp):
         """Lockstep: the reference of this sample, once a target at or after it has come."""
-        if not self.targets or max(t[0] for t in self.targets) < stamp - 0.25 * self.period:
+        if not self.targets or self.targets[-1][0] < stamp - 0.25 * self.period:
             return None
         return self._target_at(stamp)
 
@@ -204,17 +212,14 @@ class ControllerNode(Node):
         stamp that target; after the newest the newest is held, before the
         oldest the oldest. motor_off holds if either of the two says so.
         """
-        before = after = None
-        for target in self.targets:
-            if target[0] <= t + _SAME_TIME:
-                if before is None or target[0] >= before[0]:
-                    before = target
-            elif after is None or target[0] < after[0]:
-                after = target
-        if before is None:
-            return after
-        if after is None or t - before[0] <= _SAME_TIME:
+        book = self.targets
+        i = bisect.bisect_right(book, t + _SAME_TIME, key=_stamp)   # book[:i] at or before t
+        if i == 0:
+            return book[0] if book else None
+        before = book[i - 1]
+        if i == len(book) or t - before[0] <= _SAME_TIME:
             return before
+        after = book[i]
         state = hermite5(before[0], before[1], after[0], after[1], t)
         return t, state, before[2] or after[2]
 

@@ -10,8 +10,8 @@ amplifier's current measurement), ``drivetrain_state`` (joints ``input_shaft``,
 readings; the disk has no torque sensor, effort 0) and ``actuator_state``
 (ground truth; only built and published while it has a subscriber, since
 nothing in the control loop needs it). Each sample rewrites one message per
-topic instead of building new ones. A command older than ``command_timeout`` counts as 0 V, as a
-real amplifier's command watchdog does.
+topic instead of building new ones. A command older than ``command_timeout``
+counts as 0 V, as a real amplifier's command watchdog does.
 
 Time: real time by default (a timer at the sample period). With ``lockstep``
 the plant publishes ``/clock`` (while it has a subscriber) and advances one

@@ -109,9 +109,9 @@ class SupervisorNode(Node):
         self.dt = params.sensors.sample_period
         self.lockstep = bool(values['lockstep'])
         self.status_every = max(1, round(1.0 / (values['status_rate'] * self.dt)))
-        self.target_every = max(1, round(values['target_period'] / self.dt))
-        self.horizon = self.target_every * self.dt   # how far ahead a target is stamped
-        self.target_until = None    # stamp of the newest cycle target sent [s]
+        # How far ahead a target is stamped: the TCU cycle in whole samples.
+        self.horizon = max(1, round(values['target_period'] / self.dt)) * self.dt
+        self.target_until = None    # stamp of the newest cycle target sent [s]; None: none yet
         self.joints = collections.OrderedDict()     # stamp -> position (lockstep pairing)
         self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out)
         self.latest_drive = (0.0, 0.0, 0.0, 0.0)
@@ -121,7 +121,6 @@ class SupervisorNode(Node):
         self.samples = 0
         self.last_key = None
         self.last_status = None
-        self.started = False
         self._target_msg = PositionTarget()         # rewritten by every publish
         self.pub_target = self.create_publisher(PositionTarget, topics['position_target'], qos)
         self.pub_status = self.create_publisher(EngagementStatus, topics['engagement_status'],
@@ -205,8 +204,7 @@ class SupervisorNode(Node):
         w_in, w_out, t_in, t_out = drive
         status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out),
                                t=stamp if self.lockstep else max(stamp, self._now()))
-        if not self.started:
-            self.started = True
+        if self.target_until is None:                 # the first sample: its own target too
             self._publish_target(stamp, status.motor_off)
         if self.target_until is None or stamp + self.dt > self.target_until + 1e-9:
             # The next sample would lie beyond the newest target: send the next
