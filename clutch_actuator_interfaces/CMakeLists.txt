@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EngagementCommand.msg"
   "msg/EngagementStatus.msg"
   "msg/PositionTarget.msg"
+  "msg/SafeState.msg"
   DEPENDENCIES std_msgs
 )
 

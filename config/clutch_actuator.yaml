@@ -160,6 +160,8 @@
     lockstep_min_subscribers: 0
     # frame_id of the published headers [-, read-only]
     frame_id: ''
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true
 
 /**/controller:
   ros__parameters:
@@ -188,6 +190,8 @@
     rate: 1000.0
     # name of the motor joint in joint_states [-, read-only]
     joint: 'motor'
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true
 
 /**/supervisor:
   ros__parameters:
@@ -223,7 +227,7 @@
       # stroke past the nominal kiss point without contact before FAULT [rad, 0.0 to 50.0, read-only]
       kiss_search_overtravel: 1.0
       # joint_states older than this latch FAULT [s, 0.001 to 10.0, read-only]
-      sensor_timeout: 0.05
+      sensor_timeout: 0.1
       # position error that, held for tracking_fault_time, latches FAULT [rad, 0.001 to 100.0, read-only]
       tracking_fault_error: 1.5
       # how long the position error may exceed its limit [s, 0.0 to 60.0, read-only]
@@ -234,6 +238,12 @@
     status_rate: 10.0
     # TCU cycle: position_target is published every this long, one cycle ahead (the controller interpolates between the samples) [s, 0.0001 to 0.1, read-only]
     target_period: 0.01
+    # a sensor sample stamped further than this from the node's clock (lockstep: from the last sample), either way, is rejected and counted [s, 0.001 to 3600.0, read-only]
+    stamp_tolerance: 1.0
+    # a command stamped further ahead than this is rejected (a stamp ahead schedules the command at that time) [s, 0.0 to 86400.0, read-only]
+    max_command_lead: 600.0
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true
 
 /**/can_bridge:
   ros__parameters:
@@ -266,6 +276,8 @@
     lockstep_min_subscribers: 0
     # frame_id of the published headers [-, read-only]
     frame_id: ''
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true
 
 /**/amplifier_emulator:
   ros__parameters:
@@ -305,3 +317,5 @@
       error_frames: 0
       # seed of the drop generator [-, 0 to 2147483647]
       seed: 0
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true

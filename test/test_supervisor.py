@@ -400,24 +400,29 @@ def test_stale_sensors_latch_a_fault():
     bench.launch()
     bench.run_until(1.0)
     sup = bench.sup
-    assert not sup.check_stale(1.049)           # 49 ms old: fine
+    timeout = sup.config.sensor_timeout
+    assert not sup.check_stale(1.0 + timeout - 1e-3)    # just inside the timeout: fine
     assert sup.state == State.APPROACH
-    before = sup.target_at(1.051)
-    assert sup.check_stale(1.051)               # 51 ms > 50 ms
+    late = 1.0 + timeout + 1e-3
+    before = sup.target_at(late)
+    assert sup.check_stale(late)                        # just beyond it
     assert sup.state == State.FAULT and sup.fault == Fault.STALE_SENSORS
-    assert sup.target_at(1.051) == pytest.approx(before, abs=1e-9)     # no jump
-    status = sup.status(1.051)
+    assert sup.target_at(late) == pytest.approx(before, abs=1e-9)     # no jump
+    status = sup.status(late)
     assert status.fault_code == 1 and 'STALE' in status.detail
-    assert sup.target_at(2.051) == pytest.approx((HOME, 0.0, 0.0), abs=1e-9)
+    assert f'timeout {1e3 * timeout:.0f} ms' in status.detail
+    assert sup.target_at(late + 1.0) == pytest.approx((HOME, 0.0, 0.0), abs=1e-9)
 
 
 def test_stale_measurement_passed_to_step_latches_a_fault():
     bench = Bench()
     bench.launch()
     bench.run_until(1.0)
-    status = bench.sup.step(Measurement(1.0, bench.sup.target_at(1.0)[0]), t=1.049)
+    timeout = bench.sup.config.sensor_timeout
+    position = bench.sup.target_at(1.0)[0]
+    status = bench.sup.step(Measurement(1.0, position), t=1.0 + timeout - 1e-3)
     assert status.state == State.APPROACH
-    status = bench.sup.step(Measurement(1.0, bench.sup.target_at(1.0)[0]), t=1.051)
+    status = bench.sup.step(Measurement(1.0, position), t=1.0 + timeout + 1e-3)
     assert status.state == State.FAULT and status.fault_code == int(Fault.STALE_SENSORS)
 
 

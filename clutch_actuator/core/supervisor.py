@@ -26,8 +26,9 @@ The kiss point is detected from measured signals only: the torque-sensor onset
 measured motor position at the first of those samples, less the stroke the
 characteristic needs to reach the threshold torque.
 
-Invalid commands (unknown code, non-finite or too large torque or time, LAUNCH
-while a fault is latched) are rejected with a ``detail`` and change nothing.
+What each command does in each state is the table :data:`TRANSITIONS`. Invalid
+commands (unknown code, non-finite or too large torque or time, LAUNCH while a
+fault is latched) are rejected with a ``detail`` and change nothing.
 """
 
 from dataclasses import dataclass
@@ -70,7 +71,45 @@ class Fault(enum.IntEnum):
     NON_FINITE_MEASUREMENT = 2
     KISS_NOT_FOUND = 3
     TRACKING = 4
-    EXTERNAL = 5
+    EXTERNAL = 5        # another node of the graph entered its safe state (SafeState)
+    INTERNAL = 6        # an exception in the supervisor itself
+
+
+class Action(enum.Enum):
+    """What an accepted command does (the values of :data:`TRANSITIONS`)."""
+
+    KEEP = 'keep'           # accepted, nothing to change
+    LAUNCH = 'launch'       # approach (or re-target in contact), then the stroke
+    RELEASE = 'release'     # quintic back to home, then DISENGAGED
+    HOLD = 'hold'           # bring the target to rest and freeze it
+    RESET = 'reset'         # clear the latched fault, then release to home
+
+
+_LATCHED = 'a fault is latched; send RESET first'
+_NOTHING_TO_HOLD = 'nothing to hold in {state}'
+
+# (state, command) -> Action, or the reason of the rejection (``{state}`` is
+# filled in). Every pair is listed, so a test can walk the whole table. A
+# rejected command changes nothing but ``detail`` and ``command_accepted``.
+# LAUNCH also checks its target torque and engage time (rejected with the
+# reason when out of range); RESET without a fault, and DISENGAGE while
+# already open or opening, are accepted and change nothing.
+TRANSITIONS = {
+    State.DISENGAGED: {Command.DISENGAGE: Action.KEEP, Command.LAUNCH: Action.LAUNCH,
+                       Command.HOLD: _NOTHING_TO_HOLD, Command.RESET: Action.KEEP},
+    State.APPROACH: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
+                     Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+    State.SLIPPING: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
+                     Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+    State.ENGAGED: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
+                    Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+    State.RELEASING: {Command.DISENGAGE: Action.KEEP, Command.LAUNCH: Action.LAUNCH,
+                      Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+    State.HOLDING: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
+                    Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+    State.FAULT: {Command.DISENGAGE: _LATCHED, Command.LAUNCH: _LATCHED,
+                  Command.HOLD: _NOTHING_TO_HOLD, Command.RESET: Action.RESET},
+}
 
 
 @dataclass(frozen=True)
@@ -92,7 +131,7 @@ class SupervisorConfig:
     kiss_torque_threshold: float = 2.0  # torque-sensor onset [N*m]
     kiss_confirm_samples: int = 5       # consecutive samples above the threshold
     kiss_search_overtravel: float = 1.0  # stroke beyond the nominal kiss without contact [rad]
-    sensor_timeout: float = 0.05        # joint_states older than this -> FAULT [s]
+    sensor_timeout: float = 0.1         # joint_states silent this long -> FAULT [s]
     tracking_fault_error: float = 1.5   # |position error| above this ... [rad]
     tracking_fault_time: float = 0.5    # ... for this long -> FAULT [s]
     open_torque: float = 1.0            # |torque| below this with home reached: open [N*m]
@@ -244,14 +283,15 @@ class Supervisor:
 
     # --- commands -----------------------------------------------------------
 
-    def _reject(self, why):
+    def reject(self, why):
+        """Reject a command: set ``detail`` and ``command_accepted``; return (False, detail)."""
         self.command_accepted = False
         self.detail = f'rejected: {why}'
         return False, self.detail
 
     def command(self, code, target_torque=0.0, engage_time=0.0, t=None):
         """
-        Handle an EngagementCommand; return (accepted, detail).
+        Handle an EngagementCommand through :data:`TRANSITIONS`; return (accepted, detail).
 
         :param code: DISENGAGE, LAUNCH, HOLD or RESET (int)
         :param target_torque: clutch torque [N*m]; <= 0 selects the default
@@ -263,57 +303,47 @@ class Supervisor:
         try:
             code = Command(int(code))
         except (ValueError, TypeError, OverflowError):
-            return self._reject(f'unknown command code {code!r} (expected 0 DISENGAGE, '
-                                f'1 LAUNCH, 2 HOLD, 3 RESET)')
-        if code == Command.LAUNCH:
+            return self.reject(f'unknown command code {code!r} (expected 0 DISENGAGE, '
+                               f'1 LAUNCH, 2 HOLD, 3 RESET)')
+        action = TRANSITIONS[self.state][code]
+        if isinstance(action, str):
+            return self.reject(action.format(state=self.state.name))
+        if action == Action.LAUNCH:
             return self._launch(target_torque, engage_time, t)
-        if code == Command.DISENGAGE:
-            if self.state == State.FAULT:
-                return self._reject('a fault is latched; send RESET first')
-            if self.state not in (State.DISENGAGED, State.RELEASING):
-                self._release(t, 'release commanded')
-            self.command_accepted = True
-            return True, self.detail
-        if code == Command.HOLD:
-            if self.state in (State.DISENGAGED, State.FAULT):
-                return self._reject(f'nothing to hold in {self.state.name}')
+        if action == Action.RELEASE:
+            self._release(t, 'release commanded')
+        elif action == Action.HOLD:
             p, v, a = self.plan.trajectory.sample(t)
             stop = p + 0.5 * v * self.config.hold_time
             self.plan = _Plan(Quintic(t, self.config.hold_time, p, v0=v, a0=a, end=stop),
                               'hold')
             self._enter(State.HOLDING, f'holding at {stop:.3f} rad')
-            self.command_accepted = True
-            return True, self.detail
-        # RESET
-        if self.state != State.FAULT:
-            self.command_accepted = True
+        elif action == Action.RESET:
+            self.fault = Fault.NONE
+            self._release(t, 'fault reset')
+        elif code == Command.RESET:         # Action.KEEP
             self.detail = f'reset: no fault latched ({self.state.name})'
-            return True, self.detail
-        self.fault = Fault.NONE
-        self._release(t, 'fault reset')
         self.command_accepted = True
         return True, self.detail
 
     def _launch(self, target_torque, engage_time, t):
         cfg = self.config
-        if self.state == State.FAULT:
-            return self._reject('a fault is latched; send RESET first')
         try:
             torque, duration = float(target_torque), float(engage_time)
         except (TypeError, ValueError):
-            return self._reject('target_torque and engage_time must be numbers')
+            return self.reject('target_torque and engage_time must be numbers')
         if not math.isfinite(torque):
-            return self._reject(f'target_torque {torque!r} is not finite')
+            return self.reject(f'target_torque {torque!r} is not finite')
         if not math.isfinite(duration):
-            return self._reject(f'engage_time {duration!r} is not finite')
+            return self.reject(f'engage_time {duration!r} is not finite')
         torque = cfg.default_target_torque if torque <= 0.0 else torque
         duration = cfg.default_engage_time if duration <= 0.0 else duration
         if torque > self.capacity:
-            return self._reject(f'target_torque {torque:g} N*m above the capacity '
-                                f'{self.capacity:g} N*m')
+            return self.reject(f'target_torque {torque:g} N*m above the capacity '
+                               f'{self.capacity:g} N*m')
         if not cfg.min_engage_time <= duration <= cfg.max_engage_time:
-            return self._reject(f'engage_time {duration:g} s outside [{cfg.min_engage_time:g}, '
-                                f'{cfg.max_engage_time:g}] s')
+            return self.reject(f'engage_time {duration:g} s outside [{cfg.min_engage_time:g}, '
+                               f'{cfg.max_engage_time:g}] s')
         self.target_torque, self.engage_time = torque, duration
         p, v, a = self.plan.trajectory.sample(t)
         in_contact = self.kiss_detected and (
@@ -369,9 +399,16 @@ class Supervisor:
         """Return the planned (position, velocity, acceleration) at time ``t``."""
         return self.plan.trajectory.sample(t)
 
-    def report_fault(self, t, why):
-        """Latch an external fault (e.g. the hardware bridge lost the amplifier)."""
-        self._fault(t, Fault.EXTERNAL, why)
+    def report_fault(self, t, why, code=Fault.EXTERNAL):
+        """
+        Latch a fault from outside the state machine.
+
+        :param t: time [s]
+        :param why: the reason, e.g. ``/clutch/can_bridge: no valid encoder frame ...``
+        :param code: :attr:`Fault.EXTERNAL` (another node's safe state) or
+            :attr:`Fault.INTERNAL` (an exception in the supervisor node)
+        """
+        self._fault(t, Fault(code), why)
 
     def check_stale(self, t):
         """Latch the stale-sensor fault if the last measurement is too old at time ``t``."""
@@ -503,5 +540,5 @@ class Supervisor:
         self._enter(State.SLIPPING, why)
 
 
-__all__ = ['Command', 'Fault', 'Measurement', 'State', 'Status', 'Supervisor',
-           'SupervisorConfig', 'TorqueCharacteristic']
+__all__ = ['Action', 'Command', 'Fault', 'Measurement', 'State', 'Status', 'Supervisor',
+           'SupervisorConfig', 'TorqueCharacteristic', 'TRANSITIONS']

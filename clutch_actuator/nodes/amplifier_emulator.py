@@ -21,6 +21,8 @@ Fault switches, settable at run time (``ros2 param set``): ``fault.drop_probabil
 ``fault.error_frames``, ``fault.seed`` (see :class:`EmulatorFaults`).
 """
 
+from dataclasses import fields as dataclass_fields
+
 import can
 from clutch_actuator.can.emulator import (
     AmplifierEmulator, COMMAND, EmulatorFaults, ENCODER, FAULT_FIELDS, STATUS, TX_FRAMES)
@@ -30,6 +32,7 @@ from clutch_actuator.nodes.can_bridge import load_protocol, open_bus
 from clutch_actuator.nodes.common import (
     declare_node_params, DiagnosticsPublisher, model_param_specs, model_params_from_values,
     ParamSpec, run_nodes, sec_to_stamp)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -71,11 +74,23 @@ NODE_SPECS = [
               'this gives 0 V and FaultCommandTimeout', 's', (0.0, 10.0)),
     ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which the frames '
               'of an unanswered sample are sent again', 's', (1e-3, 10.0), read_only=True),
-] + FAULT_SPECS
+] + FAULT_SPECS + GUARD_SPECS
 
 
-class AmplifierEmulatorNode(Node):
+def describe_faults(faults):
+    """Return the fault switches that are on, as ``name=value, ...``, or ``none``."""
+    default = EmulatorFaults()
+    on = [f'{f.name}={getattr(faults, f.name)!r}' for f in dataclass_fields(faults)
+          if getattr(faults, f.name) != getattr(default, f.name)]
+    return ', '.join(on) or 'none'
+
+
+class AmplifierEmulatorNode(GuardedNode, Node):
     """Thin adapter: :class:`AmplifierEmulator` on a bus, in real time or lockstep."""
+
+    # It stands in for a device: an exception in it is logged and counted (its
+    # own command watchdog then gives 0 V), not announced as the graph's.
+    ANNOUNCE_SAFE_STATE = False
 
     def __init__(self, node_name='amplifier_emulator', **kwargs):
         """
@@ -88,6 +103,7 @@ class AmplifierEmulatorNode(Node):
         super().__init__(node_name, **kwargs)
         values = declare_node_params(self, model_param_specs() + NODE_SPECS,
                                      on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
         self.cfg = values
         self.params = model_params_from_values(values)
         self.dt = self.params.sensors.sample_period
@@ -216,7 +232,7 @@ class AmplifierEmulatorNode(Node):
                   'samples': self.sample, 'bus_tx_errors': self.tx_errors,
                   'voltage_v': f'{self.emulator.applied_voltage:.3f}',
                   'enabled': self.emulator.applied_enabled,
-                  'faults': str(self.emulator.faults)}
+                  'faults': describe_faults(self.emulator.faults)}
         level, message = DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time'
         if self.emulator.fault_bits:
             level, message = DiagnosticsPublisher.WARN, f'fault bits {self.emulator.fault_bits}'

@@ -51,9 +51,11 @@ from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
     STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
+from clutch_actuator.core.watchdog import SilenceMonitor
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator_interfaces.msg import ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -113,7 +115,7 @@ NODE_SPECS = [
               'joint_states has this many subscribers', '-', (0, 100), read_only=True,
               integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
-]
+] + GUARD_SPECS
 
 
 def packaged_dbc_path():
@@ -177,7 +179,7 @@ def load_protocol(dbc_file, mapping_file=''):
     return protocol
 
 
-class CanBridgeNode(LifecycleNode):
+class CanBridgeNode(GuardedNode, LifecycleNode):
     """Lifecycle node bridging the graph's topics to the amplifier and encoder on CAN."""
 
     def __init__(self, node_name='can_bridge', topics=None, qos=CONTROL_QOS, **kwargs):
@@ -194,6 +196,7 @@ class CanBridgeNode(LifecycleNode):
         topics = {**TOPICS, **(topics or {})}
         values = declare_node_params(self, model_param_specs() + NODE_SPECS,
                                      on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
         self.cfg = values
         self.params = model_params_from_values(values)
         sp = self.params.sensors
@@ -218,6 +221,10 @@ class CanBridgeNode(LifecycleNode):
         else:
             self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
         self.timer = self.create_timer(values['can.poll_period'], self.poll, clock=self.wall)
+        # A second commander on motor_voltage (controller_state in lockstep) or a
+        # second actuator on joint_states: 0 V is sent meanwhile.
+        self.watch_single_writers([topics['joint_states']] + (
+            [topics['controller_state']] if self.lockstep else [topics['motor_voltage']]))
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: CAN bridge',
                                                 hardware_id='CAN amplifier and encoder')
         self.diagnostics.set_callback(self._diagnose)
@@ -231,7 +238,14 @@ class CanBridgeNode(LifecycleNode):
         self.cfg.update(changes)
         return None
 
+    def _silence_monitor(self):
+        # Silence judged only by timely polls: after a stall of this process the
+        # frames queued meanwhile (and, in one process, the emulator) come first.
+        timeout = self.cfg['receive_timeout']
+        return SilenceMonitor(timeout, max(2.5 * self.cfg['can.poll_period'], 0.25 * timeout))
+
     def _reset_run_state(self):
+        self.silence = self._silence_monitor()
         self.active = False
         self.fault = ''
         self.voltage = 0.0
@@ -289,6 +303,7 @@ class CanBridgeNode(LifecycleNode):
         self.active = True
         self.enabled = True
         self.activated_at = self.time_source()
+        self.silence.restart(self.activated_at)
         if not self.lockstep:
             self._send(0.0, True)
         self.lifecycle = 'active'
@@ -369,6 +384,9 @@ class CanBridgeNode(LifecycleNode):
 
     def _on_voltage(self, msg):
         voltage = self._valid_voltage(msg.data)
+        if self.writer_conflicts:
+            voltage = 0.0           # refuse to drive while another commander is present
+            self.stats['refused_commands'] += 1
         if self.active and not self.fault:
             self.voltage = voltage
             self._send(voltage, True)
@@ -382,17 +400,24 @@ class CanBridgeNode(LifecycleNode):
                 self.cfg['lockstep_min_subscribers']:
             return          # not everyone is listening yet: sample 0 goes out again
         self.voltage = self._valid_voltage(msg.voltage)
+        if self.writer_conflicts:
+            self.voltage = 0.0
+            self.stats['refused_commands'] += 1
         if self._send(self.voltage, True):
             self.waiting = None
 
-    def set_fault(self, reason):
+    def enter_safe_state(self, reason):
         """
         Latch FAULT: command 0 V, disabled, until deactivate / activate.
+
+        The supervisor learns of it on ``safe_state`` and latches FAULT EXTERNAL
+        naming this node.
 
         :param reason: what happened, for the log and the diagnostics
         """
         if self.fault:
             return
+        super().enter_safe_state(reason)
         self.fault = reason
         self.stats['faults'] += 1
         self.voltage = 0.0
@@ -441,13 +466,14 @@ class CanBridgeNode(LifecycleNode):
                     now - self.published_at >= self.cfg['lockstep_resend_period']:
                 self._publish_again(now)
             return
-        since = self.last_encoder if self.last_encoder is not None else self.activated_at
         limit = self.cfg['receive_timeout'] if self.last_encoder is not None else \
             max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
-        if not self.fault and now - since > limit:
+        self.silence.timeout = limit
+        verdict = self.silence.check(now)
+        if not self.fault and verdict.silent:
             self.stats['timeouts'] += 1
-            self.set_fault(f'no valid encoder frame for {now - since:.3f} s '
-                           f'(receive_timeout {self.cfg["receive_timeout"]} s)')
+            self.enter_safe_state(f'no valid encoder frame for {verdict.age:.3f} s '
+                                  f'(receive_timeout {self.cfg["receive_timeout"]} s)')
         if self.last_tx is None or now - self.last_tx >= self.cfg['keepalive_period']:
             self._send(self.voltage if self.enabled else 0.0, self.enabled)
 
@@ -480,6 +506,7 @@ class CanBridgeNode(LifecycleNode):
 
     def _on_encoder(self, decoded, now):
         self.last_encoder = now
+        self.silence.feed(now)
         count = self.tracker.update(decoded['count'])
         lost = self.inbox.receivers[ENCODER].lost
         steps = 1 + max(0, lost - self.prev_lost)
@@ -538,7 +565,7 @@ class CanBridgeNode(LifecycleNode):
 
     def _lost_bus(self, now, reason):
         self.stats['bus_off'] += 1
-        self.set_fault(reason)
+        self.enter_safe_state(reason)
         if self.cfg['restart_policy'] != 'reopen':
             return
         try:
@@ -592,7 +619,8 @@ class CanBridgeNode(LifecycleNode):
                   'interface': self.cfg['can.interface'], 'channel': self.cfg['can.channel'],
                   'samples': self.samples, 'voltage_v': f'{self.voltage:.3f}',
                   'enabled': self.enabled, 'fault': self.fault or 'none',
-                  'dropped': sum(drops.values())}
+                  'dropped': sum(drops.values()), 'own_stalls': self.silence.own_stalls,
+                  'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}'}
         values.update({f'drops.{k}': v for k, v in sorted(drops.items())})
         values.update(sorted(self.stats.items()))
         values.update(self._rates())

@@ -141,7 +141,16 @@ class DiagnosticsPublisher:
             return status
         try:
             level, message, values = self._callback()
-            status.level = _level(level)
+            level = _level(level)
+            guard_values = getattr(self._node, 'guard_values', None)
+            if guard_values is not None:
+                # The callback guard's figures (nodes/guard.py) in every node's status.
+                extra, problems = guard_values()
+                values = {**values, **extra}
+                if problems:
+                    level = max(level, ERROR)
+                    message = '; '.join(problems + [str(message)])
+            status.level = level
             status.message = str(message)
             status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         except Exception as err:  # a broken callback must not stop the node

@@ -40,6 +40,7 @@ from clutch_actuator.core.trajectory import hermite5
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns, stamp_to_sec)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -84,10 +85,10 @@ NODE_SPECS = [
               'deterministic) instead of on a timer', '-', None, read_only=True),
     ParamSpec('joint', 'motor', 'name of the motor joint in joint_states', '-', None,
               read_only=True),
-]
+] + GUARD_SPECS
 
 
-class ControllerNode(Node):
+class ControllerNode(GuardedNode, Node):
     """Thin adapter around :class:`SlidingModeController`."""
 
     def __init__(self, node_name='controller', topics=None, qos=CONTROL_QOS, **kwargs):
@@ -103,6 +104,7 @@ class ControllerNode(Node):
         topics = {**TOPICS, **(topics or {})}
         specs = model_param_specs() + gain_specs() + NODE_SPECS
         values = declare_node_params(self, specs, on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
         self.values = values
         self.ctl = SlidingModeController(model_params_from_values(values), self._gains(values))
         self.joint = values['joint']
@@ -114,7 +116,9 @@ class ControllerNode(Node):
         self.answered = None        # lockstep: stamp of the last answered sample
         self.last_msgs = None
         self._out = (Float64(), ControllerState())   # rewritten by every update
-        self.stats = {'updates': 0, 'overruns': 0, 'stale': 0, 'faults': 0, 'max_period': 0.0}
+        self.stats = {'updates': 0, 'sample_updates': 0, 'overruns': 0, 'faults': 0,
+                      'max_period': 0.0}
+        self.last_from_sample = False   # the previous update was clocked by a sample
         self.last_fault = ''
         self.last_update = None
         self.shut_down = False      # after on_shutdown: every update outputs 0 V
@@ -128,6 +132,10 @@ class ControllerNode(Node):
             # it is enough, and a 1 kHz timer would cost several % of a core here.
             self.timer = self.create_timer(max(self.period, 0.5 * self.ctl.gains.stale_timeout),
                                            self._tick)
+        # Two controllers (or any other writer) on motor_voltage, two plants on
+        # joint_states or two supervisors on position_target: drive 0 V meanwhile.
+        self.watch_single_writers([topics['motor_voltage'], topics['position_target'],
+                                   topics['joint_states']])
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: sliding-mode '
                                                       'controller')
         self.diagnostics.set_callback(self._diagnose)
@@ -167,7 +175,7 @@ class ControllerNode(Node):
         if self.lockstep:
             self._lockstep_update()
         else:
-            self._update(*self._clock_now(), self._target_at(stamp))
+            self._update(*self._clock_now(), self._target_at(stamp), from_sample=True)
 
     def _on_target(self, msg):
         target = (stamp_to_sec(msg.header.stamp),
@@ -195,7 +203,7 @@ class ControllerNode(Node):
         if target is None:
             return                               # wait for this sample's target
         self.answered = stamp
-        self._update(stamp, self.measurement[3], target)
+        self._update(stamp, self.measurement[3], target, from_sample=True)
 
     def _target_for(self, stamp):
         """Lockstep: the reference of this sample, once a target at or after it has come."""
@@ -234,11 +242,19 @@ class ControllerNode(Node):
         if self.last_update is None or now - self.last_update > 1.5 * self.period:
             self._update(now, now_ns, self._target_at(now))
 
-    def _update(self, now, now_ns, target_msg):
-        """Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's)."""
+    def _update(self, now, now_ns, target_msg, from_sample=False):
+        """
+        Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's).
+
+        :param from_sample: a joint_states sample clocks this update (False: the
+            watchdog); only consecutive sample-clocked updates can overrun
+        """
         self.last_update = now
+        conflict = self.writer_conflict_reason()
         if self.shut_down:
             out = self.ctl.safe('shutting down', self.period)
+        elif conflict:
+            out = self.ctl.safe(conflict, self.period)
         elif self.measurement is None:
             out = self.ctl.step(now, math.nan, math.nan, now, None)
         else:
@@ -251,8 +267,11 @@ class ControllerNode(Node):
             else:
                 out = self.ctl.step(now, position, velocity, stamp, target)
         self.stats['updates'] += 1
-        if out.period > 1.5 * self.period:
-            self.stats['overruns'] += 1
+        if from_sample:
+            self.stats['sample_updates'] += 1
+            if self.last_from_sample and out.period > 1.5 * self.period:
+                self.stats['overruns'] += 1
+        self.last_from_sample = from_sample
         self.stats['max_period'] = max(self.stats['max_period'], out.period)
         if out.fault:
             self.stats['faults'] += 1
@@ -262,6 +281,13 @@ class ControllerNode(Node):
         self._publish(out, now_ns)
 
     def _publish(self, out, stamp_ns):
+        if not (math.isfinite(out.voltage) and abs(out.voltage) <= self.ctl.v_max):
+            # The last check before the motor: whatever happened in the law, 0 V goes out.
+            self.ctl.reset()
+            out = self.ctl.safe(f'law output {out.voltage!r} V not finite or beyond the '
+                                f'supply; law state reset', out.period, out.reference,
+                                out.position)
+            self.last_fault = out.fault
         v, state = self._out
         v.data = float(out.voltage)
         if self.pub_v.get_subscription_count():
@@ -297,6 +323,19 @@ class ControllerNode(Node):
         elif s['overruns']:
             level, message = DiagnosticsPublisher.WARN, f'{s["overruns"]} overruns'
         return level, message, {**s, 'mode': 'lockstep' if self.lockstep else 'timer'}
+
+    def enter_safe_state(self, reason):
+        """0 V at once (answering the current sample in lockstep), the law's state reset."""
+        super().enter_safe_state(reason)
+        self.ctl.reset()
+        out = self.ctl.safe(reason, self.period)
+        self.last_fault = reason
+        if self.lockstep and self.measurement is not None:
+            self.answered = self.measurement[0]
+            stamp_ns = self.measurement[3]
+        else:
+            stamp_ns = self._clock_now()[1]
+        self._publish(out, stamp_ns)
 
     def on_shutdown(self):
         """Leave the actuator at 0 V: publish it now, and only 0 V from any later update."""

@@ -29,6 +29,7 @@ from clutch_actuator.core.plant import ClutchPlant
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, sec_to_ns, set_stamp, stamp_to_ns)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -52,10 +53,10 @@ NODE_SPECS = [
               'joint_states has this many subscribers (so a recorder misses nothing)', '-',
               (0, 100), read_only=True, integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
-]
+] + GUARD_SPECS
 
 
-class PlantSimNode(Node):
+class PlantSimNode(GuardedNode, Node):
     """Thin adapter: ``ClutchPlant.step`` driven by a timer or by the controller's answers."""
 
     def __init__(self, node_name='plant_sim', topics=None, qos=CONTROL_QOS, **kwargs):
@@ -71,6 +72,7 @@ class PlantSimNode(Node):
         topics = {**TOPICS, **(topics or {})}
         specs = model_param_specs() + NODE_SPECS
         values = declare_node_params(self, specs, on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
         self.params = model_params_from_values(values)
         self.cfg = values
         self.plant = ClutchPlant(self.params)
@@ -81,6 +83,7 @@ class PlantSimNode(Node):
         self.voltage = 0.0
         self.voltage_time = None
         self.timeouts = 0
+        self.refused = 0            # samples at 0 V because a second commander was present
         self.steps = 0
         self._sim_ns = 0
         self._sent_at = None
@@ -99,6 +102,10 @@ class PlantSimNode(Node):
         else:
             self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
             self.create_timer(self.dt, self._tick)
+        # A second commander (motor_voltage, or in lockstep controller_state) or a
+        # second plant on joint_states: the simulated amplifier applies 0 V meanwhile.
+        self.watch_single_writers([topics['joint_states'], topics['motor_voltage']] +
+                                  ([topics['controller_state']] if self.lockstep else []))
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: plant simulator',
                                                 hardware_id='simulated plant')
         self.diagnostics.set_callback(self._diagnose)
@@ -128,7 +135,7 @@ class PlantSimNode(Node):
                 self.cfg['lockstep_min_subscribers']:
             return          # not everyone is listening yet: sample 0 is sent again
         v = msg.voltage if math.isfinite(msg.voltage) else 0.0
-        self._advance(v)
+        self._advance(self._allowed(v))
 
     # --- stepping -----------------------------------------------------------
 
@@ -138,7 +145,14 @@ class PlantSimNode(Node):
             now - self.voltage_time <= self.cfg['command_timeout']
         if not fresh and self.voltage_time is not None and self.voltage != 0.0:
             self.timeouts += 1
-        self._advance(self.voltage if fresh else 0.0)
+        self._advance(self._allowed(self.voltage if fresh else 0.0))
+
+    def _allowed(self, voltage):
+        """Return ``voltage``, or 0 V while a second commander is present."""
+        if self.writer_conflicts:
+            self.refused += 1
+            return 0.0
+        return voltage
 
     def _advance(self, voltage):
         sample = self.plant.step(voltage, self.dt)
@@ -213,7 +227,13 @@ class PlantSimNode(Node):
         return level, message, {'samples': self.steps, 'sim_time_s': f'{self._sim_ns * 1e-9:.3f}',
                                 'voltage_v': f'{self.voltage:.3f}',
                                 'command_timeouts': self.timeouts,
+                                'refused_samples': self.refused,
                                 'engine_speed_setpoint': self.plant.engine_speed_setpoint}
+
+    def enter_safe_state(self, reason):
+        """Apply 0 V until the next command arrives."""
+        super().enter_safe_state(reason)
+        self.voltage, self.voltage_time = 0.0, None
 
     def on_shutdown(self):
         """Nothing to make safe: the plant is simulated (its amplifier times out)."""

@@ -49,6 +49,7 @@ import time
 
 from clutch_actuator.nodes.common import (declare_params, DiagnosticsPublisher, ERROR,
                                           MONITOR_QOS, OK, ParamSpec, run_nodes, WARN)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator.recording.bag import (BagWriter, DEFAULT_CHUNK_SIZE,
                                            DEFAULT_MAX_CHUNK_DURATION, ensure_type,
                                            make_typestore, RecordingError, recover,
@@ -235,8 +236,12 @@ class _Topic:
         self.received = 0
 
 
-class RecorderNode(Node):
+class RecorderNode(GuardedNode, Node):
     """Records topics, as serialized messages, into a rosbag2 bag with MCAP storage."""
+
+    # The recorder drives nothing: its safe state (an exception caught by the
+    # guard) is logged and counted, not announced to the supervisor.
+    ANNOUNCE_SAFE_STATE = False
 
     def __init__(self, bag_path, topics=None, namespace=DEFAULT_NAMESPACE, params_file=None,
                  node_name='recorder', run_info=None, **kwargs):
@@ -268,7 +273,8 @@ class RecorderNode(Node):
                 type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
                 description='Topics to record; relative names resolve in the node namespace. '
                             'Read-only: set it in the params file or with -p.'))
-        values = declare_params(self, PARAM_SPECS)
+        values = declare_params(self, list(PARAM_SPECS) + GUARD_SPECS)
+        self.init_guard(values['handle_exceptions'])
         names = list(topic_param.value)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.topics = {}

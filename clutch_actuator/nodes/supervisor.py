@@ -26,18 +26,25 @@ import collections
 from dataclasses import fields
 import math
 
-from clutch_actuator.core.supervisor import Measurement, State, Supervisor, SupervisorConfig
+from clutch_actuator.core.supervisor import (
+    Fault, Measurement, State, Supervisor, SupervisorConfig)
+from clutch_actuator.core.watchdog import SilenceMonitor
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, sec_to_ns, sec_to_stamp, set_stamp,
     stamp_to_sec, STATUS_QOS)
-from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, PositionTarget
+from clutch_actuator.nodes.guard import (
+    GUARD_SPECS, GuardedNode, SAFE_STATE_QOS, SAFE_STATE_TOPIC)
+from clutch_actuator_interfaces.msg import (
+    EngagementCommand, EngagementStatus, PositionTarget, SafeState)
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 TOPICS = {'engagement_command': 'engagement_command', 'joint_states': 'joint_states',
           'drivetrain_state': 'drivetrain_state', 'position_target': 'position_target',
-          'engagement_status': 'engagement_status'}
+          'engagement_status': 'engagement_status', 'safe_state': SAFE_STATE_TOPIC}
+
+WATCHDOG_PERIOD = 0.01      # real time: period of the sensor watchdog [s]
 
 CONFIG_DOC = {
     'home_offset': 'home position this far before the nominal kiss point',
@@ -83,10 +90,16 @@ NODE_SPECS = [
               (1e-4, 0.1), read_only=True),
     ParamSpec('lockstep', False, 'handle each sample once joint_states and drivetrain_state '
               'of that sample have arrived (simulated time)', '-', None, read_only=True),
-]
+    ParamSpec('stamp_tolerance', 1.0, 'a sensor sample stamped further than this from the '
+              "node's clock (lockstep: from the last sample), either way, is rejected and "
+              'counted', 's', (1e-3, 3600.0), read_only=True),
+    ParamSpec('max_command_lead', 600.0, 'a command stamped further ahead than this is '
+              'rejected (a stamp ahead schedules the command at that time)', 's',
+              (0.0, 86400.0), read_only=True),
+] + GUARD_SPECS
 
 
-class SupervisorNode(Node):
+class SupervisorNode(GuardedNode, Node):
     """Thin adapter around :class:`Supervisor`."""
 
     def __init__(self, node_name='supervisor', topics=None, qos=CONTROL_QOS, **kwargs):
@@ -102,12 +115,18 @@ class SupervisorNode(Node):
         topics = {**TOPICS, **(topics or {})}
         specs = model_param_specs() + config_specs() + NODE_SPECS
         values = declare_node_params(self, specs)
+        self.init_guard(values['handle_exceptions'])
         params = model_params_from_values(values)
         config = SupervisorConfig(**{f.name: values[f'supervisor.{f.name}']
                                      for f in fields(SupervisorConfig)})
         self.sup = Supervisor(params, config)
         self.dt = params.sensors.sample_period
         self.lockstep = bool(values['lockstep'])
+        self.stamp_tolerance = values['stamp_tolerance']
+        self.max_command_lead = values['max_command_lead']
+        self.rejected_stamps = collections.Counter()   # topic -> samples rejected
+        # Real time: silence of joint_states judged by timely watchdog ticks only.
+        self.silence = SilenceMonitor(config.sensor_timeout, 2.5 * WATCHDOG_PERIOD)
         self.status_every = max(1, round(1.0 / (values['status_rate'] * self.dt)))
         # How far ahead a target is stamped: the TCU cycle in whole samples.
         self.horizon = max(1, round(values['target_period'] / self.dt)) * self.dt
@@ -117,7 +136,7 @@ class SupervisorNode(Node):
         self.latest_drive = (0.0, 0.0, 0.0, 0.0)
         self.pending = []                           # scheduled commands (stamp, seq, msg)
         self.sequence = 0           # position_target sequence
-        self.received = 0           # scheduled commands, in arrival order
+        self.scheduled = 0          # scheduled commands, in arrival order
         self.samples = 0
         self.last_key = None
         self.last_status = None
@@ -129,8 +148,12 @@ class SupervisorNode(Node):
                                  self._on_command, COMMAND_QOS)
         self.create_subscription(JointState, topics['joint_states'], self._on_joints, qos)
         self.create_subscription(JointState, topics['drivetrain_state'], self._on_drive, qos)
+        self.create_subscription(SafeState, topics['safe_state'], self._on_safe_state,
+                                 SAFE_STATE_QOS)
         if not self.lockstep:
-            self.create_timer(0.01, self._watchdog)
+            self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+        self.watch_single_writers([topics['engagement_status'], topics['position_target'],
+                                   topics['joint_states']])
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: engagement '
                                                       'supervisor')
         self.diagnostics.set_callback(self._diagnose)
@@ -140,20 +163,67 @@ class SupervisorNode(Node):
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _reference_time(self):
+        """Time a received stamp is compared with: the clock, or in lockstep the last sample."""
+        return self.sup.time if self.lockstep else self._now()
+
+    def _stamp_ok(self, topic, stamp):
+        """Return True if a sensor stamp lies within ``stamp_tolerance`` of the node's time."""
+        if abs(stamp - self._reference_time()) <= self.stamp_tolerance:
+            return True
+        self.rejected_stamps[topic] += 1
+        self.get_logger().warning(
+            f'{topic}: sample stamped {stamp:.6f} s rejected: more than stamp_tolerance = '
+            f'{self.stamp_tolerance:g} s from {self._reference_time():.6f} s '
+            f'({sum(self.rejected_stamps.values())} rejected so far)',
+            throttle_duration_sec=1.0)
+        return False
+
     def _on_command(self, msg):
         t_cmd = stamp_to_sec(msg.header.stamp)
+        if t_cmd > self.sup.time + self.max_command_lead:
+            self.sup.command_count += 1
+            self._answer(False, self.sup.reject(
+                f'command stamped {t_cmd:.3f} s, more than max_command_lead = '
+                f'{self.max_command_lead:g} s ahead of {self.sup.time:.3f} s'), msg)
+            return
         if t_cmd > 0.0 and (self.last_status is None or t_cmd > self.sup.time + 1e-9):
-            bisect.insort(self.pending, (t_cmd, self.received, msg))
-            self.received += 1
+            bisect.insort(self.pending, (t_cmd, self.scheduled, msg))
+            self.scheduled += 1
             return
         self._apply(msg, self.sup.time)
 
     def _apply(self, msg, t):
         ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
-        log = self.get_logger().info if ok else self.get_logger().warning
-        log(f'command {msg.command}: {detail}')
+        self._answer(ok, detail, msg, t)
+
+    def _answer(self, ok, detail, msg, t=None):
+        # One log call site per severity: rclpy refuses a call site whose severity changes.
+        if ok:
+            self.get_logger().info(f'command {msg.command}: {detail}')
+        else:
+            self.get_logger().warning(f'command {msg.command}: {detail}')
         if self.last_status is not None:
             self._publish_status(self.sup.status(t), force=True)
+
+    def _on_safe_state(self, msg):
+        if msg.node == self.get_fully_qualified_name():
+            return
+        t = self.sup.time
+        self.sup.report_fault(t, f'{msg.node}: {msg.reason}', Fault.EXTERNAL)
+        self._publish_safe(t)
+
+    def enter_safe_state(self, reason):
+        """Latch FAULT INTERNAL with the reason; publish the home target and the status."""
+        super().enter_safe_state(reason)
+        t = self.sup.time
+        self.sup.report_fault(t, reason, Fault.INTERNAL)
+        self._publish_safe(t)
+
+    def _publish_safe(self, t):
+        status = self.sup.status(t)
+        self._publish_target(t + self.horizon, status.motor_off)
+        self._publish_status(status, force=True)
 
     def _on_joints(self, msg):
         try:
@@ -161,8 +231,13 @@ class SupervisorNode(Node):
         except (ValueError, IndexError):
             position = math.nan
         stamp = stamp_to_sec(msg.header.stamp)
+        if not self._stamp_ok('joint_states', stamp):
+            return
         if not self.lockstep:
-            self._handle(stamp, position, self.latest_drive)
+            now = self._now()
+            self.silence.feed(now)
+            # The sample counts as taken now: its stamp is checked, never trusted as time.
+            self._handle(now, position, self.latest_drive)
             return
         self.joints[stamp] = position
         self._pair()
@@ -176,9 +251,12 @@ class SupervisorNode(Node):
             except (ValueError, IndexError):
                 values[idx] = (math.nan, math.nan)
         drive = (values[0][0], values[1][0], values[0][1], values[1][1])
+        stamp = stamp_to_sec(msg.header.stamp)
+        if not self._stamp_ok('drivetrain_state', stamp):
+            return
         self.latest_drive = drive
         if self.lockstep:
-            self.drive[stamp_to_sec(msg.header.stamp)] = drive
+            self.drive[stamp] = drive
             self._pair()
 
     def _pair(self):
@@ -203,7 +281,7 @@ class SupervisorNode(Node):
             self._apply(msg, stamp)
         w_in, w_out, t_in, t_out = drive
         status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out),
-                               t=stamp if self.lockstep else max(stamp, self._now()))
+                               t=stamp)
         if self.target_until is None:                 # the first sample: its own target too
             self._publish_target(stamp, status.motor_off)
         if self.target_until is None or stamp + self.dt > self.target_until + 1e-9:
@@ -216,13 +294,13 @@ class SupervisorNode(Node):
         self._publish_status(status, force=self.samples % self.status_every == 0)
 
     def _watchdog(self):
-        if self.sup.last_measurement is None:
-            return
-        if self.sup.check_stale(self._now()) and self.last_status is not None and \
+        now = self._now()
+        verdict = self.silence.check(now)
+        if self.sup.last_measurement is None or not verdict.silent:
+            return      # nothing yet, fresh, or this tick came late itself (own stall)
+        if self.sup.check_stale(now) and self.last_status is not None and \
                 self.last_status.state != State.FAULT:
-            status = self.sup.status(self._now())
-            self._publish_target(self._now(), status.motor_off)
-            self._publish_status(status, force=True)
+            self._publish_safe(now)
 
     def _publish_target(self, t, motor_off):
         """Publish the target at ``t`` with the motor_off of the status just computed."""
@@ -238,6 +316,9 @@ class SupervisorNode(Node):
     def _publish_status(self, status, force=False):
         key = (status.state, status.detail, status.command_count, status.kiss_point_detected,
                status.fault_code, status.motor_off)
+        if status.state == State.FAULT and (self.last_status is None or
+                                            self.last_status.state != State.FAULT):
+            self.get_logger().error(f'{status.detail}; RESET clears it')
         self.last_status = status
         if not force and key == self.last_key:
             return
@@ -266,7 +347,10 @@ class SupervisorNode(Node):
         level = DiagnosticsPublisher.ERROR if s.state == State.FAULT else DiagnosticsPublisher.OK
         return level, f'{s.state_name}: {s.detail}', {
             'state': s.state_name, 'fault_code': s.fault_code, 'kiss_point_detected':
-            s.kiss_point_detected, 'samples': self.samples, 'pending_commands': len(self.pending)}
+            s.kiss_point_detected, 'samples': self.samples, 'pending_commands': len(self.pending),
+            'rejected_stamps': sum(self.rejected_stamps.values()),
+            'own_stalls': self.silence.own_stalls,
+            'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}'}
 
     def on_shutdown(self):
         """Nothing to do: the controller leaves the motor at 0 V."""

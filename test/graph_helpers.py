@@ -1,0 +1,71 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Nodes of the graph on one executor with a test node that drives /clock and the sensors."""
+
+import time
+
+from clutch_actuator.nodes.common import (
+    COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, sec_to_stamp, STATUS_QOS)
+from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+import rclpy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+
+class Harness:
+    """Nodes plus a test node on one executor; the test publishes /clock and sensors."""
+
+    def __init__(self, context, nodes):
+        self.context = context
+        self.nodes = nodes
+        self.test = rclpy.create_node('harness', namespace='/clutch', context=context)
+        self.clock = self.test.create_publisher(Clock, '/clock', 10)
+        self.js = self.test.create_publisher(JointState, 'joint_states', CONTROL_QOS)
+        self.dt = self.test.create_publisher(JointState, 'drivetrain_state', CONTROL_QOS)
+        self.cmd = self.test.create_publisher(EngagementCommand, 'engagement_command',
+                                              COMMAND_QOS)
+        self.voltages, self.statuses = [], []
+        deep = MONITOR_QOS
+        self.test.create_subscription(Float64, 'motor_voltage',
+                                      lambda m: self.voltages.append((self.now, m.data)), deep)
+        self.test.create_subscription(EngagementStatus, 'engagement_status',
+                                      lambda m: self.statuses.append((self.now, m)), STATUS_QOS)
+        self.executor = make_executor(context)
+        for node in nodes + [self.test]:
+            self.executor.add_node(node)
+        self.now = 0.0
+
+    def spin(self, seconds=0.02):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.002)
+
+    def wait_matched(self, timeout=5.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and (self.js.get_subscription_count() < 2 or
+                                               self.clock.get_subscription_count() < 2):
+            self.spin(0.01)
+
+    def advance(self, t, sensors=True, position=-3.0):
+        """Set sim time to ``t``; publish sensors stamped ``t`` unless told not to."""
+        self.now = t
+        msg = Clock()
+        msg.clock = sec_to_stamp(t)
+        self.clock.publish(msg)
+        if sensors:
+            js = JointState()
+            js.header.stamp = sec_to_stamp(t)
+            js.name, js.position, js.velocity, js.effort = ['motor'], [position], [0.0], [0.0]
+            dts = JointState()
+            dts.header.stamp = sec_to_stamp(t)
+            dts.name = ['input_shaft', 'output_shaft', 'inertia_disk']
+            dts.velocity, dts.effort = [18.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            self.js.publish(js)
+            self.dt.publish(dts)
+        self.spin(0.004)
+
+    def close(self):
+        self.executor.shutdown()
+        for node in self.nodes + [self.test]:
+            node.destroy_node()
