@@ -219,3 +219,44 @@ def test_tracker_reset_tolerates_the_fault_it_answers():
     assert tracker.update(old) == [] and tracker.outcome is None
     assert tracker.update(answer) == ['RESET accepted', 'FAULT'] and tracker.outcome is None
     assert tracker.update(done) == ['DISENGAGED'] and tracker.outcome[0] == engage.EXIT_OK
+
+
+def test_a_supervisor_that_disappears_exits_5_within_seconds(ros_context, namespace):
+    fake = FakeSupervisor(ros_context, namespace)
+    fake.ticks_to_engage = 10 ** 6
+    proc = subprocess.Popen([sys.executable, '-m', 'clutch_actuator.tools.engage', '--launch',
+                             '--namespace', namespace, '--timeout', '30'], cwd=ROOT,
+                            env=dict(os.environ), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(fake.node)
+    try:
+        deadline = time.monotonic() + 20.0
+        while not fake.commands and time.monotonic() < deadline and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.01)
+        assert fake.commands, 'the command never arrived'
+        end = time.monotonic() + 0.3            # a few SLIPPING ticks, then it dies
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        executor.remove_node(fake.node)
+        fake.node.destroy_node()
+        gone = time.monotonic()
+        out, err = proc.communicate(timeout=15)
+        waited = time.monotonic() - gone
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        executor.shutdown()
+    assert proc.returncode == engage.EXIT_LOST, (out, err)
+    assert 'the supervisor is gone' in err or 'no status on' in err
+    assert waited < 5.0                         # not the 30 s timeout
+
+
+def test_a_rejection_is_printed_with_one_prefix():
+    tracker = engage.CommandTracker(EngagementCommand.HOLD, baseline=3)
+    status = EngagementStatus(state=EngagementStatus.DISENGAGED, command_count=4,
+                              command_accepted=False,
+                              detail='rejected: nothing to hold in DISENGAGED')
+    tracker.update(status)
+    assert tracker.outcome == (engage.EXIT_REJECTED, 'rejected: nothing to hold in DISENGAGED')

@@ -22,7 +22,11 @@ pub --once`` on ``<namespace>/engagement_command``, but closing the loop on
    DISENGAGED), print a summary and exit 0.
 
 FAULT while waiting exits 3, no answer within ``--timeout`` exits 4, a usage
-error exits 2.
+error exits 2. A supervisor that stops answering while ``engage`` waits (no
+``engagement_status`` for ``--status-timeout``, 1 s by default; the supervisor
+publishes it at 10 Hz) exits 5 at once, saying whether the supervisor is gone
+from the graph or only silent. A latched FAULT found at the start is printed
+with its reason.
 """
 
 import argparse
@@ -39,7 +43,7 @@ from rclpy.exceptions import NameValidationException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 import rclpy.utilities
 
-EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT, EXIT_LOST = 0, 1, 2, 3, 4, 5
 
 COMMAND_NAMES = {EngagementCommand.DISENGAGE: 'DISENGAGE', EngagementCommand.LAUNCH: 'LAUNCH',
                  EngagementCommand.HOLD: 'HOLD', EngagementCommand.RESET: 'RESET'}
@@ -118,7 +122,9 @@ class CommandTracker:
         self.last = status
         if answer:
             if not status.command_accepted:
-                self.outcome = (EXIT_REJECTED, f'rejected: {status.detail or "(no detail)"}')
+                # The supervisor's detail reads 'rejected: <why>' already.
+                why = status.detail.removeprefix('rejected: ') or '(no detail)'
+                self.outcome = (EXIT_REJECTED, f'rejected: {why}')
                 return lines
             self.accepted = True
             lines.append(f'{COMMAND_NAMES[self.command]} accepted')
@@ -154,7 +160,7 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog='engage', description='Send one engagement command to the clutch supervisor and '
         'wait for the result. Exit codes: 0 done, 1 rejected, 2 usage error, 3 fault, '
-        '4 timeout.')
+        '4 timeout, 5 the supervisor stopped answering.')
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument('--torque', type=_finite('torque'), metavar='N_M',
                        help='LAUNCH to this clutch torque [N*m] (0: the supervisor default)')
@@ -171,6 +177,9 @@ def build_parser():
                         help='give up after this many seconds (default: 30)')
     parser.add_argument('--no-wait', action='store_true',
                         help='return once the command is accepted')
+    parser.add_argument('--status-timeout', type=_finite('time'), default=1.0, metavar='S',
+                        help='exit 5 when no engagement_status came for this long while '
+                        'waiting (default: 1; the supervisor publishes at 10 Hz)')
     return parser
 
 
@@ -215,6 +224,7 @@ class EngageClient:
                                                     COMMAND_QOS)
         self.queue = []
         self.latest = None
+        self.received_at = None     # monotonic time of the latest status
         self.node.create_subscription(EngagementStatus, self.status_topic, self._on_status,
                                       STATUS_QOS)
         self.executor = SingleThreadedExecutor(context=context)
@@ -222,6 +232,7 @@ class EngageClient:
 
     def _on_status(self, msg):
         self.latest = msg
+        self.received_at = time.monotonic()
         self.queue.append(msg)
 
     def spin_until(self, done, deadline):
@@ -292,18 +303,27 @@ def run(client, opts, out=None, err=None):
     client.spin_until(lambda: False, min(time.monotonic() + SETTLE_TIME, deadline))
     baseline = client.latest.command_count if client.latest is not None else 0
     if client.latest is not None:
-        print(f'supervisor: {state_name(client.latest)}', file=out, flush=True)
+        latched = client.latest.state == EngagementStatus.FAULT
+        detail = f': {client.latest.detail}' if latched and client.latest.detail else ''
+        print(f'supervisor: {state_name(client.latest)}{detail}', file=out, flush=True)
     tracker = CommandTracker(opts.command, baseline, wait=not opts.no_wait)
     client.queue.clear()
     # Not followed by publisher.wait_for_all_acked(): with these wheels it runs to its
     # timeout even when the supervisor has already received and answered the command.
     client.send(opts.command, opts.torque, opts.time)
 
+    sent_at = time.monotonic()
+    lost = []
+
     def decided():
         while client.queue and tracker.outcome is None:
             for line in tracker.update(client.queue.pop(0)):
                 print(line, file=out, flush=True)
-        return tracker.outcome is not None
+        if tracker.outcome is None:
+            last = client.received_at if client.received_at is not None else sent_at
+            if time.monotonic() - max(last, sent_at) > opts.status_timeout:
+                lost.append(supervisor_lost(client, opts.status_timeout))
+        return tracker.outcome is not None or bool(lost)
 
     if not client.spin_until(decided, deadline):
         if not tracker.accepted:
@@ -313,9 +333,27 @@ def run(client, opts, out=None, err=None):
         last = f' (last state: {state_name(tracker.last)})' if tracker.last else ''
         print(f'engage: timed out after {opts.timeout:g} s waiting for {what}{last}', file=err)
         return EXIT_TIMEOUT
+    if lost and tracker.outcome is None:
+        last = f' (last state: {state_name(tracker.last)})' if tracker.last else ''
+        print(f'engage: {lost[0]}{last}', file=err, flush=True)
+        return EXIT_LOST
     code, message = tracker.outcome
     print(message, file=out if code == EXIT_OK else err, flush=True)
     return code
+
+
+def supervisor_lost(client, silence):
+    """
+    Say why the supervisor stopped answering: gone from the graph, or only silent.
+
+    :param client: EngageClient
+    :param silence: how long no status came [s]
+    """
+    if client.publisher.get_subscription_count() == 0:
+        return (f'the supervisor is gone: nothing subscribes to {client.command_topic} and '
+                f'no status for {silence:g} s')
+    return (f'no status on {client.status_topic} for {silence:g} s: the supervisor, or the '
+            'sensors it steps on, stopped')
 
 
 def main(args=None):
