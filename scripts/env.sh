@@ -26,9 +26,15 @@ case ":${CMAKE_PREFIX_PATH:-}:" in *":$VIRTUAL_ENV:"*) ;;
 _ca_nounset=0; case $- in *u*) _ca_nounset=1; set +u ;; esac
 COLCON_CURRENT_PREFIX="$_ca_root/install" . "$_ca_root/install/setup.bash"
 [ "$_ca_nounset" = 1 ] && set -u
-# DDS discovery stays on this machine; each shell picks its own domain unless told.
+# DDS discovery stays on this machine. The ROS domain is the user's: every shell
+# that sources this file meets the others on it (ROS's default 0 when unset).
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
+case $- in *i*)
+  if [ -n "${ROS_DOMAIN_ID:-}" ]; then _ca_domain="$ROS_DOMAIN_ID (from ROS_DOMAIN_ID)"
+  else _ca_domain='0 (ROS default; set ROS_DOMAIN_ID to change it)'; fi
+  echo "clutch_actuator: ROS domain $_ca_domain, discovery on localhost" >&2
+  unset _ca_domain ;;
+esac
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Compiled plant kernels are cached outside the source tree.
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_ca_root/build/numba-cache}"

@@ -18,6 +18,7 @@ those read back from the bag). ``--no-record`` skips bags and report.
 
 import argparse
 import json
+import os
 from pathlib import Path
 import shutil
 import sys
@@ -48,7 +49,13 @@ def main(args=None):
     parser.add_argument('--params-file', help='ROS params file (default: the packaged one)')
     parser.add_argument('--no-record', action='store_true',
                         help='do not record bags (and write no report)')
+    parser.add_argument('--domain-id', type=int, default=None, metavar='N',
+                        help='ROS domain of the lockstep runs (default: one of their own, '
+                        '150 + pid %% 80, so a graph in your domain never meets them)')
     opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    domain = private_domain() if opts.domain_id is None else opts.domain_id
+    if not 0 <= domain <= 232:
+        parser.error(f'--domain-id {domain}: expected 0 to 232')
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     metrics, bags = {}, {}
@@ -62,9 +69,10 @@ def main(args=None):
                     shutil.rmtree(bag)       # a previous demo run's bag
                 bags[name] = bag
             if name in IDENTIFICATION:
-                metrics[name] = run_open_loop(name, opts.params_file, bag)
+                metrics[name] = run_open_loop(name, opts.params_file, bag, domain)
             else:
-                metrics[name], _, _ = run_scenario(name, opts.params_file, bag=bag)
+                metrics[name], _, _ = run_scenario(name, opts.params_file, bag=bag,
+                                                   domain_id=domain)
     except (ClutchActuatorError, ValueError) as err:
         print(f'demo: error: {err}', file=sys.stderr)
         return 2
@@ -100,12 +108,18 @@ ALL = {**{name: desc for name, (_, desc) in IDENTIFICATION.items()},
        **{name: sc.description for name, sc in SCENARIOS.items()}}
 
 
-def run_open_loop(name, params_file, bag):
+def private_domain():
+    """Return the demo's own ROS domain: 150 + pid % 80 (lockstep runs need nobody else)."""
+    return 150 + os.getpid() % 80
+
+
+def run_open_loop(name, params_file, bag, domain_id=None):
     """Run one identification program through plant_sim; return its summary."""
     import time
     from clutch_actuator.identification.scenario import run_identification
     started = time.monotonic()
-    data = run_identification(params_file, setup=IDENTIFICATION[name][0], bag=bag)
+    data = run_identification(params_file, setup=IDENTIFICATION[name][0], bag=bag,
+                              domain_id=domain_id)
     wall = time.monotonic() - started
     duration = float(data['t'][-1] - data['t'][0]) if data['t'].size else 0.0
     return {'samples': int(data['t'].size), 'duration_s': duration,
