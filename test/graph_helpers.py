@@ -47,8 +47,16 @@ class Harness:
                                                self.clock.get_subscription_count() < 2):
             self.spin(0.01)
 
-    def advance(self, t, sensors=True, position=-3.0):
-        """Set sim time to ``t``; publish sensors stamped ``t`` unless told not to."""
+    def advance(self, t, sensors=True, position=-3.0, torque=0.0, output_speed=0.0,
+                spin=0.004):
+        """
+        Set sim time to ``t``; publish sensors stamped ``t`` unless told not to.
+
+        :param position: motor position in joint_states [rad]
+        :param torque: input and output shaft torque in drivetrain_state [N*m]
+        :param output_speed: output shaft speed (the input shaft turns at 18 rad/s)
+        :param spin: how long to spin afterwards [s]
+        """
         self.now = t
         msg = Clock()
         msg.clock = sec_to_stamp(t)
@@ -60,10 +68,11 @@ class Harness:
             dts = JointState()
             dts.header.stamp = sec_to_stamp(t)
             dts.name = ['input_shaft', 'output_shaft', 'inertia_disk']
-            dts.velocity, dts.effort = [18.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            dts.velocity = [18.0, float(output_speed), float(output_speed)]
+            dts.effort = [float(torque), float(torque), 0.0]
             self.js.publish(js)
             self.dt.publish(dts)
-        self.spin(0.004)
+        self.spin(spin)
 
     def close(self):
         self.executor.shutdown()
