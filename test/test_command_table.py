@@ -55,7 +55,7 @@ def cases_for(state):
 
 
 def expected_state(action, before):
-    """The state right after an accepted command."""
+    """Return the state right after an accepted command."""
     return {Action.KEEP: before, Action.RELEASE: State.RELEASING, Action.HOLD: State.HOLDING,
             Action.RESET: State.RELEASING}.get(action)
 
@@ -185,7 +185,7 @@ def test_every_command_in_every_state_through_the_node(walker, state):
 # --- across processes ----------------------------------------------------------
 
 def _params_file(tmp_path):
-    """The packaged params file with a long release, so RELEASING lasts to be probed."""
+    """Write the packaged params file with a long release, so RELEASING lasts to be probed."""
     data = yaml.safe_load(default_config_path().read_text())
     data['/**/supervisor']['ros__parameters']['supervisor']['release_time'] = 5.0
     path = tmp_path / 'walk.yaml'
