@@ -62,9 +62,9 @@ def command(h, code, torque=0.0, engage_time=0.0):
 
 
 def answer(h, count):
-    """Return the status that answered the command numbered ``count``, or None."""
+    """Return the status that answered the command numbered ``count`` (the first), or None."""
     replies = [m for _, m in h.statuses if m.command_count == count]
-    return replies[-1] if replies else None
+    return replies[0] if replies else None
 
 
 @pytest.mark.parametrize('sequence', [
@@ -287,3 +287,28 @@ def test_the_supervisors_own_stall_is_not_a_silent_sensor(harness):
     t = run(h, t, 150, sensors=False)
     assert sup.sup.state == State.FAULT and sup.sup.fault == Fault.STALE_SENSORS
     assert 'joint_states' in sup.sup.detail
+
+
+def test_a_command_stamped_now_is_carried_out_while_the_sensors_are_silent(harness):
+    # engage stamps its commands with the clock's now; after the plant died the
+    # last sample is old, and a RESET must still be carried out at once.
+    h = harness
+    sup = h.nodes[1]
+    t = run(h, 1.0, 20)
+    t = run(h, t, 150, sensors=False)
+    assert sup.sup.state == State.FAULT
+    count = sup.sup.command_count
+    msg = EngagementCommand(command=EngagementCommand.RESET)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(round(t * 1e9), 10 ** 9)
+    h.cmd.publish(msg)
+    t = run(h, t, 10, sensors=False)
+    reply = answer(h, count + 1)
+    assert reply is not None and reply.command_accepted, 'RESET not carried out'
+    assert reply.state == State.RELEASING and not sup.pending
+    # The sensors are still silent: the fault comes back, with its true reason.
+    assert sup.sup.state == State.FAULT and sup.sup.fault == Fault.STALE_SENSORS
+    t = run(h, t, 20)                           # the plant is back
+    command(h, EngagementCommand.RESET)
+    run(h, t, 20)
+    assert answer(h, count + 2).command_accepted
+    assert sup.sup.state == State.RELEASING

@@ -181,17 +181,26 @@ class SupervisorNode(GuardedNode, Node):
 
     def _on_command(self, msg):
         t_cmd = stamp_to_sec(msg.header.stamp)
-        if t_cmd > self.sup.time + self.max_command_lead:
+        # Real time: the node's clock, so a command is carried out even while no
+        # sample comes (a RESET after the plant died); lockstep: the last sample.
+        now = self._reference_time()
+        if t_cmd > now + self.max_command_lead:
             self.sup.command_count += 1
             self._answer(False, self.sup.reject(
                 f'command stamped {t_cmd:.3f} s, more than max_command_lead = '
-                f'{self.max_command_lead:g} s ahead of {self.sup.time:.3f} s'), msg)
+                f'{self.max_command_lead:g} s ahead of {now:.3f} s'), msg)
             return
-        if t_cmd > 0.0 and (self.last_status is None or t_cmd > self.sup.time + 1e-9):
+        if t_cmd > 0.0 and (self.last_status is None or t_cmd > now + 1e-9):
             bisect.insort(self.pending, (t_cmd, self.scheduled, msg))
             self.scheduled += 1
             return
-        self._apply(msg, self.sup.time)
+        self._apply(msg, now)
+
+    def _apply_due(self, t):
+        """Carry out the scheduled commands stamped at or before ``t``."""
+        while self.pending and self.pending[0][0] <= t + 1e-9:
+            _, _, msg = self.pending.pop(0)
+            self._apply(msg, t)
 
     def _apply(self, msg, t):
         ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
@@ -276,9 +285,7 @@ class SupervisorNode(GuardedNode, Node):
             # target was lost on the way to the controller. Send it again.
             self.pub_target.publish(self._target_msg)
             return
-        while self.pending and self.pending[0][0] <= stamp + 1e-9:
-            _, _, msg = self.pending.pop(0)
-            self._apply(msg, stamp)
+        self._apply_due(stamp)
         w_in, w_out, t_in, t_out = drive
         status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out),
                                t=stamp)
@@ -295,6 +302,8 @@ class SupervisorNode(GuardedNode, Node):
 
     def _watchdog(self):
         now = self._now()
+        if self.last_status is not None:
+            self._apply_due(now)
         verdict = self.silence.check(now)
         if self.sup.last_measurement is None or not verdict.silent:
             return      # nothing yet, fresh, or this tick came late itself (own stall)
