@@ -312,3 +312,30 @@ def test_a_command_stamped_now_is_carried_out_while_the_sensors_are_silent(harne
     run(h, t, 20)
     assert answer(h, count + 2).command_accepted
     assert sup.sup.state == State.RELEASING
+
+
+def test_a_second_supervisor_is_a_fault_with_the_true_reason(ros_context):
+    h = make_harness(ros_context)
+    try:
+        t = run(h, 1.0, 20)
+        command(h, EngagementCommand.LAUNCH)
+        t = run(h, t, 20)
+        sup = h.nodes[1]
+        assert sup.sup.state == State.APPROACH
+        second = SupervisorNode('supervisor_2', context=ros_context, namespace='/clutch',
+                                parameter_overrides=SIM)
+        h.executor.add_node(second)
+        h.nodes.append(second)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and sup.sup.state != State.FAULT:
+            t = run(h, t, 5)
+        assert sup.sup.fault == Fault.EXTERNAL
+        assert 'another writer on /clutch/engagement_status' in sup.sup.detail
+        count = sup.sup.command_count
+        command(h, EngagementCommand.LAUNCH)
+        run(h, t, 10)
+        reply = answer(h, count + 1)
+        assert reply is not None and not reply.command_accepted
+        assert 'only DISENGAGE and RESET' in reply.detail
+    finally:
+        h.close()

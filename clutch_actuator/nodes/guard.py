@@ -215,7 +215,11 @@ class GuardedNode:
             else:
                 self.get_logger().warning('one writer per topic again: '
                                           + ', '.join(sorted(self.writer_conflicts)))
-        self.writer_conflicts = conflicts
+            self.writer_conflicts = conflicts
+            self.on_writer_conflicts()
+
+    def on_writer_conflicts(self):
+        """Override to react when :attr:`writer_conflicts` changes (the base does nothing)."""
 
     def writer_conflict_reason(self):
         """Return why the node refuses to drive (a second writer), or ''."""

@@ -203,8 +203,24 @@ class SupervisorNode(GuardedNode, Node):
             self._apply(msg, t)
 
     def _apply(self, msg, t):
+        conflict = self.writer_conflict_reason()
+        if conflict and msg.command not in (EngagementCommand.DISENGAGE,
+                                            EngagementCommand.RESET):
+            # Another supervisor (or plant) shares the topics: no engagement now.
+            self.sup.command_count += 1
+            self._answer(False, self.sup.reject(f'{conflict}: only DISENGAGE and RESET are '
+                                                'taken until one writer remains'), msg, t)
+            return
         ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
         self._answer(ok, detail, msg, t)
+
+    def on_writer_conflicts(self):
+        """A second writer while engaging: latch FAULT EXTERNAL with the true reason."""
+        conflict = self.writer_conflict_reason()
+        if conflict and self.sup.state not in (State.DISENGAGED, State.FAULT):
+            t = self._reference_time()
+            self.sup.report_fault(t, conflict, Fault.EXTERNAL)
+            self._publish_safe(t)
 
     def _answer(self, ok, detail, msg, t=None):
         # One log call site per severity: rclpy refuses a call site whose severity changes.
