@@ -215,7 +215,7 @@ class SupervisorNode(GuardedNode, Node):
         self._answer(ok, detail, msg, t)
 
     def on_writer_conflicts(self):
-        """A second writer while engaging: latch FAULT EXTERNAL with the true reason."""
+        """Latch FAULT EXTERNAL, with the true reason, if a second writer appears while engaging."""
         conflict = self.writer_conflict_reason()
         if conflict and self.sup.state not in (State.DISENGAGED, State.FAULT):
             t = self._reference_time()
