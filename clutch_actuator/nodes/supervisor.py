@@ -215,7 +215,7 @@ class SupervisorNode(GuardedNode, Node):
         self._answer(ok, detail, msg, t)
 
     def on_writer_conflicts(self):
-        """Latch FAULT EXTERNAL, with the true reason, if a second writer appears while engaging."""
+        """Latch FAULT EXTERNAL naming the second writer if it appears while engaging."""
         conflict = self.writer_conflict_reason()
         if conflict and self.sup.state not in (State.DISENGAGED, State.FAULT):
             t = self._reference_time()
