@@ -266,6 +266,8 @@
     receive_timeout: 0.02
     # the command frame is repeated at least this often while enabled [s, 0.001 to 1.0, read-only]
     keepalive_period: 0.01
+    # a motor_voltage older than this is repeated as 0 V by the keep-alive (the controller went silent) [s, 0.001 to 10.0]
+    command_timeout: 0.02
     # on bus-off or a lost bus: 'none' (stay faulted) or 'reopen' (reopen the bus after restart_backoff) [-]
     restart_policy: 'none'
     # first wait before reopening the bus (doubled on each failure) [s, 0.01 to 60.0]

@@ -334,3 +334,73 @@ def test_delayed_frames_beyond_the_timeout_latch_fault(rig):
     rig.emu.set_faults(delay_samples=40)
     rig.run(30)
     assert 'encoder' in rig.node.fault
+
+
+def _active_bridge(context, channel, **params):
+    node = bridge_node(context, channel, **params)
+    clock = {'t': 0.0}
+    node.time_source = lambda: clock['t']
+    assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    return node, clock
+
+
+def test_keepalive_gives_zero_volts_once_the_controller_is_silent(ros_context):
+    """A controller that stops publishing must not leave its last voltage on the motor."""
+    channel = f'bridge-silent-ctl-{uuid.uuid4()}'
+    device_bus, monitor = virtual_bus(channel), virtual_bus(channel)
+    node = None
+    try:
+        node, clock = _active_bridge(ros_context, channel, command_timeout=0.02)
+        emu = AmplifierEmulator(node.params, node.protocol)
+        node._on_voltage(Float64(data=5.0))
+        sent = []
+        for k in range(1, 60):
+            clock['t'] = k * DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            node.poll()
+            sent += [(clock['t'], c['voltage']) for c in commands(node.protocol, drain(monitor))]
+        assert any(v == pytest.approx(5.0) for t, v in sent if t <= 0.02)
+        late = [v for t, v in sent if t > 0.02 + node.cfg['keepalive_period']]
+        assert late and all(v == 0.0 for v in late)
+        assert node.stats['command_timeouts'] == 1 and not node.fault
+    finally:
+        if node is not None:
+            node.destroy_node()
+        device_bus.shutdown()
+        monitor.shutdown()
+
+
+def test_the_bridges_own_stall_is_not_a_silent_device(ros_context):
+    """Polls 100 ms late with the frames queued meanwhile: no FAULT; a silent device: FAULT."""
+    channel = f'bridge-stall-{uuid.uuid4()}'
+    device_bus = virtual_bus(channel)
+    node = None
+    try:
+        node, clock = _active_bridge(ros_context, channel, receive_timeout=0.02)
+        emu = AmplifierEmulator(node.params, node.protocol)
+        for k in range(1, 30):
+            clock['t'] = k * DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            node.poll()
+        # The process stalls 100 ms: the device's frames pile up (here: only the
+        # newest sample, as an in-process emulator stalled with it would send one).
+        clock['t'] += 0.1
+        node.poll()
+        emu.run_on_bus(device_bus, clock['t'], DT)
+        for k in range(1, 20):
+            clock['t'] += DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            node.poll()
+        assert not node.fault, node.fault
+        assert node.silence.own_stalls >= 1
+        emu.set_faults(silent=True)
+        for k in range(1, 60):
+            clock['t'] += DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            node.poll()
+        assert node.fault and 'encoder' in node.fault
+    finally:
+        if node is not None:
+            node.destroy_node()
+        device_bus.shutdown()

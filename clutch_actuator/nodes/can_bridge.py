@@ -19,7 +19,10 @@ amplifier's measured current), ``drivetrain_state`` (from the rig's sensor
 frames, when the DBC has them) and ``/diagnostics``.
 
 Frames: one AmplifierCommand per new voltage, and the same value again every
-``keepalive_period`` while enabled. The bus is polled on a steady-clock timer
+``keepalive_period`` while enabled, as long as the voltage is younger than
+``command_timeout``: a controller that stops publishing gets 0 V from the
+keep-alive, which would otherwise hold its last voltage (and defeat the
+amplifier's own command watchdog). The bus is polled on a steady-clock timer
 (``bus.recv(timeout=0)``, no reader thread); every bad frame is dropped and
 counted per reason. No valid encoder frame for ``receive_timeout`` while
 active (before the first one after activation: 1 s at least): 0 V and
@@ -104,6 +107,8 @@ NODE_SPECS = [
               '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
     ParamSpec('keepalive_period', 0.01, 'the command frame is repeated at least this often '
               'while enabled', 's', (1e-3, 1.0), read_only=True),
+    ParamSpec('command_timeout', 0.02, 'a motor_voltage older than this is repeated as 0 V '
+              'by the keep-alive (the controller went silent)', 's', (1e-3, 10.0)),
     ParamSpec('restart_policy', 'none', "on bus-off or a lost bus: 'none' (stay faulted) or "
               "'reopen' (reopen the bus after restart_backoff)", '-', None,
               validator=_policy),
@@ -249,6 +254,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         self.active = False
         self.fault = ''
         self.voltage = 0.0
+        self.voltage_at = None       # steady time of the latest motor_voltage
         self.enabled = False
         self.last_tx = None
         self.last_encoder = None
@@ -389,6 +395,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
             self.stats['refused_commands'] += 1
         if self.active and not self.fault:
             self.voltage = voltage
+            self.voltage_at = self.time_source()
             self._send(voltage, True)
 
     def _on_answer(self, msg):
@@ -475,6 +482,11 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
             self.enter_safe_state(f'no valid encoder frame for {verdict.age:.3f} s '
                                   f'(receive_timeout {self.cfg["receive_timeout"]} s)')
         if self.last_tx is None or now - self.last_tx >= self.cfg['keepalive_period']:
+            fresh = self.voltage_at is not None and \
+                now - self.voltage_at <= self.cfg['command_timeout']
+            if not fresh and self.voltage != 0.0:
+                self.stats['command_timeouts'] += 1
+                self.voltage = 0.0
             self._send(self.voltage if self.enabled else 0.0, self.enabled)
 
     def _on_frame(self, message, now):
