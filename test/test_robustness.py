@@ -339,3 +339,24 @@ def test_a_second_supervisor_is_a_fault_with_the_true_reason(ros_context):
         assert 'only DISENGAGE and RESET' in reply.detail
     finally:
         h.close()
+
+
+def test_watchdog_updates_while_idle_are_not_overruns(harness):
+    h = harness
+    ctl = h.nodes[0]
+    t = run(h, 1.0, 30)
+    before = dict(ctl.stats)
+    t = run(h, t, 100, sensors=False)           # no plant: the watchdog updates alone
+    assert ctl.stats['updates'] - before['updates'] >= 10
+    assert ctl.stats['sample_updates'] == before['sample_updates']
+    assert ctl.stats['overruns'] == before['overruns'], ctl.stats
+    run(h, t, 2)                                # the first sample after the gap
+    assert ctl.stats['overruns'] == before['overruns'], ctl.stats
+
+
+def test_emulator_faults_are_described_in_words():
+    from clutch_actuator.can.emulator import EmulatorFaults
+    from clutch_actuator.nodes.amplifier_emulator import describe_faults
+    assert describe_faults(EmulatorFaults()) == 'none'
+    assert describe_faults(EmulatorFaults(silent=True, drop_every=3)) == \
+        'drop_every=3, silent=True'
