@@ -100,6 +100,7 @@ def test_fault_then_rejected_command_then_reset_is_the_recovery_path(harness):
     t = run(h, t, 15)
     assert answer(h, count + 1).command_accepted is False
     assert 'RESET' in answer(h, count + 1).detail
+    assert 'FAULT STALE_SENSORS: joint_states' in answer(h, count + 1).detail   # which fault
     command(h, EngagementCommand.RESET)
     t = run(h, t, 15)
     assert answer(h, count + 2).command_accepted is True

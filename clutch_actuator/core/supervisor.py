@@ -85,11 +85,11 @@ class Action(enum.Enum):
     RESET = 'reset'         # clear the latched fault, then release to home
 
 
-_LATCHED = 'a fault is latched; send RESET first'
+_LATCHED = 'a fault is latched ({fault}); send RESET first'
 _NOTHING_TO_HOLD = 'nothing to hold in {state}'
 
-# (state, command) -> Action, or the reason of the rejection (``{state}`` is
-# filled in). Every pair is listed, so a test can walk the whole table. A
+# (state, command) -> Action, or the reason of the rejection (``{state}`` and
+# ``{fault}``, the latched fault's detail, are filled in). Every pair is listed, so a test can walk the whole table. A
 # rejected command changes nothing but ``detail`` and ``command_accepted``.
 # LAUNCH also checks its target torque and engage time (rejected with the
 # reason when out of range); RESET without a fault, and DISENGAGE while
@@ -267,6 +267,7 @@ class Supervisor:
         home = self.config.home
         self.plan = _Plan(Quintic(0.0, 1.0, home, home), 'home')
         self.fault = Fault.NONE
+        self.fault_detail = ''       # detail of the latched fault ('' when none)
         self.detail = 'disengaged at home'
         self.command_count = 0
         self.command_accepted = True
@@ -307,7 +308,7 @@ class Supervisor:
                                f'1 LAUNCH, 2 HOLD, 3 RESET)')
         action = TRANSITIONS[self.state][code]
         if isinstance(action, str):
-            return self.reject(action.format(state=self.state.name))
+            return self.reject(action.format(state=self.state.name, fault=self.fault_detail))
         if action == Action.LAUNCH:
             return self._launch(target_torque, engage_time, t)
         if action == Action.RELEASE:
@@ -320,6 +321,7 @@ class Supervisor:
             self._enter(State.HOLDING, f'holding at {stop:.3f} rad')
         elif action == Action.RESET:
             self.fault = Fault.NONE
+            self.fault_detail = ''
             self._release(t, 'fault reset')
         elif code == Command.RESET:         # Action.KEEP
             self.detail = f'reset: no fault latched ({self.state.name})'
@@ -394,6 +396,7 @@ class Supervisor:
         self._release(t, why)
         self.fault = code
         self._enter(State.FAULT, f'FAULT {code.name}: {why}')
+        self.fault_detail = self.detail
 
     def target_at(self, t):
         """Return the planned (position, velocity, acceleration) at time ``t``."""

@@ -370,7 +370,9 @@ class SupervisorNode(GuardedNode, Node):
         if s is None:
             return DiagnosticsPublisher.STALE, 'no joint_states yet', {}
         level = DiagnosticsPublisher.ERROR if s.state == State.FAULT else DiagnosticsPublisher.OK
-        return level, f'{s.state_name}: {s.detail}', {
+        # In FAULT the latched fault's reason, not the last rejection's.
+        detail = self.sup.fault_detail if s.state == State.FAULT else s.detail
+        return level, f'{s.state_name}: {detail}', {
             'state': s.state_name, 'fault_code': s.fault_code, 'kiss_point_detected':
             s.kiss_point_detected, 'samples': self.samples, 'pending_commands': len(self.pending),
             'rejected_stamps': sum(self.rejected_stamps.values()),
