@@ -361,3 +361,39 @@ def test_emulator_faults_are_described_in_words():
     assert describe_faults(EmulatorFaults()) == 'none'
     assert describe_faults(EmulatorFaults(silent=True, drop_every=3)) == \
         'drop_every=3, silent=True'
+
+
+def test_garbage_on_every_input_kills_nothing_and_never_gives_an_unsafe_voltage(harness):
+    import random
+    from clutch_actuator_interfaces.msg import PositionTarget
+    from clutch_actuator.nodes.common import CONTROL_QOS
+    h = harness
+    targets = h.test.create_publisher(PositionTarget, 'position_target', CONTROL_QOS)
+    values = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -0.0, 3.0]
+    stamps = [(0, 0), (2 ** 31 - 1, 999999999), (-2 ** 31, 0), (1, 2 ** 32 - 1)]
+    rnd = random.Random(7)
+    for i in range(300):
+        m = JointState()
+        m.name = rnd.choice([[], ['motor'], ['motor', 'motor'], ['input_shaft'],
+                             ['input_shaft', 'output_shaft', 'inertia_disk'], ['x'] * 50])
+        n = rnd.randrange(0, len(m.name) + 2)
+        m.position = [rnd.choice(values) for _ in range(n)]
+        m.velocity = [rnd.choice(values) for _ in range(rnd.randrange(0, n + 1))]
+        m.effort = [rnd.choice(values) for _ in range(rnd.randrange(0, n + 1))]
+        m.header.stamp.sec, m.header.stamp.nanosec = rnd.choice(stamps)
+        (h.js if i % 2 else h.dt).publish(m)
+        p = PositionTarget(position=rnd.choice(values), velocity=rnd.choice(values),
+                           acceleration=rnd.choice(values), motor_off=rnd.random() < 0.3)
+        p.header.stamp.sec, p.header.stamp.nanosec = rnd.choice(stamps)
+        targets.publish(p)
+        if i % 10 == 0:
+            c = EngagementCommand(command=rnd.choice([0, 1, 2, 3, 4, 255]),
+                                  target_torque=rnd.choice(values),
+                                  engage_time=rnd.choice(values))
+            c.header.stamp.sec, c.header.stamp.nanosec = rnd.choice(stamps)
+            h.cmd.publish(c)
+        h.spin(0.002)
+    h.spin(0.2)
+    for node in h.nodes:
+        assert node.callback_exceptions == 0, node.last_exception
+    assert h.voltages and all(math.isfinite(v) and abs(v) <= 12.0 for _, v in h.voltages)
