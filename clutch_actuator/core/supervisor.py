@@ -89,8 +89,9 @@ _LATCHED = 'a fault is latched ({fault}); send RESET first'
 _NOTHING_TO_HOLD = 'nothing to hold in {state}'
 
 # (state, command) -> Action, or the reason of the rejection (``{state}`` and
-# ``{fault}``, the latched fault's detail, are filled in). Every pair is listed, so a test can walk the whole table. A
-# rejected command changes nothing but ``detail`` and ``command_accepted``.
+# ``{fault}``, the latched fault's detail, are filled in). Every pair is
+# listed, so a test can walk the whole table. A rejected command changes
+# nothing but ``detail`` and ``command_accepted``.
 # LAUNCH also checks its target torque and engage time (rejected with the
 # reason when out of range); RESET without a fault, and DISENGAGE while
 # already open or opening, are accepted and change nothing.
