@@ -120,7 +120,10 @@ STARTUP_TIMEOUT = 120.0         # the graph must answer within this [s]
 STOP_WINDOW = 5.0               # watch this long after the kill or SIGTERM [s]
 MAX_RESTARTS = 10               # crashed node processes started again per run
 GAP_RECORD_NS = 10_000_000      # joint_states gaps above this are kept with their time
-EVIDENCE_WINDOW_NS = 1_000_000_000  # the FAULT's evidence: gaps in the second before it
+# A FAULT's evidence: the joint_states gaps in the second before it arrived, and in
+# the 0.3 s after (taken then, so the samples queued here behind the status count).
+EVIDENCE_WINDOW_NS = 1_000_000_000
+EVIDENCE_DELAY_NS = 300_000_000
 POLL_PERIOD = 0.01              # the monitor's scheduling timer [s]
 
 LAUNCH, DISENGAGE, HOLD, RESET = (EngagementCommand.LAUNCH, EngagementCommand.DISENGAGE,
@@ -490,9 +493,11 @@ class SoakTally:
             if msg.state == ENGAGED:
                 self.engaged += 1
             if msg.state == FAULT:
+                before = 'a new supervisor' if self.state is None else \
+                    STATE_NAMES.get(self.state, str(self.state))
                 latched = {'t': t, 'code': int(msg.fault_code),
                            'name': fault_name(msg.fault_code), 'detail': msg.detail,
-                           'before': STATE_NAMES.get(self.state), 'phase': self.phase,
+                           'before': before, 'phase': self.phase,
                            'plant_killed': self.plant_killed, 'evidence': None,
                            'reset_t': None, 'last_reset_t': None, 'resets': 0,
                            'reset_accepted': False, 'cleared_t': None, 'cleared_by': None}
@@ -574,23 +579,39 @@ def voltage_after(t0, volts):
     """
     Return what motor_voltage did after ``t0`` (a kill or SIGTERM), from its arrivals here.
 
+    A controller short of fresh samples already answers 0.0 now and then
+    before the event, so the reaction is ``zero_held_ms``: from the first 0.0
+    after which every value is 0.0.
+
     :param t0: the event [s]
     :param volts: ``[(arrival s, value), ...]`` in arrival order
     :return: dict: ``first_zero_ms`` (first 0.0 at or after t0, None if none),
-        ``nonzero_after_zero`` (non-zero values after that one), ``after``
-        (messages at or after t0), ``last_ms`` and ``last_value`` (the last
-        one), ``last_before`` (the value before t0)
+        ``zero_held_ms`` (first 0.0 that no non-zero value follows, None if
+        none), ``nonzero_after_zero`` (non-zero values after the first 0.0),
+        ``after`` (messages at or after t0), ``last_ms`` and ``last_value``
+        (the last one), ``before`` (messages before t0), ``zero_share_before``
+        (their share of 0.0), ``last_nonzero_before`` (the last non-zero value
+        before t0: the drive)
     """
     before = [v for t, v in volts if t < t0]
     after = [(t, v) for t, v in volts if t >= t0]
     zero = next((i for i, (_, v) in enumerate(after) if v == 0.0), None)
-    out = {'after': len(after), 'last_before': before[-1] if before else None,
-           'first_zero_ms': None if zero is None else (after[zero][0] - t0) * 1e3,
-           'nonzero_after_zero': 0 if zero is None else
-           sum(1 for _, v in after[zero + 1:] if v != 0.0),
-           'last_ms': (after[-1][0] - t0) * 1e3 if after else None,
-           'last_value': after[-1][1] if after else None}
-    return out
+    held = None
+    for i in range(len(after) - 1, -1, -1):
+        if after[i][1] != 0.0:
+            break
+        held = i
+    nonzero_before = [v for v in before if v != 0.0]
+    ms = (lambda i: None if i is None else (after[i][0] - t0) * 1e3)
+    return {'after': len(after), 'before': len(before),
+            'zero_share_before': (len(before) - len(nonzero_before)) / len(before)
+            if before else None,
+            'last_nonzero_before': nonzero_before[-1] if nonzero_before else None,
+            'first_zero_ms': ms(zero), 'zero_held_ms': ms(held),
+            'nonzero_after_zero': 0 if zero is None else
+            sum(1 for _, v in after[zero + 1:] if v != 0.0),
+            'last_ms': ms(len(after) - 1 if after else None),
+            'last_value': after[-1][1] if after else None}
 
 
 def _param(doc, node, key):
@@ -709,6 +730,7 @@ class Child:
         """
         self.name, self.argv, self.t0_ns = name, list(argv), t0_ns
         self.expected_exit = False      # set before the bench stops or kills it
+        self._had_exited = self._terminated = False
         self.reported = False
         self.log = tempfile.TemporaryFile()
         self.started_s = (time.perf_counter_ns() - t0_ns) * 1e-9
@@ -741,13 +763,20 @@ class Child:
         except (ProcessLookupError, PermissionError):
             pass
 
+    def terminate(self):
+        """Send SIGTERM unless it exited already (the first half of :meth:`stop`)."""
+        self.expected_exit = self._terminated = True
+        self._had_exited = self.exited.is_set()
+        if not self._had_exited:
+            self.signal(signal.SIGTERM)
+
     def stop(self, timeout=5.0):
-        """End it: SIGTERM, then SIGKILL after ``timeout``; return how it ended."""
-        self.expected_exit = True
-        if self.exited.is_set():
+        """End it: SIGTERM (unless :meth:`terminate` sent it), SIGKILL after ``timeout``."""
+        if not self._terminated:
+            self.terminate()
+        if self._had_exited:
             self.signal(signal.SIGKILL)     # anything left in its group
             return f'had exited with {self.returncode}'
-        self.signal(signal.SIGTERM)
         if self.exited.wait(timeout):
             self.signal(signal.SIGKILL)
             return f'exited with {self.returncode} after SIGTERM'
@@ -814,13 +843,14 @@ class SoakMonitor(Node):
         """
         super().__init__('soak_monitor', namespace=NAMESPACE, context=context)
         self.tally, self.stall, self.t0_ns = tally, stall, t0_ns
-        self.recording = False
+        self.recording = True
         self.volts = None           # [(s, value)] while a stop is measured
         self.joint_count = self.voltage_count = 0
         self.last_joint_s = None
         self.last_voltage = None
         self.latest = None
         self.last_status_t = None
+        self.awaiting = collections.deque()     # (fault record, when to take its evidence)
         self.errors = []            # (s, level, logger, message) of ERROR and FATAL, first 50
         self.error_count = 0
         self.cmd_pub = self.create_publisher(EngagementCommand, 'engagement_command',
@@ -853,7 +883,15 @@ class SoakMonitor(Node):
         self.last_status_t = self.now()
         fault = self.tally.status(self.now(), msg)
         if fault is not None:
-            fault['evidence'] = self.stall.evidence(time.perf_counter_ns(), time.time_ns()) \
+            self.awaiting.append((fault, time.perf_counter_ns() + EVIDENCE_DELAY_NS))
+
+    def take_evidence(self):
+        """Attach the joint_states gaps around each new FAULT once EVIDENCE_DELAY_NS passed."""
+        now = time.perf_counter_ns()
+        while self.awaiting and self.awaiting[0][1] <= now:
+            fault, _ = self.awaiting.popleft()
+            fault['evidence'] = self.stall.evidence(
+                now, time.time_ns(), EVIDENCE_WINDOW_NS + EVIDENCE_DELAY_NS) \
                 if self.stall.count else None
 
     def _on_log(self, msg):
@@ -976,6 +1014,7 @@ class SoakRun:
                 record['engage_rc'] = child.returncode
                 self.engage_runs.append(run)
                 child.close()
+        self.monitor.take_evidence()
         self.tally.expire(now)
         if self.scheduling and not self.tally.pending:
             self._schedule(now)
@@ -1026,9 +1065,9 @@ class SoakRun:
             self.monitor = SoakMonitor(self.tally, self.stall, self.t0_ns, self.context)
             self.executor = make_executor(self.context)
             self.executor.add_node(self.monitor)
-            for name, argv in graph_commands(self.mode).items():
-                self.children[name] = Child(name, argv, self.env, self.t0_ns)
             try:
+                for name, argv in graph_commands(self.mode).items():
+                    self.children[name] = Child(name, argv, self.env, self.t0_ns)
                 self._soak(result)
                 if not self.aborted:
                     self._final(result)
@@ -1055,12 +1094,10 @@ class SoakRun:
                                f'{self.monitor.voltage_count}, status '
                                f'{self.monitor.latest is not None})')
         result['startup_s'] = self.monitor.now()
-        self.monitor.recording = True
         self.soak_start = self.monitor.now()
         self.scheduling = True
         self.spin_for(lambda: False, self.duration)
         self.scheduling = False
-        self.monitor.recording = False
         result['soak_s'] = self.monitor.now() - self.soak_start
         result['scheduled'] = len(self.schedule)
         result['schedule_sent'] = self.next_index
@@ -1094,6 +1131,7 @@ class SoakRun:
             if self.state() == DISENGAGED and self.supervisor_alive():
                 self.send(Command(LAUNCH, 80.0))
                 self.spin_for(lambda: self.state() in (APPROACH, FAULT), STOP_WINDOW)
+        self.monitor.volts = []
         self.spin_for(lambda: False, 0.5)       # the motor is driven now, or not
         return STATE_NAMES.get(self.state())
 
@@ -1107,8 +1145,8 @@ class SoakRun:
         """SIGKILL the plant while driving; time 0 V and FAULT from here."""
         state = self._drive_for_stop()
         monitor, plant = self.monitor, self.children['plant_sim']
-        monitor.volts = []
-        last_js, last_v = monitor.last_joint_s, monitor.last_voltage
+        last_js = monitor.last_joint_s
+        monitor.recording = False
         plant.expected_exit = True
         t_kill = monitor.now()
         plant.signal(signal.SIGKILL)
@@ -1117,23 +1155,26 @@ class SoakRun:
         def seen():
             v = voltage_after(t_kill, monitor.volts)
             return v['first_zero_ms'] is not None and self._fault_after(t_kill) is not None
-        self.spin_for(seen, STOP_WINDOW)
+        if self.spin_for(seen, STOP_WINDOW):
+            self.spin_for(lambda: False, 0.5)      # does the 0 V hold?
         volts = voltage_after(t_kill, monitor.volts)
         fault = self._fault_after(t_kill)
         monitor.volts = None
+        zero = volts['zero_held_ms']
         out = {'state_at_kill': state, 'kill_s': t_kill, 'voltage': volts,
-               'voltage_before': last_v, 'driven': last_v not in (None, 0.0),
+               'voltage_before': volts['last_nonzero_before'],
+               'driven': volts['last_nonzero_before'] is not None,
                'last_joint_states_before_kill_ms': None if last_js is None else
                (t_kill - last_js) * 1e3,
-               'zero_after_last_joint_states_ms': None if volts['first_zero_ms'] is None or
-               last_js is None else volts['first_zero_ms'] + (t_kill - last_js) * 1e3,
+               'zero_after_last_joint_states_ms': None if zero is None or last_js is None
+               else zero + (t_kill - last_js) * 1e3,
                'fault_ms': None if fault is None else (fault[0] - t_kill) * 1e3,
                'fault_detail': None if fault is None else fault[1],
                'plant_rc': plant.returncode,
                'stale_timeout_ms': self.stale_timeout * 1e3,
                'sensor_timeout_ms': self.sensor_timeout * 1e3}
         out['controller'] = self._terminate('controller', drive=False)
-        out['supervisor'] = self._terminate('supervisor', drive=False)
+        out['supervisor'] = self._terminate('supervisor', drive=False, voltage=False)
         return out
 
     def _fault_after(self, t0):
@@ -1142,14 +1183,21 @@ class SoakRun:
                 return t, detail
         return None
 
-    def _terminate(self, name, drive=True):
-        """SIGTERM one process (while driving, if ``drive``); time the last 0 V and its exit."""
+    def _terminate(self, name, drive=True, voltage=True):
+        """
+        SIGTERM one process; time its exit and (``voltage``) the last motor_voltage.
+
+        :param name: which child
+        :param drive: bring the motor into motion first (a LAUNCH)
+        :param voltage: report motor_voltage after the signal
+        """
         state = self._drive_for_stop() if drive else STATE_NAMES.get(self.state())
         monitor, child = self.monitor, self.children[name]
         if child.exited.is_set():
             return {'already_exited': child.returncode}
-        monitor.volts = []
-        last_v = monitor.last_voltage
+        if monitor.volts is None:
+            monitor.volts = []
+        monitor.recording = False
         child.expected_exit = True
         t_term = monitor.now()
         child.signal(signal.SIGTERM)
@@ -1159,10 +1207,12 @@ class SoakRun:
         else:
             child.signal(signal.SIGKILL)
             child.exited.wait(5.0)
-        volts = voltage_after(t_term, monitor.volts)
+        volts = voltage_after(t_term, monitor.volts) if voltage else None
         monitor.volts = None
-        return {'state_at_sigterm': state, 'voltage': volts, 'voltage_before': last_v,
-                'driven': last_v not in (None, 0.0), 'rc': child.returncode,
+        return {'state_at_sigterm': state, 'voltage': volts,
+                'voltage_before': volts and volts['last_nonzero_before'],
+                'driven': bool(volts) and volts['last_nonzero_before'] is not None,
+                'rc': child.returncode,
                 'exit_ms': None if child.exit_s is None else (child.exit_s - t_term) * 1e3,
                 'needed_sigkill': not exited, 'tail': child.tail(8)}
 
@@ -1170,6 +1220,8 @@ class SoakRun:
         """End every process of the run; return how each ended. Never raises."""
         self.scheduling = False
         out = {}
+        for child in [c for _, c in self.engages] + list(self.children.values()):
+            child.terminate()           # all at once; then wait for each
         for record, child in self.engages:
             how = child.stop(3.0)
             self.engage_runs.append({'t': record['t'], 'label': record['label'],
@@ -1282,14 +1334,16 @@ def print_run(r):
     if 'kill' in r:
         k = r['kill']
         v = k['voltage']
+        share = v['zero_share_before']
         _line('plant SIGKILL while', f'{k["state_at_kill"]}, the motor at '
               f'{_fmt(k["voltage_before"])} V' + ('' if k['driven'] else
-                                                  ' (not driven: 0 V not measured)'))
-        _line('  kill -> first 0.0 V on motor_voltage',
-              f'{_ms(v["first_zero_ms"])} (controller.stale_timeout '
-              f'{k["stale_timeout_ms"]:g} ms; the last joint_states came '
-              f'{_ms(k["last_joint_states_before_kill_ms"])} before the kill; non-zero '
-              f'after the first 0.0: {v["nonzero_after_zero"]})')
+                                                  ' (not driven: 0 V not measured)') +
+              ('' if share is None else f'; 0.0 in {100 * share:.0f} % of the '
+               f'{v["before"]} motor_voltage before'))
+        _line('  kill -> 0.0 V held on motor_voltage',
+              f'{_ms(v["zero_held_ms"])}, first 0.0 after {_ms(v["first_zero_ms"])} '
+              f'(controller.stale_timeout {k["stale_timeout_ms"]:g} ms; the last joint_states '
+              f'came {_ms(k["last_joint_states_before_kill_ms"])} before the kill)')
         _line('  kill -> FAULT on engagement_status',
               f'{_ms(k["fault_ms"])} (supervisor.sensor_timeout {k["sensor_timeout_ms"]:g} ms): '
               f'{k["fault_detail"]}')
@@ -1309,11 +1363,15 @@ def _print_term(label, s):
         _line(label, f'not measured: it had exited already with {s["already_exited"]}')
         return
     v = s['voltage']
+    ended = f'exit {s["rc"]} after {_ms(s["exit_ms"])}' + \
+        (' (needed SIGKILL)' if s['needed_sigkill'] else '')
+    if v is None:
+        _line(f'{label} (while {s["state_at_sigterm"]})', ended)
+        return
     _line(f'{label} (while {s["state_at_sigterm"]}, {_fmt(s["voltage_before"])} V)',
-          f'first 0.0 V after {_ms(v["first_zero_ms"])}, last motor_voltage after '
-          f'{_ms(v["last_ms"])} reading {_fmt(v["last_value"])} V (non-zero after the first '
-          f'0.0: {v["nonzero_after_zero"]}); exit {s["rc"]} after {_ms(s["exit_ms"])}'
-          + (' (needed SIGKILL)' if s['needed_sigkill'] else ''))
+          f'0.0 V held after {_ms(v["zero_held_ms"])} (first 0.0 after '
+          f'{_ms(v["first_zero_ms"])}), last motor_voltage after {_ms(v["last_ms"])} reading '
+          f'{_fmt(v["last_value"])} V; {ended}')
 
 
 def targets(r):
@@ -1341,15 +1399,15 @@ def targets(r):
                  '-', None))
     if 'kill' in r:
         k = r['kill']
-        zero, fault = k['voltage']['first_zero_ms'], k['fault_ms']
+        zero, fault = k['voltage']['zero_held_ms'], k['fault_ms']
         if k['driven']:
             rows.append(('killed plant -> 0 V (from outside)', _ms(zero),
                          f'<= {k["stale_timeout_ms"]:g} ms',
                          zero is not None and zero <= k['stale_timeout_ms']))
         else:
             rows.append(('killed plant -> 0 V (from outside)',
-                         f'not measured: motor at {_fmt(k["voltage_before"])} V in '
-                         f'{k["state_at_kill"]}', f'<= {k["stale_timeout_ms"]:g} ms', None))
+                         f'not measured: 0 V before, {k["state_at_kill"]}',
+                         f'<= {k["stale_timeout_ms"]:g} ms', None))
         rows.append(('killed plant -> FAULT (from outside)',
                      _ms(fault) + ('' if k['driven'] else f' (in {k["state_at_kill"]})'),
                      f'<= {k["sensor_timeout_ms"]:g} ms',
@@ -1360,6 +1418,7 @@ def targets(r):
         rows.append(('SIGTERM -> last motor_voltage reads', f'{_fmt(v["last_value"])} V after '
                      f'{_ms(v["last_ms"])}' + ('' if s['driven'] else ' (not driven)'),
                      '0.0 V', v['last_value'] == 0.0))
+        rows.append(('SIGTERM -> 0.0 V held', _ms(v['zero_held_ms']), '-', None))
         rows.append(('SIGTERM -> exit', f'{_ms(s["exit_ms"])}, code {s["rc"]}', 'code 0',
                      s['rc'] == 0))
     return rows

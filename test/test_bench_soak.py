@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The soak benchmark's own logic on made-up data: schedule, tallies, verdicts. No processes."""
 
+import importlib
 import math
 from pathlib import Path
 import random
@@ -13,11 +14,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / 'bench'))
-
-import bench_soak  # noqa: E402
-from bench_soak import (  # noqa: E402
-    classify_fault, Command, engage_argv, make_schedule, read_timeouts, SoakTally, StallTally,
-    voltage_after)
+bench_soak = importlib.import_module('bench_soak')
+classify_fault, Command, engage_argv = (bench_soak.classify_fault, bench_soak.Command,
+                                        bench_soak.engage_argv)
+make_schedule, read_timeouts, voltage_after = (bench_soak.make_schedule,
+                                               bench_soak.read_timeouts, bench_soak.voltage_after)
+SoakTally, StallTally = bench_soak.SoakTally, bench_soak.StallTally
 
 MS = 1_000_000          # ns
 DEFINED = {EngagementCommand.DISENGAGE, EngagementCommand.LAUNCH, EngagementCommand.HOLD,
@@ -231,16 +233,22 @@ def test_classify_fault_tells_true_from_spurious_stale_sensors():
                           0.05)[0] == 'not checked'
 
 
-def test_voltage_after_a_kill_finds_the_first_zero_and_what_followed():
-    volts = [(0.990, 3.5), (0.999, 3.4), (1.004, 3.4), (1.012, 0.0), (1.017, 0.0),
-             (1.022, 0.7), (1.027, 0.0)]
+def test_voltage_after_a_kill_finds_the_zero_that_holds_and_what_came_before():
+    volts = [(0.990, 3.5), (0.995, 0.0), (0.999, 3.4), (1.004, 3.4), (1.012, 0.0),
+             (1.017, 0.0), (1.022, 0.7), (1.027, 0.0), (1.032, 0.0)]
     v = voltage_after(1.0, volts)
-    assert v['last_before'] == 3.4 and v['after'] == 5
+    assert v['before'] == 3 and v['after'] == 6
+    assert v['last_nonzero_before'] == 3.4
+    assert v['zero_share_before'] == pytest.approx(1 / 3)
     assert v['first_zero_ms'] == pytest.approx(12.0)
+    assert v['zero_held_ms'] == pytest.approx(27.0)     # the 0.7 V at 22 ms breaks the first
     assert v['nonzero_after_zero'] == 1
-    assert v['last_ms'] == pytest.approx(27.0) and v['last_value'] == 0.0
+    assert v['last_ms'] == pytest.approx(32.0) and v['last_value'] == 0.0
     never = voltage_after(1.0, [(0.5, 2.0), (1.5, 2.0)])
-    assert never['first_zero_ms'] is None and never['last_value'] == 2.0
+    assert never['first_zero_ms'] is None and never['zero_held_ms'] is None
+    assert never['last_value'] == 2.0
+    idle = voltage_after(1.0, [(0.5, 0.0), (1.5, 0.0)])
+    assert idle['last_nonzero_before'] is None and idle['zero_share_before'] == 1.0
     silent = voltage_after(1.0, [(0.5, 2.0)])
     assert silent['after'] == 0 and silent['last_ms'] is None
 
@@ -274,7 +282,7 @@ def test_targets_table_reads_the_figures():
     tally.status(0.0, status(EngagementStatus.DISENGAGED, 0))
     run = {'mode': 'processes', 'crashes': [], 'tally': tally.figures(0.05),
            'stall': StallTally().figures(0),
-           'kill': {'driven': True, 'voltage': {'first_zero_ms': 14.0}, 'fault_ms': 48.0,
+           'kill': {'driven': True, 'voltage': {'zero_held_ms': 14.0}, 'fault_ms': 48.0,
                     'stale_timeout_ms': 10.0, 'sensor_timeout_ms': 50.0,
                     'state_at_kill': 'APPROACH', 'voltage_before': 4.2}}
     rows = {figure: (measured, met) for figure, measured, _, met in bench_soak.targets(run)}
@@ -282,3 +290,6 @@ def test_targets_table_reads_the_figures():
     assert rows['FAULTs during the soak with a true reason'] == ('0 of 0', True)
     assert rows['killed plant -> 0 V (from outside)'] == ('14.0 ms', False)
     assert rows['killed plant -> FAULT (from outside)'] == ('48.0 ms', True)
+    run['kill']['driven'] = False
+    rows = {figure: (measured, met) for figure, measured, _, met in bench_soak.targets(run)}
+    assert rows['killed plant -> 0 V (from outside)'][1] is None     # nothing to measure
