@@ -588,10 +588,11 @@ def voltage_after(t0, volts):
     :return: dict: ``first_zero_ms`` (first 0.0 at or after t0, None if none),
         ``zero_held_ms`` (first 0.0 that no non-zero value follows, None if
         none), ``nonzero_after_zero`` (non-zero values after the first 0.0),
-        ``after`` (messages at or after t0), ``last_ms`` and ``last_value``
-        (the last one), ``before`` (messages before t0), ``zero_share_before``
-        (their share of 0.0), ``last_nonzero_before`` (the last non-zero value
-        before t0: the drive)
+        ``after`` (messages at or after t0), ``first_after_ms`` (the first of
+        them, of any value: how late this process itself took messages),
+        ``last_ms`` and ``last_value`` (the last one), ``before`` (messages
+        before t0), ``zero_share_before`` (their share of 0.0),
+        ``last_nonzero_before`` (the last non-zero value before t0: the drive)
     """
     before = [v for t, v in volts if t < t0]
     after = [(t, v) for t, v in volts if t >= t0]
@@ -608,6 +609,7 @@ def voltage_after(t0, volts):
             if before else None,
             'last_nonzero_before': nonzero_before[-1] if nonzero_before else None,
             'first_zero_ms': ms(zero), 'zero_held_ms': ms(held),
+            'first_after_ms': ms(0 if after else None),
             'nonzero_after_zero': 0 if zero is None else
             sum(1 for _, v in after[zero + 1:] if v != 0.0),
             'last_ms': ms(len(after) - 1 if after else None),
@@ -1343,7 +1345,8 @@ def print_run(r):
         _line('  kill -> 0.0 V held on motor_voltage',
               f'{_ms(v["zero_held_ms"])}, first 0.0 after {_ms(v["first_zero_ms"])} '
               f'(controller.stale_timeout {k["stale_timeout_ms"]:g} ms; the last joint_states '
-              f'came {_ms(k["last_joint_states_before_kill_ms"])} before the kill)')
+              f'came {_ms(k["last_joint_states_before_kill_ms"])} before the kill; the first '
+              f'motor_voltage after it, of any value, after {_ms(v["first_after_ms"])})')
         _line('  kill -> FAULT on engagement_status',
               f'{_ms(k["fault_ms"])} (supervisor.sensor_timeout {k["sensor_timeout_ms"]:g} ms): '
               f'{k["fault_detail"]}')

@@ -240,6 +240,7 @@ def test_voltage_after_a_kill_finds_the_zero_that_holds_and_what_came_before():
     assert v['before'] == 3 and v['after'] == 6
     assert v['last_nonzero_before'] == 3.4
     assert v['zero_share_before'] == pytest.approx(1 / 3)
+    assert v['first_after_ms'] == pytest.approx(4.0)
     assert v['first_zero_ms'] == pytest.approx(12.0)
     assert v['zero_held_ms'] == pytest.approx(27.0)     # the 0.7 V at 22 ms breaks the first
     assert v['nonzero_after_zero'] == 1
