@@ -759,7 +759,13 @@ class Child:
         return None if self.exit_ns is None else (self.exit_ns - self.t0_ns) * 1e-9
 
     def signal(self, signum):
-        """Send ``signum`` to its process group (it and anything it started)."""
+        """
+        Send ``signum`` to its process group (it and anything it started) while it runs.
+
+        Never once it exited: its group id could then name someone else's group.
+        """
+        if self.exited.is_set() or self.proc.returncode is not None:
+            return
         try:
             os.killpg(self.proc.pid, signum)
         except (ProcessLookupError, PermissionError):
@@ -777,10 +783,8 @@ class Child:
         if not self._terminated:
             self.terminate()
         if self._had_exited:
-            self.signal(signal.SIGKILL)     # anything left in its group
             return f'had exited with {self.returncode}'
         if self.exited.wait(timeout):
-            self.signal(signal.SIGKILL)
             return f'exited with {self.returncode} after SIGTERM'
         self.signal(signal.SIGKILL)
         self.exited.wait(5.0)
