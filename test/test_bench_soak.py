@@ -14,7 +14,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / 'bench'))
-bench_soak = importlib.import_module('bench_soak')
+try:
+    bench_soak = importlib.import_module('bench_soak')
+finally:
+    sys.path.remove(str(ROOT / 'bench'))
 classify_fault, Command, engage_argv = (bench_soak.classify_fault, bench_soak.Command,
                                         bench_soak.engage_argv)
 make_schedule, read_timeouts, voltage_after = (bench_soak.make_schedule,
