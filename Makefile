@@ -23,9 +23,11 @@ test: setup
 demo: setup
 	@$(WS) ros2 run clutch_actuator demo --out out/demo
 
-# Benchmarks print figures; they never fail on timing.
+# Benchmarks print figures; they never fail on timing. The soak runs its quick
+# mode here (its README figures come from the 30 min default: python bench/bench_soak.py).
 bench: setup
-	@for b in bench/*.py; do echo "== $$b"; $(WS) python $$b || exit 1; done
+	@for b in bench/*.py; do case $$b in bench/bench_soak.py) args=--quick ;; *) args= ;; esac; \
+	  echo "== $$b $$args"; $(WS) python $$b $$args || exit 1; done
 
 lint: setup
 	@$(WS) python -m pytest test -m linter $(PYTEST_ARGS)

@@ -26,7 +26,7 @@ from clutch_actuator.core.config import default_config_path
 from clutch_actuator.core.supervisor import State
 from clutch_actuator.nodes.bringup import build_graph
 from clutch_actuator.nodes.common import (
-    COMMAND_QOS, CONTROL_QOS, make_executor, spin_until_complete, STATUS_QOS)
+    COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, spin_until_complete, STATUS_QOS)
 from clutch_actuator.nodes.recorder import DEFAULT_TOPICS, params_files_from_args, RecorderNode
 from clutch_actuator.recording.bag import (BagWriter, CUSTOM_GIT, CUSTOM_PARAMS, RecordingError,
                                            recover, SequenceTracker)
@@ -42,7 +42,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -366,8 +366,14 @@ def test_bringup_record_keeps_the_final_zero_volts_on_sigterm(ros_context, tmp_p
         while statuses[-1].state != State.APPROACH and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         assert statuses[-1].state == State.APPROACH, statuses[-1].detail
-        end = time.monotonic() + 1.0          # a second of the approach
-        while time.monotonic() < end:
+        # A second of the approach, and at least 700 energized samples seen here
+        # (a loaded machine runs the real-time loop slower than 1 kHz).
+        energized = []
+        node.create_subscription(Float64, 'motor_voltage',
+                                 lambda m: energized.append(abs(m.data) > 0.05), MONITOR_QOS)
+        end = time.monotonic() + 1.0
+        while (time.monotonic() < end or sum(energized) < 700) and \
+                time.monotonic() < deadline + 20.0:
             executor.spin_once(timeout_sec=0.05)
         os.killpg(proc.pid, signal.SIGTERM)
         out, err = proc.communicate(timeout=30)
