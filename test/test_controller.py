@@ -379,3 +379,14 @@ def test_non_finite_update_time_gives_zero_volts():
     ctl = SlidingModeController(ModelParams())
     out = ctl.step(math.nan, -3.0, 0.0, 0.0, (-2.9, 0.0, 0.0))
     assert out.voltage == 0.0 and 'time' in out.fault
+
+
+def test_the_watchdog_lookahead_gives_zero_volts_within_the_stale_timeout():
+    ctl = SlidingModeController(ModelParams())
+    timeout = ctl.gains.stale_timeout
+    ctl.step(1.0, -3.0, 0.0, 1.0, (-2.9, 0.0, 0.0))
+    age = 0.6 * timeout                 # fresh now, but older than the timeout at the next tick
+    plain = ctl.step(1.0 + age, -3.0, 0.0, 1.0, (-2.9, 0.0, 0.0))
+    assert plain.fault == '' and plain.voltage != 0.0
+    ahead = ctl.step(1.0 + age, -3.0, 0.0, 1.0, (-2.9, 0.0, 0.0), lookahead=0.5 * timeout)
+    assert ahead.voltage == 0.0 and 'stale' in ahead.fault

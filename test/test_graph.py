@@ -117,7 +117,8 @@ def test_stale_sensors_give_zero_volts_within_the_timeout_and_fault(harness):
         h.advance(t, sensors=False)
     h.spin(0.1)
     ctl_timeout = h.nodes[0].ctl.gains.stale_timeout
-    after = [(when, v) for when, v in h.voltages if when > last_sample + ctl_timeout + 0.0025]
+    # The watchdog looks a tick ahead: 0 V within the timeout, not a tick after it.
+    after = [(when, v) for when, v in h.voltages if when > last_sample + ctl_timeout + 1e-6]
     assert after and all(v == 0.0 for _, v in after)
     faults = [(when, m) for when, m in h.statuses if m.state == State.FAULT]
     assert faults, 'the supervisor did not latch FAULT'

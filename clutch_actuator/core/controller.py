@@ -185,7 +185,7 @@ class SlidingModeController:
                                   reason)
         return self.last
 
-    def step(self, t, position, velocity, measured_at, target):
+    def step(self, t, position, velocity, measured_at, target, lookahead=0.0):
         """
         Compute the motor voltage for one sample.
 
@@ -195,6 +195,9 @@ class SlidingModeController:
         :param measured_at: time stamp of the measurement [s]
         :param target: (theta_md, d theta_md/dt, d2 theta_md/dt2) [rad, rad/s, rad/s^2],
             or None if no target has been received
+        :param lookahead: time to the next check [s]: 0 V already when the measurement
+            will be older than the stale timeout by then (a watchdog ticking every
+            ``lookahead`` so gives 0 V within the timeout, not up to a tick after it)
         :return: :class:`ControlOutput`
         """
         g, b = self.gains, self.bounds
@@ -214,7 +217,7 @@ class SlidingModeController:
                 and math.isfinite(measured_at)):
             return self.safe('non-finite measurement', period, ref)
         age = t - measured_at
-        if age > g.stale_timeout:
+        if age + lookahead > g.stale_timeout:
             return self.safe(f'stale joint_states: {age * 1e3:.1f} ms old (timeout '
                              f'{g.stale_timeout * 1e3:.1f} ms)', period, ref, position)
         if self.velocity is None or g.velocity_filter <= 0.0:

@@ -129,9 +129,10 @@ class ControllerNode(GuardedNode, Node):
                                  qos)
         if not self.lockstep:
             # The watchdog only has to notice silence within the stale timeout: half of
-            # it is enough, and a 1 kHz timer would cost several % of a core here.
-            self.timer = self.create_timer(max(self.period, 0.5 * self.ctl.gains.stale_timeout),
-                                           self._tick)
+            # it is enough, and a 1 kHz timer would cost several % of a core here. It
+            # looks one tick ahead, so the 0 V comes within the timeout, not after it.
+            self.tick_period = max(self.period, 0.5 * self.ctl.gains.stale_timeout)
+            self.timer = self.create_timer(self.tick_period, self._tick)
         # Two controllers (or any other writer) on motor_voltage, two plants on
         # joint_states or two supervisors on position_target: drive 0 V meanwhile.
         self.watch_single_writers([topics['motor_voltage'], topics['position_target'],
@@ -240,14 +241,15 @@ class ControllerNode(GuardedNode, Node):
         """Watchdog: update without a new sample when none came for 1.5 periods."""
         now, now_ns = self._clock_now()
         if self.last_update is None or now - self.last_update > 1.5 * self.period:
-            self._update(now, now_ns, self._target_at(now))
+            self._update(now, now_ns, self._target_at(now), lookahead=self.tick_period)
 
-    def _update(self, now, now_ns, target_msg, from_sample=False):
+    def _update(self, now, now_ns, target_msg, from_sample=False, lookahead=0.0):
         """
         Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's).
 
         :param from_sample: a joint_states sample clocks this update (False: the
             watchdog); only consecutive sample-clocked updates can overrun
+        :param lookahead: the watchdog's tick period, passed to the law's stale check
         """
         self.last_update = now
         conflict = self.writer_conflict_reason()
@@ -265,7 +267,7 @@ class ControllerNode(GuardedNode, Node):
                 out = self.ctl.safe('motor off (supervisor safe state)', self.period,
                                     target[0], position)
             else:
-                out = self.ctl.step(now, position, velocity, stamp, target)
+                out = self.ctl.step(now, position, velocity, stamp, target, lookahead)
         self.stats['updates'] += 1
         if from_sample:
             self.stats['sample_updates'] += 1
