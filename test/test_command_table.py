@@ -11,10 +11,6 @@ the node (every process) must be alive and must have answered it.
 """
 
 import math
-import os
-from pathlib import Path
-import signal
-import subprocess
 import time
 
 from clutch_actuator.core.config import default_config_path
@@ -25,6 +21,7 @@ from clutch_actuator.nodes.guard import SAFE_STATE_QOS
 from clutch_actuator.nodes.supervisor import SupervisorNode
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, SafeState
 from graph_helpers import Harness
+from process_helpers import output_tails, start_node, stop_nodes
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -32,7 +29,6 @@ from rclpy.parameter import Parameter
 import yaml
 
 pytestmark = pytest.mark.ros
-ROOT = Path(__file__).resolve().parent.parent
 
 UNDEFINED = (4, 255)
 # LAUNCH values: (target_torque, engage_time, valid?)
@@ -193,13 +189,6 @@ def _params_file(tmp_path):
     return path
 
 
-def _start(exe, params):
-    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, '--ros-args',
-           '--params-file', str(params), '-p', 'lockstep:=true', '-r', '__ns:=/clutch_walk']
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=dict(os.environ), start_new_session=True)
-
-
 def stay_cases(state):
     """Commands that leave ``state`` as it is: rejections, KEEPs, undefined codes, bad values."""
     out = []
@@ -213,7 +202,8 @@ def stay_cases(state):
 @pytest.mark.timeout(240)
 def test_every_command_in_every_state_across_processes(ros_context, tmp_path):
     params = _params_file(tmp_path)
-    procs = {exe: _start(exe, params) for exe in ('plant_sim', 'controller', 'supervisor')}
+    procs = {exe: start_node(exe, params, '/clutch_walk')
+             for exe in ('plant_sim', 'controller', 'supervisor')}
     node = rclpy.create_node('walk_test', namespace='/clutch_walk', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
@@ -274,15 +264,6 @@ def test_every_command_in_every_state_across_processes(ros_context, tmp_path):
     finally:
         executor.shutdown()
         node.destroy_node()
-        for p in procs.values():
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-        codes = {}
-        for exe, p in procs.items():
-            try:
-                codes[exe] = p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                codes[exe] = p.wait(timeout=5)
-    assert set(codes.values()) == {0}, {exe: procs[exe].stdout.read().decode(
-        errors='replace')[-1500:] for exe in procs}
+        codes = dict(zip(procs, stop_nodes(list(procs.values()))))
+    tails = output_tails(list(procs.values()), 1500)
+    assert set(codes.values()) == {0}, dict(zip(procs, tails))

@@ -2,34 +2,22 @@
 # SPDX-License-Identifier: Apache-2.0
 """plant_sim, controller and supervisor as three processes, started the way `ros2 run` does."""
 
-import os
-from pathlib import Path
-import signal
-import subprocess
 import time
 
 from clutch_actuator.core.supervisor import State
 from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+from process_helpers import output_tails, start_node, stop_nodes
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-ROOT = Path(__file__).resolve().parent.parent
-CONFIG = ROOT / 'config' / 'clutch_actuator.yaml'
 pytestmark = pytest.mark.ros
-
-
-def start(exe):
-    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, '--ros-args',
-           '--params-file', str(CONFIG), '-p', 'lockstep:=true', '-r', '__ns:=/clutch']
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=dict(os.environ), start_new_session=True)
 
 
 @pytest.mark.timeout(180)
 def test_three_processes_launch_to_engaged(ros_context):
-    procs = [start(exe) for exe in ('plant_sim', 'controller', 'supervisor')]
+    procs = [start_node(exe) for exe in ('plant_sim', 'controller', 'supervisor')]
     node = rclpy.create_node('process_test', namespace='/clutch', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
@@ -58,15 +46,5 @@ def test_three_processes_launch_to_engaged(ros_context):
     finally:
         executor.shutdown()
         node.destroy_node()
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-        codes = []
-        for p in procs:
-            try:
-                codes.append(p.wait(timeout=15))
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                codes.append(p.wait(timeout=5))
-    assert codes == [0, 0, 0], [p.stdout.read().decode(errors='replace')[-2000:]
-                                for p in procs]
+        codes = stop_nodes(procs)
+    assert codes == [0, 0, 0], output_tails(procs)

@@ -1,0 +1,41 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Nodes of the graph as separate processes, started and stopped the way a user does."""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / 'config' / 'clutch_actuator.yaml'
+
+
+def start_node(exe, params=CONFIG, namespace='/clutch', lockstep=True):
+    """Start ``ros2 run clutch_actuator <exe>`` in a session of its own; return the Popen."""
+    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, '--ros-args',
+           '--params-file', str(params), '-r', f'__ns:={namespace}']
+    if lockstep:
+        cmd[-2:-2] = ['-p', 'lockstep:=true']
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=dict(os.environ), start_new_session=True)
+
+
+def stop_nodes(procs, timeout=15.0):
+    """SIGTERM every process still running, SIGKILL what outlasts ``timeout``; return codes."""
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGTERM)
+    codes = []
+    for p in procs:
+        try:
+            codes.append(p.wait(timeout=timeout))
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            codes.append(p.wait(timeout=5))
+    return codes
+
+
+def output_tails(procs, chars=2000):
+    """Return the end of each process's output (after it ended)."""
+    return [p.stdout.read().decode(errors='replace')[-chars:] for p in procs]
