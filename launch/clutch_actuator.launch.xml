@@ -12,9 +12,9 @@
     ros2 launch clutch_actuator clutch_actuator.launch.xml backend:=can can_channel:=vcan0 emulator:=true
     ros2 launch clutch_actuator clutch_actuator.launch.xml -s     (the arguments)
 
-  Every node reads params_file; what an argument sets (lockstep, the CAN bus,
-  the DBC) goes to each node in a params file of its own after it, so it wins
-  over the file's node blocks.
+  Every node reads params_file, then overrides_file; what an argument sets
+  (lockstep, the CAN bus, the DBC) goes to each node in a params file of its
+  own after both, so it wins over their node blocks.
 -->
 <launch>
   <arg name="namespace" default="/clutch"
@@ -22,6 +22,8 @@
   <arg name="params_file"
        default="$(find-pkg-share clutch_actuator)/config/clutch_actuator.yaml"
        description="ROS params file every node reads"/>
+  <arg name="overrides_file" default="$(var params_file)"
+       description="a second params file read after params_file; its entries win, node blocks included (e.g. a rig's realtime.* settings)"/>
   <arg name="backend" default="sim"
        description="sim: the plant simulator; can: the CAN bridge to the amplifier and encoder">
     <choice value="sim"/>
@@ -66,6 +68,7 @@
           namespace="$(var namespace)" output="screen"
           if="$(equals $(var backend) sim)">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="lockstep" value="$(var lockstep)"/>
     </node>
 
@@ -73,6 +76,7 @@
           namespace="$(var namespace)" output="screen"
           if="$(equals $(var backend) can)">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="lockstep" value="$(var lockstep)"/>
       <param name="can.interface" value="$(var can_interface)" type="str"/>
       <param name="can.channel" value="$(var can_channel)" type="str"/>
@@ -83,6 +87,7 @@
           namespace="$(var namespace)" output="screen"
           if="$(and $(equals $(var backend) can) $(var emulator))">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="lockstep" value="$(var lockstep)"/>
       <param name="can.interface" value="$(var can_interface)" type="str"/>
       <param name="can.channel" value="$(var can_channel)" type="str"/>
@@ -92,12 +97,14 @@
     <node pkg="clutch_actuator" exec="controller" name="controller"
           namespace="$(var namespace)" output="screen">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="lockstep" value="$(var lockstep)"/>
     </node>
 
     <node pkg="clutch_actuator" exec="supervisor" name="supervisor"
           namespace="$(var namespace)" output="screen">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="lockstep" value="$(var lockstep)"/>
     </node>
 
@@ -106,6 +113,7 @@
           args="--namespace $(var namespace)"
           if="$(and $(var record) $(equals $(var bag) ''))">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="use_sim_time" value="$(var lockstep)"/>
     </node>
 
@@ -114,6 +122,7 @@
           args="--namespace $(var namespace) --out $(var bag)"
           if="$(and $(var record) $(not-equals $(var bag) ''))">
       <param from="$(var params_file)"/>
+      <param from="$(var overrides_file)"/>
       <param name="use_sim_time" value="$(var lockstep)"/>
     </node>
   </group>

@@ -43,7 +43,7 @@ CONSTRAINTS = ROOT / 'requirements' / 'constraints.txt'
 PACKAGES = {
     'clutch_actuator_interfaces': (ROOT / 'clutch_actuator_interfaces', ['.']),
     'clutch_actuator': (ROOT, ['package.xml', 'setup.py', 'setup.cfg', 'resource',
-                               'clutch_actuator', 'config']),
+                               'clutch_actuator', 'config', 'launch']),
 }
 BUILD_DIRS = ('build', 'install', 'log')
 

@@ -309,7 +309,7 @@ def test_the_files_it_names_exist_in_the_installed_share():
     actions = describe(backend='can', emulator=True)
     share = Path(get_package_share_directory(PACKAGE))
     bridge = nodes(actions)['can_bridge']
-    assert bridge['files'] == [str(share / 'config' / 'clutch_actuator.yaml')]
+    assert bridge['files'] == [str(share / 'config' / 'clutch_actuator.yaml')] * 2
     assert Path(bridge['params']['dbc_file']) == share / 'config' / 'clutch_actuator.dbc'
     for action in nodes(actions).values():
         for path in action['files']:
@@ -367,7 +367,7 @@ def test_lockstep_namespace_and_params_file_reach_every_node(tmp_path):
     assert set(launched) == {'plant_sim', 'controller', 'supervisor', 'recorder'}
     for name, action in launched.items():
         assert action['namespace'] == '/rig'
-        assert action['files'] == [str(other)]
+        assert action['files'] == [str(other)] * 2
         if name == 'recorder':
             assert action['params'] == {'use_sim_time': True}
             assert action['args'] == ['--namespace', '/rig']
@@ -391,9 +391,12 @@ def test_a_value_outside_the_choices_is_refused():
         describe(backend_type='sim')
 
 
-def test_what_the_launch_file_sets_wins_over_the_params_file(ros_context, tmp_path):
-    """The arguments reach a node although the params file's node block says otherwise."""
-    bridge = nodes(describe(backend='can', lockstep=True))['can_bridge']
+def test_what_the_launch_file_sets_wins_over_the_params_files(ros_context, tmp_path):
+    """Arguments, then overrides_file, win over the params file's node blocks."""
+    rig = tmp_path / 'rig.yaml'
+    rig.write_text(yaml.safe_dump({'/**/can_bridge': {'ros__parameters': {
+        'receive_timeout': 0.2, 'can.channel': 'vcan7', 'realtime': {'priority': 70}}}}))
+    bridge = nodes(describe(backend='can', lockstep=True, overrides_file=str(rig)))['can_bridge']
     own = tmp_path / 'launch_params.yaml'
     full_name = f'{bridge["namespace"]}/{bridge["name"]}'
     own.write_text(yaml.safe_dump({full_name: {'ros__parameters': bridge['params']}}))
@@ -409,4 +412,6 @@ def test_what_the_launch_file_sets_wins_over_the_params_file(ros_context, tmp_pa
     assert overrides['can.interface'] == 'socketcan'       # the file's block says 'virtual'
     assert overrides['can.channel'] == 'can0'              # the file's block says 'clutch'
     assert overrides['lockstep'] is True                   # the file's /** says false
-    assert overrides['receive_timeout'] == pytest.approx(0.02)   # the rest of the block stays
+    assert overrides['receive_timeout'] == pytest.approx(0.2)    # overrides_file
+    assert overrides['realtime.priority'] == 70
+    assert overrides['restart_backoff'] == pytest.approx(0.5)    # the rest of the block stays
