@@ -342,3 +342,22 @@ def test_real_calls_without_the_capabilities_warn_unless_the_limits_allow_them()
     if resource.getrlimit(resource.RLIMIT_RTPRIO)[0] == 0:
         assert 'realtime.priority' in result['refused']
         assert 'ulimit -r is 0' in result['refused']['realtime.priority']
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('module,cls', [('plant_sim', 'PlantSimNode'),
+                                        ('controller', 'ControllerNode')])
+def test_the_control_rate_nodes_apply_the_settings_and_report_them(ros_context, module, cls):
+    import importlib
+    from rclpy.parameter import Parameter
+    cpus = ','.join(str(c) for c in sorted(os.sched_getaffinity(0)))   # changes nothing
+    node_class = getattr(importlib.import_module(f'clutch_actuator.nodes.{module}'), cls)
+    node = node_class(context=ros_context, parameter_overrides=[
+        Parameter('realtime.cpu_affinity', value=cpus)])
+    try:
+        assert 'realtime.cpu_affinity' in node.realtime.applied
+        values = node._diagnose()[2]
+        assert values['realtime.cpu_affinity'] != 'off'
+        assert values['realtime.priority'] == 'off'
+    finally:
+        node.destroy_node()

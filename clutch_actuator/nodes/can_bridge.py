@@ -59,6 +59,7 @@ from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
+from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -120,7 +121,7 @@ NODE_SPECS = [
               'joint_states has this many subscribers', '-', (0, 100), read_only=True,
               integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
-] + GUARD_SPECS
+] + GUARD_SPECS + REALTIME_SPECS
 
 
 def packaged_dbc_path():
@@ -202,6 +203,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         values = declare_node_params(self, model_param_specs() + NODE_SPECS,
                                      on_change=self._on_change)
         self.init_guard(values['handle_exceptions'])
+        self.realtime = apply_realtime(values, self.get_logger())
         self.cfg = values
         self.params = model_params_from_values(values)
         sp = self.params.sensors
@@ -636,6 +638,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         values.update({f'drops.{k}': v for k, v in sorted(drops.items())})
         values.update(sorted(self.stats.items()))
         values.update(self._rates())
+        values.update(self.realtime.diagnostic_values())
         if self.inbox is not None:
             values['lost_frames'] = sum(r.lost for r in self.inbox.receivers.values())
         if self.fault:

@@ -41,6 +41,7 @@ from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns, stamp_to_sec)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
+from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -85,7 +86,7 @@ NODE_SPECS = [
               'deterministic) instead of on a timer', '-', None, read_only=True),
     ParamSpec('joint', 'motor', 'name of the motor joint in joint_states', '-', None,
               read_only=True),
-] + GUARD_SPECS
+] + GUARD_SPECS + REALTIME_SPECS
 
 
 class ControllerNode(GuardedNode, Node):
@@ -105,6 +106,7 @@ class ControllerNode(GuardedNode, Node):
         specs = model_param_specs() + gain_specs() + NODE_SPECS
         values = declare_node_params(self, specs, on_change=self._on_change)
         self.init_guard(values['handle_exceptions'])
+        self.realtime = apply_realtime(values, self.get_logger())
         self.values = values
         self.ctl = SlidingModeController(model_params_from_values(values), self._gains(values))
         self.joint = values['joint']
@@ -324,7 +326,8 @@ class ControllerNode(GuardedNode, Node):
             level, message = DiagnosticsPublisher.ERROR, f'0 V: {self.last_fault}'
         elif s['overruns']:
             level, message = DiagnosticsPublisher.WARN, f'{s["overruns"]} overruns'
-        return level, message, {**s, 'mode': 'lockstep' if self.lockstep else 'timer'}
+        return level, message, {**s, 'mode': 'lockstep' if self.lockstep else 'timer',
+                                **self.realtime.diagnostic_values()}
 
     def enter_safe_state(self, reason):
         """0 V at once (answering the current sample in lockstep), the law's state reset."""

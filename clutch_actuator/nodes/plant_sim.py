@@ -30,6 +30,7 @@ from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, run_nodes, sec_to_ns, set_stamp, stamp_to_ns)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
+from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -53,7 +54,7 @@ NODE_SPECS = [
               'joint_states has this many subscribers (so a recorder misses nothing)', '-',
               (0, 100), read_only=True, integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
-] + GUARD_SPECS
+] + GUARD_SPECS + REALTIME_SPECS
 
 
 class PlantSimNode(GuardedNode, Node):
@@ -73,6 +74,7 @@ class PlantSimNode(GuardedNode, Node):
         specs = model_param_specs() + NODE_SPECS
         values = declare_node_params(self, specs, on_change=self._on_change)
         self.init_guard(values['handle_exceptions'])
+        self.realtime = apply_realtime(values, self.get_logger())
         self.params = model_params_from_values(values)
         self.cfg = values
         self.plant = ClutchPlant(self.params)
@@ -228,6 +230,7 @@ class PlantSimNode(GuardedNode, Node):
                                 'voltage_v': f'{self.voltage:.3f}',
                                 'command_timeouts': self.timeouts,
                                 'refused_samples': self.refused,
+                                **self.realtime.diagnostic_values(),
                                 'engine_speed_setpoint': self.plant.engine_speed_setpoint}
 
     def enter_safe_state(self, reason):
