@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """plant_sim, controller and supervisor as three processes, started the way `ros2 run` does."""
 
+from pathlib import Path
+import subprocess
 import time
 
 from clutch_actuator.core.supervisor import State
@@ -12,6 +14,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.ros
 
 
@@ -43,6 +46,16 @@ def test_three_processes_launch_to_engaged(ros_context):
         assert State.APPROACH in states and State.SLIPPING in states
         assert statuses[-1].state == State.ENGAGED, statuses[-1].detail
         assert statuses[-1].kiss_point_detected
+        # engage, as a user runs it, on the lockstep graph: its command carries the
+        # supervisor's (simulated) time, so it is carried out at once.
+        release = subprocess.Popen([str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator',
+                                    'engage', '--release', '--timeout', '60'],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while release.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+        out, err = release.communicate()
+        assert release.returncode == 0, (out, err)
+        assert 'DISENGAGED' in out.splitlines()[-1]
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -51,10 +51,15 @@ def rms(x):
     return float(np.sqrt(np.mean(x * x))) if x.size else 0.0
 
 
+# numpy 2 renamed trapz to trapezoid; Ubuntu 24.04's python3-numpy (ROS Jazzy from
+# apt) is 1.26 and has only trapz.
+_trapezoid = getattr(np, 'trapezoid', None) or np.trapz
+
+
 def integrate(t, y):
     """Trapezoidal integral of ``y`` over ``t``."""
     t, y = _arr(t), _arr(y)
-    return float(np.trapezoid(y, t)) if t.size > 1 else 0.0
+    return float(_trapezoid(y, t)) if t.size > 1 else 0.0
 
 
 def engagement_kpis(t, slip, output_torque, output_speed, voltage, current, error,

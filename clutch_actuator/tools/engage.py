@@ -14,7 +14,10 @@ pub --once`` on ``<namespace>/engagement_command``, but closing the loop on
    its ``command_count`` (0 if no status publisher exists; if one exists, wait
    for its status up to ``--timeout``, since the answer could not be told
    from an older status otherwise);
-2. publish the command, stamped with the node clock's now;
+2. publish the command, stamped with the supervisor's time (the stamp of its
+   latest status; the node clock's now when there is none), so it is carried
+   out at once on a graph in real time and on one in lockstep simulated time
+   alike (a wall-clock stamp lies far ahead of simulated time);
 3. the first status with a larger ``command_count`` answers it: not accepted
    -> print ``detail``, exit 1; accepted -> with ``--no-wait`` exit 0,
    otherwise follow the states (a line per change) until the goal state
@@ -251,7 +254,7 @@ class EngageClient:
 
     def send(self, command, torque, engage_time):
         """
-        Publish one command stamped with the node clock's now.
+        Publish one command stamped with the supervisor's time (see the module docstring).
 
         :param command: EngagementCommand constant
         :param torque: target_torque [N*m]
@@ -259,7 +262,10 @@ class EngageClient:
         """
         msg = EngagementCommand(command=command, target_torque=float(torque),
                                 engage_time=float(engage_time))
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        if self.latest is not None:
+            msg.header.stamp = self.latest.header.stamp
+        else:
+            msg.header.stamp = self.node.get_clock().now().to_msg()
         self.publisher.publish(msg)
 
     def destroy(self):
