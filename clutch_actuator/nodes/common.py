@@ -13,12 +13,15 @@ What the thin rclpy node adapters share.
 * ``diagnostic_msgs`` on ``/diagnostics`` from a wall-clock timer
   (:class:`DiagnosticsPublisher`).
 * The Jazzy ``main`` loop for one or several nodes in one process
-  (:func:`run_nodes`, :func:`make_executor`, :func:`spin_until_complete`).
+  (:func:`run_nodes`, :func:`make_executor`, :func:`spin_until_complete`),
+  stopped by SIGINT or SIGTERM with a bounded shutdown (:class:`StopSignals`,
+  :func:`stop_future_on_signals`, :func:`shutdown_timeout`).
 * ``builtin_interfaces/Time`` to and from float seconds (:func:`stamp_to_sec`,
   :func:`sec_to_stamp`) and integer nanoseconds (:func:`stamp_to_ns`,
   :func:`set_stamp`, :func:`sec_to_ns`).
 """
 
+import faulthandler
 import math
 import os
 import signal
@@ -240,29 +243,241 @@ def spin_until_complete(executor, context, future, timeout_sec=None, idle_period
     return future.done()
 
 
+# A second SIGINT or SIGTERM during the shutdown exits with 128 + its number, the
+# status a shell reports for a process the signal killed (130, 143).
+EXIT_SHUTDOWN_TIMEOUT = 124          # the shutdown deadline passed (as GNU timeout exits)
+DEFAULT_SHUTDOWN_TIMEOUT = 3.0       # [s] from the first signal to the forced exit
+SHUTDOWN_TIMEOUT_ENV = 'CLUTCH_ACTUATOR_SHUTDOWN_TIMEOUT'
+# faulthandler's watchdog, a C thread, ends the process this long after the deadline
+# when Python cannot run at all (the GIL held by a C call that never returns).
+BACKSTOP_DELAY = 1.0
+
+
+def shutdown_timeout(value=None):
+    """
+    Return the shutdown deadline [s]: ``value``, else the environment's, else 3 s.
+
+    The environment variable is :data:`SHUTDOWN_TIMEOUT_ENV`
+    (``CLUTCH_ACTUATOR_SHUTDOWN_TIMEOUT``); empty counts as unset.
+
+    :param value: seconds, or None
+    :raises ValueError: the value is not a finite number of seconds > 0
+    """
+    what = f'shutdown timeout {value!r}'
+    if value is None:
+        text = os.environ.get(SHUTDOWN_TIMEOUT_ENV, '').strip()
+        if not text:
+            return DEFAULT_SHUTDOWN_TIMEOUT
+        what = f'{SHUTDOWN_TIMEOUT_ENV}={text!r}'
+        try:
+            value = float(text)
+        except ValueError:
+            value = None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+            not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f'{what}: expected a number of seconds > 0')
+    return float(value)
+
+
+class StopSignals:
+    """
+    SIGINT and SIGTERM as a stop future, and a bound on the shutdown that follows.
+
+    The signals are watched by a thread of this class through Python's wakeup
+    file descriptor (:func:`signal.set_wakeup_fd`), which the interpreter's C
+    signal handler writes even while the main thread is stuck in C code, so
+    the reaction does not wait for the main thread to run Python again. The
+    Python-level handler does nothing; it only has to be there.
+
+    * The first signal completes :attr:`future` (the main loop then stops) and,
+      with a ``deadline``, arms it (:meth:`arm`).
+    * With ``force_on_repeat``, a second signal ends the process at once:
+      ``before_exit()``, one line ``<prog>: second SIGTERM during shutdown:
+      exiting now (code 143); <status()>`` on stderr, ``os._exit(128 + signum)``.
+    * When the armed deadline passes the same, with code
+      :data:`EXIT_SHUTDOWN_TIMEOUT`; :data:`BACKSTOP_DELAY` s later
+      ``faulthandler`` ends the process from a C thread (tracebacks of every
+      thread on stderr, code 1), for a C call that holds the GIL and never
+      returns, in which case no Python thread can run: then a second signal
+      too waits for that backstop.
+
+    :meth:`close` cancels the deadline and restores the previous handlers and
+    wakeup descriptor; nothing is forced after it.
+    """
+
+    def __init__(self, signals=(signal.SIGINT, signal.SIGTERM), deadline=None,
+                 force_on_repeat=False, prog=None, before_exit=None, status=None):
+        """
+        Prepare; :meth:`install` installs the handlers.
+
+        :param signals: signal numbers
+        :param deadline: seconds from the first signal (or :meth:`arm`) to the
+            forced exit; None: no deadline
+        :param force_on_repeat: a second signal forces the exit
+        :param prog: program name in the message (default: ``sys.argv[0]``'s name)
+        :param before_exit: callable run (by the forcing thread) just before a
+            forced exit, e.g. to publish 0 V if that had not happened yet
+        :param status: callable returning a short text for the message (what
+            the shutdown was doing)
+        """
+        self.signals = tuple(int(s) for s in signals)
+        self.deadline = deadline
+        self.force_on_repeat = force_on_repeat
+        self.prog = prog or os.path.basename(sys.argv[0] or '') or 'clutch_actuator'
+        self.before_exit = before_exit
+        self.status = status
+        self.future = Future()
+        self.previous = {}
+        self.received = []              # names of the signals seen, in order
+        self._lock = threading.Lock()
+        self._closed = False
+        self._forcing = False
+        self._timer = None
+        self._backstop = False
+        self._pipe = None
+        self._previous_fd = None
+        self._watcher = None
+
+    def install(self):
+        """Install the handlers and start the watcher; does nothing outside the main thread."""
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        read_fd, write_fd = os.pipe()
+        os.set_blocking(write_fd, False)
+        self._pipe = (read_fd, write_fd)
+        self._previous_fd = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+        for signum in self.signals:
+            self.previous[signum] = signal.signal(signum, _ignore_signal)
+        self._watcher = threading.Thread(target=self._watch, name='stop-signals', daemon=True)
+        self._watcher.start()
+        return self
+
+    def _watch(self):
+        read_fd = self._pipe[0]
+        while True:
+            try:
+                data = os.read(read_fd, 64)
+            except OSError:
+                return
+            if not data:
+                return
+            for signum in data:
+                if signum == 0:                 # close() writes 0
+                    return
+                if signum in self.signals:
+                    self._on_signal(signum)
+
+    def _on_signal(self, signum):
+        name = signal.Signals(signum).name
+        self.received.append(name)
+        if len(self.received) == 1:
+            self.arm(name)
+            # From a thread of its own: set_result runs the future's done callbacks
+            # (an executor's wake-up), which may wait for a main thread that is stuck,
+            # and this watcher must stay free for the next signal.
+            threading.Thread(target=self.future.set_result, args=(name,), daemon=True).start()
+        elif self.force_on_repeat:
+            self.force(f'second {name} during shutdown', 128 + signum)
+
+    def arm(self, cause='shutdown'):
+        """
+        Start the deadline now, unless it runs already or there is none.
+
+        :param cause: what started the shutdown, for the message
+        """
+        with self._lock:
+            if self.deadline is None or self._timer is not None or self._closed:
+                return
+            self._timer = threading.Timer(
+                self.deadline, self.force,
+                args=(f'shutdown not finished {self.deadline:g} s after {cause}',
+                      EXIT_SHUTDOWN_TIMEOUT))
+            self._timer.daemon = True
+            self._timer.start()
+            # To file descriptor 2, whatever sys.stderr is now (a capture, a wrapper).
+            faulthandler.dump_traceback_later(self.deadline + BACKSTOP_DELAY, exit=True,
+                                              file=2)
+            self._backstop = True
+
+    def force(self, reason, code):
+        """
+        End the process now: ``before_exit()``, one line on stderr, ``os._exit(code)``.
+
+        Does nothing after :meth:`close` or while another thread forces already.
+
+        :param reason: why, for the message
+        :param code: exit code
+        """
+        with self._lock:
+            if self._closed or self._forcing:
+                return
+            self._forcing = True
+        if self.before_exit is not None:
+            try:
+                self.before_exit()
+            except Exception as err:  # exiting anyway
+                print(f'{self.prog}: error: before exit: {type(err).__name__}: {err}',
+                      file=sys.stderr)
+        detail = ''
+        if self.status is not None:
+            try:
+                detail = f'; {self.status()}'
+            except Exception:  # the message goes out anyway
+                detail = ''
+        try:
+            sys.stderr.write(f'{self.prog}: {reason}: exiting now (code {code}){detail}\n')
+            sys.stderr.flush()
+            sys.stdout.flush()
+        finally:
+            os._exit(code)
+
+    def close(self):
+        """Cancel the deadline, restore the previous handlers and wakeup descriptor."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            if self._timer is not None:
+                self._timer.cancel()
+            if self._backstop:
+                faulthandler.cancel_dump_traceback_later()
+        if self._pipe is None:
+            return
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        signal.set_wakeup_fd(self._previous_fd if self._previous_fd is not None else -1)
+        read_fd, write_fd = self._pipe
+        try:
+            os.write(write_fd, b'\0')
+        except OSError:
+            pass
+        self._watcher.join(timeout=1.0)
+        os.close(write_fd)
+        os.close(read_fd)
+        self._pipe = None
+
+
+def _ignore_signal(signum, frame):
+    """Python-level handler of :class:`StopSignals`: its watcher thread does the work."""
+
+
 def stop_future_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """
     Return (future, previous handlers): the future is completed when one of ``signals`` arrives.
 
-    The handler only starts a thread that completes the future: Python runs a
-    handler in the main thread between two bytecodes, possibly while that
-    thread holds the lock of an rclpy Future (``add_done_callback``), which a
-    ``set_result`` in the handler itself would wait for forever.
+    A :class:`StopSignals` without deadline whose repeated signals change
+    nothing; it stays installed for the life of the process (or until the
+    caller restores the previous handlers). The future is completed by the
+    watcher thread, never by a handler in the main thread: Python runs a
+    handler there between two bytecodes, possibly while that thread holds the
+    lock of an rclpy Future (``add_done_callback``), which a ``set_result`` in
+    the handler itself would wait for forever.
 
     :param signals: signal numbers; only installed from the main thread
     :return: (rclpy Future, dict signum -> previous handler) to restore later
     """
-    stopped = Future()
-    previous = {}
-
-    def on_signal(signum, frame):
-        threading.Thread(target=stopped.set_result, args=(signal.Signals(signum).name,),
-                         daemon=True).start()
-
-    if threading.current_thread() is threading.main_thread():
-        for signum in signals:
-            previous[signum] = signal.signal(signum, on_signal)
-    return stopped, previous
+    guard = StopSignals(signals).install()
+    return guard.future, guard.previous
 
 
 def _flush(executor, context, duration):
@@ -280,20 +495,64 @@ def _call_hooks(nodes, name, prog):
                       file=sys.stderr)
 
 
-def run_nodes(build, args=None, spin_period=0.05, prog=None):
+class _Shutdown:
+    """Where the way out of :func:`run_nodes` is, for the forced exit's message and 0 V."""
+
+    def __init__(self, nodes, prog):
+        self.nodes = nodes          # callable returning the list of nodes
+        self.prog = prog
+        self.step = 'spinning'
+        self.hooks = 'not run'
+        self._lock = threading.Lock()
+
+    def claim_hooks(self):
+        """Return True once: the caller runs the on_shutdown hooks."""
+        with self._lock:
+            if self.hooks != 'not run':
+                return False
+            self.hooks = 'running'
+            return True
+
+    def run_hooks(self):
+        _call_hooks(self.nodes(), 'on_shutdown', self.prog)
+        self.hooks = 'done'
+
+    def before_exit(self):
+        """Run the on_shutdown hooks (0 V) before a forced exit if the main thread never did."""
+        if self.claim_hooks():
+            thread = threading.Thread(target=self.run_hooks, daemon=True)
+            thread.start()
+            thread.join(timeout=0.5)
+            if self.hooks != 'done':
+                self.hooks = 'started by the forced exit, not finished in 0.5 s'
+            else:
+                self.hooks = 'run by the forced exit'
+
+    def status(self):
+        return f'stuck in: {self.step}; on_shutdown: {self.hooks}'
+
+
+def run_nodes(build, args=None, spin_period=0.05, prog=None, shutdown_timeout_s=None):
     """
     Run one or several nodes in one process until SIGINT, SIGTERM or shutdown.
 
     The Jazzy main pattern: ``rclpy.init`` without rclpy's signal handlers;
-    Python handlers for SIGINT and SIGTERM that only complete a stop future;
-    ``build(context)``; the executor from :func:`make_executor` driven by
+    :class:`StopSignals` for SIGINT and SIGTERM, which only complete a stop
+    future; ``build(context)``; the executor from :func:`make_executor` driven by
     :func:`spin_until_complete` until a signal completes the stop future. On
     the way out, while the context is still valid, ``node.on_shutdown()`` of
-    every node that has one (to publish 0 V or a safe state), about 50 ms of
-    spinning so those messages go out and are delivered, then
-    ``node.on_flushed()`` of every node that has one (a recorder closes its bag
-    there, with the final messages in it), then the nodes are destroyed and the
-    context shut down.
+    every node that has one (to publish 0 V or a safe state) comes first,
+    before anything that can hang; then about 50 ms of spinning so those
+    messages go out and are delivered, ``node.on_flushed()`` of every node that
+    has one (a recorder closes its bag there, with the final messages in it),
+    then the nodes are destroyed and the context shut down.
+
+    That way out is bounded: a second SIGINT or SIGTERM, or the shutdown
+    deadline (``shutdown_timeout_s``, from the first signal, or from the start
+    of the way out when it began otherwise), ends the process at once with one
+    line on stderr and a non-zero code (128 + the signal's number, or
+    :data:`EXIT_SHUTDOWN_TIMEOUT`), after running the on_shutdown hooks if
+    they had not been started (see :class:`StopSignals`).
 
     :param build: ``callable(context) -> node or list of nodes``; it may raise
         ClutchActuatorError, ValueError or an rclpy ParameterException for bad
@@ -302,12 +561,23 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
     :param spin_period: longest idle wait of the executor [s]; also how soon a
         signal is noticed
     :param prog: program name for error messages (default: ``sys.argv[0]``'s name)
-    :return: exit code: 0 after a normal stop, 2 when ``build`` refused the parameters
+    :param shutdown_timeout_s: shutdown deadline [s] (None:
+        ``$CLUTCH_ACTUATOR_SHUTDOWN_TIMEOUT``, else :data:`DEFAULT_SHUTDOWN_TIMEOUT`)
+    :return: exit code: 0 after a normal stop, 2 when ``build`` refused the
+        parameters or the shutdown timeout is not a positive number
     """
     prog = prog or os.path.basename(sys.argv[0] or '') or 'clutch_actuator'
+    try:
+        deadline = shutdown_timeout(shutdown_timeout_s)
+    except ValueError as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
-    stopped, previous = stop_future_on_signals()
+    way_out = _Shutdown(lambda: nodes, prog)
+    signals = StopSignals(deadline=deadline, force_on_repeat=True, prog=prog,
+                          before_exit=way_out.before_exit, status=way_out.status).install()
+    stopped = signals.future
     nodes, executor = [], None
     try:
         try:
@@ -324,22 +594,29 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
             spin_until_complete(executor, context, stopped, idle_period=spin_period)
         return 0
     finally:
+        signals.arm()
         try:
             if context.ok():
-                _call_hooks(nodes, 'on_shutdown', prog)
+                way_out.step = 'on_shutdown'
+                if way_out.claim_hooks():
+                    way_out.run_hooks()
+                way_out.step = 'flushing the last messages'
                 if executor is not None:
                     _flush(executor, context, 0.05)
+                way_out.step = 'on_flushed'
                 _call_hooks(nodes, 'on_flushed', prog)
+            way_out.step = 'destroying the nodes'
             for node in nodes:
                 if executor is not None:
                     executor.remove_node(node)
                 node.destroy_node()
+            way_out.step = 'executor shutdown'
             if executor is not None:
                 executor.shutdown()
         finally:
+            way_out.step = 'rclpy shutdown'
             rclpy.try_shutdown(context=context)
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
+            signals.close()
 
 
 # -- Time stamps --------------------------------------------------------------
@@ -414,8 +691,10 @@ def sec_to_stamp(t):
     return Time(sec=sec, nanosec=nanosec)
 
 
-__all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DIAGNOSTICS_QOS', 'DiagnosticsPublisher', 'ERROR',
-           'MONITOR_QOS', 'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params',
-           'make_executor', 'model_param_specs', 'model_params_from_values', 'run_nodes',
-           'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'spin_until_complete', 'stamp_to_ns',
-           'stamp_to_sec', 'stop_future_on_signals', 'unknown_parameter_overrides']
+__all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DEFAULT_SHUTDOWN_TIMEOUT', 'DIAGNOSTICS_QOS',
+           'DiagnosticsPublisher', 'ERROR', 'EXIT_SHUTDOWN_TIMEOUT', 'MONITOR_QOS', 'OK',
+           'ParamSpec', 'SHUTDOWN_TIMEOUT_ENV', 'STALE', 'STATUS_QOS', 'StopSignals', 'WARN',
+           'declare_params', 'make_executor', 'model_param_specs', 'model_params_from_values',
+           'run_nodes', 'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'shutdown_timeout',
+           'spin_until_complete', 'stamp_to_ns', 'stamp_to_sec', 'stop_future_on_signals',
+           'unknown_parameter_overrides']
