@@ -32,4 +32,15 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Compiled plant kernels are cached outside the source tree.
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_ca_root/build/numba-cache}"
+# Fast DDS carries user data over UDPv4 on this machine, not shared memory, whose ports a
+# killed process leaves behind (README "Middleware transport"; bench/bench_transport.py).
+# FASTDDS_BUILTIN_TRANSPORTS is the switch, the user's value kept: unset means UDPv4, and
+# UDPv4 gets config/fastdds_udp.xml too (under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+# rmw_fastrtps installs its own transports and never reads the variable); DEFAULT, SHM,
+# LARGE_DATA ... leave Fast DDS's choice. A profile file set by the user is kept.
+export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
+if [ "$FASTDDS_BUILTIN_TRANSPORTS" = UDPv4 ] && \
+   [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE+set}${FASTDDS_DEFAULT_PROFILES_FILE+set}" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_ca_root/config/fastdds_udp.xml"
+fi
 unset _ca_root _ca_nounset
