@@ -388,16 +388,19 @@ class StopSignals:
         with self._lock:
             if self.deadline is None or self._timer is not None or self._closed:
                 return
+            try:
+                # To file descriptor 2, whatever sys.stderr is now (a capture, a wrapper).
+                faulthandler.dump_traceback_later(self.deadline + BACKSTOP_DELAY, exit=True,
+                                                  file=2)
+                self._backstop = True
+            except (OSError, ValueError) as err:     # the Python deadline still holds
+                print(f'{self.prog}: warning: no shutdown backstop: {err}', file=sys.stderr)
             self._timer = threading.Timer(
                 self.deadline, self.force,
                 args=(f'shutdown not finished {self.deadline:g} s after {cause}',
                       EXIT_SHUTDOWN_TIMEOUT))
             self._timer.daemon = True
             self._timer.start()
-            # To file descriptor 2, whatever sys.stderr is now (a capture, a wrapper).
-            faulthandler.dump_traceback_later(self.deadline + BACKSTOP_DELAY, exit=True,
-                                              file=2)
-            self._backstop = True
 
     def force(self, reason, code):
         """
@@ -594,8 +597,8 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None, shutdown_timeout_s=
             spin_until_complete(executor, context, stopped, idle_period=spin_period)
         return 0
     finally:
-        signals.arm()
         try:
+            signals.arm()
             if context.ok():
                 way_out.step = 'on_shutdown'
                 if way_out.claim_hooks():
