@@ -301,9 +301,19 @@ def test_stamp_conversion_is_nanosecond_exact():
     assert common.sec_to_stamp(1.9999999999) == Time(sec=2, nanosec=0)
     assert common.sec_to_stamp(-0.25) == Time(sec=-1, nanosec=750_000_000)
     assert common.stamp_to_sec(Time(sec=3, nanosec=1)) == 3.000000001
-    for bad in (math.nan, math.inf, 2.0 ** 40):
-        with pytest.raises(ValueError):
-            common.sec_to_stamp(bad)
+
+
+def test_stamp_conversion_saturates_instead_of_raising():
+    # A received time is data: the conversion is total (core.timebase), the
+    # checked one is for configuration.
+    largest = Time(sec=2 ** 31 - 1, nanosec=999_999_999)
+    assert common.sec_to_stamp(math.inf) == largest
+    assert common.sec_to_stamp(2.0 ** 40) == largest
+    assert common.sec_to_stamp(-math.inf) == Time(sec=-2 ** 31, nanosec=0)
+    assert common.sec_to_stamp(math.nan) == Time(sec=0, nanosec=0)
+    stamp = Time(sec=1, nanosec=0)
+    common.set_stamp(stamp, 10 ** 30)
+    assert stamp == largest
 
 
 def test_integer_nanosecond_stamps_rewrite_in_place():
@@ -320,7 +330,8 @@ def test_integer_nanosecond_stamps_rewrite_in_place():
                                               nanosec=common.sec_to_ns(t) % 10 ** 9)
     for bad in (math.nan, -math.inf, 2.0 ** 40, True):
         with pytest.raises(ValueError, match='time'):
-            common.sec_to_ns(bad)
+            common.sec_to_ns_checked(bad)
+    assert common.sec_to_ns_checked(0.001) == common.sec_to_ns(0.001) == 10 ** 6
 
 
 def test_run_nodes_reports_bad_parameters_in_one_line(capsys):

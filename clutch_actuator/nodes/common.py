@@ -16,7 +16,9 @@ What the thin rclpy node adapters share.
   (:func:`run_nodes`, :func:`make_executor`, :func:`spin_until_complete`).
 * ``builtin_interfaces/Time`` to and from float seconds (:func:`stamp_to_sec`,
   :func:`sec_to_stamp`) and integer nanoseconds (:func:`stamp_to_ns`,
-  :func:`set_stamp`, :func:`sec_to_ns`).
+  :func:`set_stamp`, :func:`sec_to_ns`), total for received values; the
+  checked :func:`sec_to_ns_checked` for configuration
+  (:mod:`clutch_actuator.core.timebase`).
 """
 
 import math
@@ -27,6 +29,8 @@ import threading
 
 from builtin_interfaces.msg import Time
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.core.timebase import (  # noqa: F401 (re-exported)
+    ns_to_pair, pair_to_ns, pair_to_sec, sec_to_ns, sec_to_ns_checked)
 from clutch_actuator.nodes.parameters import (  # noqa: F401 (re-exported)
     declare_node_params, declare_params, model_param_specs, model_params_from_values,
     ParamSpec, unknown_parameter_overrides)
@@ -343,8 +347,9 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
 
 
 # -- Time stamps --------------------------------------------------------------
-
-_NS = 10 ** 9
+# The arithmetic is ROS-free in clutch_actuator.core.timebase (total, saturating
+# conversions for received values; sec_to_ns_checked for configuration); these
+# adapt it to builtin_interfaces/Time messages.
 
 
 def stamp_to_sec(stamp):
@@ -352,20 +357,20 @@ def stamp_to_sec(stamp):
     Return a ``builtin_interfaces/Time`` (or Duration) as float seconds.
 
     Computed from the integer nanoseconds, so the result is the float nearest
-    to the exact time.
+    to the exact time; total (finite for every stamp a message can hold).
 
     :param stamp: message with ``sec`` and ``nanosec``
     """
-    return (stamp.sec * _NS + stamp.nanosec) / _NS
+    return pair_to_sec(stamp.sec, stamp.nanosec)
 
 
 def stamp_to_ns(stamp):
     """
-    Return a ``builtin_interfaces/Time`` as integer nanoseconds.
+    Return a ``builtin_interfaces/Time`` as integer nanoseconds, exactly.
 
     :param stamp: message with ``sec`` and ``nanosec``
     """
-    return stamp.sec * _NS + stamp.nanosec
+    return pair_to_ns(stamp.sec, stamp.nanosec)
 
 
 def set_stamp(stamp, ns):
@@ -374,29 +379,12 @@ def set_stamp(stamp, ns):
 
     The control-rate publishers keep one message each and only rewrite its
     fields, which costs a fraction of building a new Header and Time per sample.
+    A time outside the int32 seconds range is saturated to the nearest end.
 
     :param stamp: the Time to overwrite (e.g. ``msg.header.stamp``)
     :param ns: time [ns], an int
     """
-    stamp.sec, stamp.nanosec = divmod(ns, _NS)
-
-
-def sec_to_ns(t):
-    """
-    Return float seconds as integer nanoseconds, rounded to the nearest one.
-
-    The rounding is done on the exact binary value of ``t`` (no float product).
-
-    :param t: time [s], finite
-    :raises ValueError: ``t`` is not finite or outside the int32 seconds range of a stamp
-    """
-    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
-        raise ValueError(f'time {t!r}: expected a finite number of seconds')
-    num, den = t.as_integer_ratio()
-    ns = (2 * num * _NS + den) // (2 * den)  # round half up, in integers
-    if not -2 ** 31 <= ns // _NS < 2 ** 31:
-        raise ValueError(f'time {t!r}: expected seconds within the int32 range of a stamp')
-    return ns
+    stamp.sec, stamp.nanosec = ns_to_pair(ns)
 
 
 def sec_to_stamp(t):
@@ -405,17 +393,19 @@ def sec_to_stamp(t):
 
     The rounding is done on the exact binary value of ``t`` (no float product),
     so ``stamp_to_sec(sec_to_stamp(t))`` is within half a nanosecond of ``t``.
+    Total: beyond the int32 seconds range the nearest end, NaN the zero stamp
+    (:func:`clutch_actuator.core.timebase.sec_to_ns`).
 
-    :param t: time [s], finite; negative times give a negative ``sec`` and a
+    :param t: time [s]; negative times give a negative ``sec`` and a
         ``nanosec`` in [0, 1e9)
-    :raises ValueError: ``t`` is not finite or outside the int32 seconds range
     """
-    sec, nanosec = divmod(sec_to_ns(t), _NS)
+    sec, nanosec = ns_to_pair(sec_to_ns(t))
     return Time(sec=sec, nanosec=nanosec)
 
 
 __all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DIAGNOSTICS_QOS', 'DiagnosticsPublisher', 'ERROR',
            'MONITOR_QOS', 'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params',
            'make_executor', 'model_param_specs', 'model_params_from_values', 'run_nodes',
-           'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'spin_until_complete', 'stamp_to_ns',
-           'stamp_to_sec', 'stop_future_on_signals', 'unknown_parameter_overrides']
+           'sec_to_ns', 'sec_to_ns_checked', 'sec_to_stamp', 'set_stamp', 'spin_until_complete',
+           'stamp_to_ns', 'stamp_to_sec', 'stop_future_on_signals',
+           'unknown_parameter_overrides']
