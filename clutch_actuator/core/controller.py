@@ -35,6 +35,19 @@ Choices, stated as model-notes asks:
 * Voltage saturated at the supply; anti-windup by conditional integration (the
   integral is frozen while the output is saturated in the direction of e_m).
 * Stale or non-finite measurements, or a non-finite target: 0 V and a reason.
+* Inputs are untrusted: a measurement or target beyond the plausibility limits
+  (:data:`POSITION_LIMIT`, :data:`VELOCITY_LIMIT`, :data:`ACCELERATION_LIMIT`,
+  orders of magnitude beyond any state of the actuator, whose stroke is a few
+  rad and whose no-load speed is about 50 rad/s) is treated like a non-finite
+  one. Within them no product of the law can overflow, but the result is
+  checked as well (style: check what goes out): a non-finite surface, integral,
+  filter state or voltage gives 0 V with the reason. Every 0 V output forgets
+  the integral and the filter, so the next sane sample is handled as by a
+  fresh controller.
+* A gap between updates longer than :data:`PERIOD_LIMIT` is a jump of the
+  clock, not a control period: the integral and the filter restart and that
+  update integrates over the nominal sample period (the measured period is
+  still reported).
 """
 
 from dataclasses import dataclass
@@ -43,6 +56,12 @@ import math
 import numpy as np
 
 from .params import check_ranges, ModelParams
+
+# Plausibility limits of the law's inputs (measurement and target alike).
+POSITION_LIMIT = 1e3          # |theta_m|, |theta_md| [rad]
+VELOCITY_LIMIT = 1e4          # |theta'_m|, |theta'_md| [rad/s]
+ACCELERATION_LIMIT = 1e6      # |theta''_md| [rad/s^2]
+PERIOD_LIMIT = 1.0            # longer gaps between updates restart the law [s]
 
 
 def sat(x):
@@ -217,17 +236,27 @@ class SlidingModeController:
         if age > g.stale_timeout:
             return self.safe(f'stale joint_states: {age * 1e3:.1f} ms old (timeout '
                              f'{g.stale_timeout * 1e3:.1f} ms)', period, ref, position)
+        implausible = implausible_input(position, velocity, target)
+        if implausible:
+            return self.safe(implausible, period, ref, position)
+        dt = period
+        if period > PERIOD_LIMIT:
+            self.integral, self.velocity = 0.0, None
+            dt = self.params.sensors.sample_period
         if self.velocity is None or g.velocity_filter <= 0.0:
             self.velocity = velocity
         else:
-            self.velocity += period / (g.velocity_filter + period) * (velocity - self.velocity)
+            self.velocity += dt / (g.velocity_filter + dt) * (velocity - self.velocity)
         w = self.velocity
         e = ref - position
         de = ref_v - w
-        integral = self.integral + e * period
+        integral = self.integral + e * dt
         z = de + g.k_p * e + g.k_i * integral
         v = (g.k_v * z + b.p1 * (ref_a + g.k_p * de + g.k_i * e)
              + (b.p2 * abs(w) + b.p3 + b.p4(position)) * sat(z / g.boundary_layer))
+        if not all(math.isfinite(x) for x in (v, z, integral, w)):
+            return self.safe(f'control law result not finite (V = {v!r}, z = {z!r}); '
+                             f'integral and filter reset', period, ref, position)
         saturated = abs(v) > self.v_max
         if saturated:
             v = math.copysign(self.v_max, v)
@@ -236,3 +265,22 @@ class SlidingModeController:
             self.integral = integral
         self.last = ControlOutput(v, saturated, ref, position, e, z, period, '')
         return self.last
+
+
+def implausible_input(position, velocity, target):
+    """
+    Return why finite inputs lie beyond the plausibility limits, or '' if they do not.
+
+    :param position: measured motor position [rad]
+    :param velocity: measured motor velocity [rad/s]
+    :param target: (theta_md, d theta_md/dt, d2 theta_md/dt2) [rad, rad/s, rad/s^2]
+    """
+    checks = (('measurement: position', position, POSITION_LIMIT, 'rad'),
+              ('measurement: velocity', velocity, VELOCITY_LIMIT, 'rad/s'),
+              ('position target: position', target[0], POSITION_LIMIT, 'rad'),
+              ('position target: velocity', target[1], VELOCITY_LIMIT, 'rad/s'),
+              ('position target: acceleration', target[2], ACCELERATION_LIMIT, 'rad/s^2'))
+    for what, value, limit, unit in checks:
+        if not abs(value) <= limit:
+            return f'implausible {what} {value:.6g} {unit} beyond +-{limit:g} {unit}'
+    return ''
