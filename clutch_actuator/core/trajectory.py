@@ -14,9 +14,19 @@ controller uses it to fill in the 1 kHz reference between the supervisor's
 10 ms target samples (fine interpolation, as a motion controller does between
 the coarse cycles of its set-point generator). It reproduces a quintic exactly
 and keeps position, velocity and acceleration continuous across samples.
+
+Intervals are limited to [:data:`MIN_DURATION`, :data:`MAX_DURATION`] (1 ns, the
+stamp resolution, to about 30 years), where h^5 can neither underflow to 0 nor
+overflow. :class:`Quintic` refuses anything else on construction;
+:func:`hermite5`, which interpolates between received samples, holds the
+nearer sample over such an interval and is total.
 """
 
 from dataclasses import dataclass
+import math
+
+MIN_DURATION = 1e-9     # [s]
+MAX_DURATION = 1e9      # [s]
 
 
 def quintic_coefficients(h, p0, v0, a0, p1, v1, a1):
@@ -28,8 +38,12 @@ def quintic_coefficients(h, p0, v0, a0, p1, v1, a1):
     conditions give u3 = 10A - 4Bh + Ch^2/2, u4 = -15A + 7Bh - Ch^2,
     u5 = 6A - 3Bh + Ch^2/2.
 
-    :param h: length of the interval [s], positive
+    :param h: length of the interval [s], within [MIN_DURATION, MAX_DURATION]
+    :raises ValueError: ``h`` outside that range (or NaN)
     """
+    if not MIN_DURATION <= h <= MAX_DURATION:
+        raise ValueError(f'quintic interval {h!r} s: expected a length within '
+                         f'[{MIN_DURATION:g}, {MAX_DURATION:g}] s')
     A = p1 - p0 - v0 * h - 0.5 * a0 * h * h
     Bh = (v1 - v0 - a0 * h) * h
     Ch2 = (a1 - a0) * h * h
@@ -49,7 +63,9 @@ def hermite5(t0, state0, t1, state1, t):
     """
     Return (position, velocity, acceleration) at ``t`` between two trajectory samples.
 
-    Outside [t0, t1] the nearer sample is held.
+    Outside [t0, t1] the nearer sample is held, and so it is inside an interval
+    shorter than :data:`MIN_DURATION` or longer than :data:`MAX_DURATION`; a NaN
+    time gives ``state0``. Never raises.
 
     :param t0: time of the first sample [s]
     :param state0: (position, velocity, acceleration) at ``t0``
@@ -57,11 +73,14 @@ def hermite5(t0, state0, t1, state1, t):
     :param state1: (position, velocity, acceleration) at ``t1``
     :param t: time [s]
     """
-    if t <= t0 or not t1 > t0:
+    if not t > t0 or not t1 > t0:
         return tuple(state0)
     if t >= t1:
         return tuple(state1)
-    return _evaluate(quintic_coefficients(t1 - t0, *state0, *state1), t - t0)
+    h = t1 - t0
+    if not MIN_DURATION <= h <= MAX_DURATION:
+        return tuple(state0) if t - t0 < t1 - t else tuple(state1)
+    return _evaluate(quintic_coefficients(h, *state0, *state1), t - t0)
 
 
 @dataclass(frozen=True)
@@ -70,7 +89,8 @@ class Quintic:
     Quintic from (``start``, ``v0``, ``a0``) at ``t0`` to rest at ``end`` after ``duration``.
 
     Before ``t0`` the start state is held (with its velocity and acceleration),
-    after the end the end position.
+    after the end the end position. Every field must be finite and the
+    duration within [:data:`MIN_DURATION`, :data:`MAX_DURATION`].
     """
 
     t0: float
@@ -81,8 +101,13 @@ class Quintic:
     a0: float = 0.0
 
     def __post_init__(self):
-        if not self.duration > 0.0:
-            raise ValueError(f'trajectory duration must be positive, got {self.duration!r} s')
+        if not MIN_DURATION <= self.duration <= MAX_DURATION:
+            raise ValueError(f'trajectory duration {self.duration!r} s: expected a length '
+                             f'within [{MIN_DURATION:g}, {MAX_DURATION:g}] s')
+        for name in ('t0', 'start', 'end', 'v0', 'a0'):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f'trajectory {name} {getattr(self, name)!r}: expected a '
+                                 f'finite number')
 
     @property
     def t_end(self):
@@ -93,9 +118,9 @@ class Quintic:
         """
         Return (position, velocity, acceleration) at time ``t``.
 
-        :param t: time [s]
+        :param t: time [s]; NaN gives the start state
         """
-        if t <= self.t0:
+        if not t > self.t0:
             return self.start, self.v0, self.a0
         if t >= self.t_end:
             return self.end, 0.0, 0.0
