@@ -22,9 +22,20 @@ States (those of ``EngagementStatus``):
 
 The kiss point is detected from measured signals only: the torque-sensor onset
 (|input or output shaft torque| above ``kiss_torque_threshold`` for
-``kiss_confirm_samples`` consecutive samples). The detected position is the
-measured motor position at the first of those samples, less the stroke the
-characteristic needs to reach the threshold torque.
+``kiss_confirm_samples`` consecutive samples, after at least one sample at or
+below it since the LAUNCH, so a clutch still closed from the last engagement
+is not taken for a kiss point). The detected position is the measured motor
+position at the first of those samples, less the stroke the characteristic
+needs to reach the threshold torque. An onset outside the search window
+(home less ``tracking_fault_error`` to the nominal kiss point plus
+``kiss_search_overtravel`` and ``tracking_fault_error``), where the motor
+cannot be while it tracks the search, latches KISS_NOT_FOUND.
+
+Measurements are untrusted: a non-finite value, or one beyond the
+plausibility limits (:data:`MEASUREMENT_LIMITS`, far outside anything the rig
+can produce) latches NON_FINITE_MEASUREMENT with the value in the detail, and
+the last sane measurement is kept. A non-finite time passed to ``step`` or
+``command`` is replaced by the last step's time.
 
 Invalid commands (unknown code, non-finite or too large torque or time, LAUNCH
 while a fault is latched) are rejected with a ``detail`` and change nothing.
@@ -39,6 +50,15 @@ import numpy as np
 from .errors import ParameterError
 from .params import check_ranges, ModelParams
 from .trajectory import Quintic
+
+
+# Plausibility limits of a Measurement's fields (magnitudes): beyond these a
+# value is a broken sensor or message, not a state of the rig.
+MEASUREMENT_LIMITS = {
+    'motor_position': (1e3, 'rad'), 'input_speed': (1e4, 'rad/s'),
+    'output_speed': (1e4, 'rad/s'), 'input_torque': (1e5, 'N*m'),
+    'output_torque': (1e5, 'N*m'),
+}
 
 
 class State(enum.IntEnum):
@@ -67,7 +87,7 @@ class Fault(enum.IntEnum):
 
     NONE = 0
     STALE_SENSORS = 1
-    NON_FINITE_MEASUREMENT = 2
+    NON_FINITE_MEASUREMENT = 2   # or beyond MEASUREMENT_LIMITS
     KISS_NOT_FOUND = 3
     TRACKING = 4
     EXTERNAL = 5
@@ -259,7 +279,7 @@ class Supervisor:
         :param t: time of the command [s] (default: the last step's time)
         """
         self.command_count += 1
-        t = self._t if t is None else t
+        t = self._t if t is None or not _finite(t) else t
         try:
             code = Command(int(code))
         except (ValueError, TypeError, OverflowError):
@@ -330,7 +350,7 @@ class Supervisor:
         else:
             # Every launch from open finds the kiss point again (it drifts with wear).
             self.kiss_detected = False
-            self._above = 0
+            self._above = -1             # armed by the first sample at or below the threshold
             kiss = cfg.kiss_position_nominal
             self.plan = _Plan(Quintic(t, cfg.approach_time, p, v0=v, a0=a, end=kiss),
                               'approach')
@@ -391,13 +411,16 @@ class Supervisor:
         :param t: current time [s] (default: ``meas.time``); used for staleness
         """
         cfg = self.config
-        if t is None:
-            t = meas.time if math.isfinite(meas.time) else self._t
+        if t is None or not _finite(t):
+            t = meas.time if _finite(meas.time) else self._t
         self._t = t
         values = (meas.motor_position, meas.input_speed, meas.output_speed, meas.input_torque,
                   meas.output_torque, meas.time)
-        if not all(math.isfinite(x) for x in values):
+        if not all(_finite(x) for x in values):
             self._fault(t, Fault.NON_FINITE_MEASUREMENT, 'non-finite measurement')
+            meas = self._last or Measurement(t, cfg.home)
+        elif (why := implausible_measurement(meas)):
+            self._fault(t, Fault.NON_FINITE_MEASUREMENT, why)
             meas = self._last or Measurement(t, cfg.home)
         else:
             self._last = meas
@@ -467,19 +490,36 @@ class Supervisor:
                       self.kiss_position, int(self.fault), self.detail, self.command_count,
                       self.command_accepted)
 
+    def kiss_window(self):
+        """Return the (lowest, highest) motor position a kiss point can be detected at [rad]."""
+        cfg = self.config
+        return (cfg.home - cfg.tracking_fault_error,
+                cfg.kiss_position_nominal + cfg.kiss_search_overtravel + cfg.tracking_fault_error)
+
     def _detect_kiss(self, t, meas, torque):
         cfg = self.config
         if torque > cfg.kiss_torque_threshold:
+            if self._above < 0:
+                return                   # not seen open since the LAUNCH: no onset yet
             if self._above == 0:
                 self._first_above = meas.motor_position
             self._above += 1
             if self._above >= cfg.kiss_confirm_samples:
                 travel = self.characteristic.travel_for(cfg.kiss_torque_threshold)
+                low, high = self.kiss_window()
+                kiss = self._first_above - travel
+                if not low <= kiss <= high:
+                    self._fault(t, Fault.KISS_NOT_FOUND,
+                                f'torque onset at {kiss:.6g} rad, outside the kiss search '
+                                f'window [{low:g}, {high:g}] rad')
+                    return
                 self.kiss_detected = True
-                self.kiss_position = self._first_above - travel
+                self.kiss_position = kiss
                 if self.state == State.SLIPPING:
                     p, v, a = self.plan.trajectory.sample(t)
-                    remaining = max(self.plan.trajectory.t_end - t, 0.2 * self.engage_time)
+                    # At most the stroke time (more only if time went backwards).
+                    remaining = min(max(self.plan.trajectory.t_end - t, 0.2 * self.engage_time),
+                                    self.engage_time)
                     self.plan = _Plan(Quintic(t, remaining, p, v0=v, a0=a,
                                               end=self.clamp_position()), 'stroke')
                     self.detail = (f'kiss point at {self.kiss_position:.3f} rad; stroke to '
@@ -503,5 +543,26 @@ class Supervisor:
         self._enter(State.SLIPPING, why)
 
 
-__all__ = ['Command', 'Fault', 'Measurement', 'State', 'Status', 'Supervisor',
-           'SupervisorConfig', 'TorqueCharacteristic']
+def _finite(x):
+    """Return whether ``x`` is a finite number (False for anything else)."""
+    try:
+        return math.isfinite(x)
+    except (TypeError, OverflowError):
+        return False
+
+
+def implausible_measurement(meas):
+    """
+    Return why a finite measurement lies beyond :data:`MEASUREMENT_LIMITS`, or ''.
+
+    :param meas: :class:`Measurement` with finite fields
+    """
+    for name, (limit, unit) in MEASUREMENT_LIMITS.items():
+        value = getattr(meas, name)
+        if not abs(value) <= limit:
+            return f'implausible measurement: {name} {value:.6g} {unit} beyond +-{limit:g} {unit}'
+    return ''
+
+
+__all__ = ['Command', 'Fault', 'MEASUREMENT_LIMITS', 'Measurement', 'State', 'Status',
+           'Supervisor', 'SupervisorConfig', 'TorqueCharacteristic', 'implausible_measurement']
