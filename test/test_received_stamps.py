@@ -7,16 +7,16 @@ Defect 10: joint_states stamped sec 2^31 - 1, nanosec 999999999 made
 ``sec_to_ns`` raise in the supervisor node's ``_publish_target`` (the float
 2147483648.0 s lies one rounding past the int32 range), the exception left the
 subscription callback and the process exited. The conversions are total now
-(``clutch_actuator.core.timebase``); the node stays up and answers the next
-sample.
+(``clutch_actuator.core.timebase``); the node answers with the largest stamp
+and stays up.
 """
 
 import time
 
 from builtin_interfaces.msg import Time
-from clutch_actuator.nodes.common import CONTROL_QOS, make_executor, set_stamp
+from clutch_actuator.nodes.common import COMMAND_QOS, CONTROL_QOS, make_executor, STATUS_QOS
 from clutch_actuator.nodes.supervisor import SupervisorNode
-from clutch_actuator_interfaces.msg import PositionTarget
+from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, PositionTarget
 import pytest
 import rclpy
 from sensor_msgs.msg import JointState
@@ -41,32 +41,42 @@ def spin_until(executor, done, timeout=5.0):
     return done()
 
 
-def test_supervisor_survives_the_largest_stamp_and_answers_the_next_sample(ros_context):
+def test_supervisor_survives_the_largest_stamp_and_answers_a_command(ros_context):
     node = SupervisorNode(context=ros_context, namespace='/clutch')
     probe = rclpy.create_node('stamp_probe', namespace='/clutch', context=ros_context)
     executor = make_executor(ros_context)
     try:
-        targets = []
+        targets, statuses = [], []
         probe.create_subscription(PositionTarget, 'position_target', targets.append,
                                   CONTROL_QOS)
+        probe.create_subscription(EngagementStatus, 'engagement_status', statuses.append,
+                                  STATUS_QOS)
         pub_js = probe.create_publisher(JointState, 'joint_states', CONTROL_QOS)
         pub_dts = probe.create_publisher(JointState, 'drivetrain_state', CONTROL_QOS)
+        pub_cmd = probe.create_publisher(EngagementCommand, 'engagement_command', COMMAND_QOS)
         for n in (node, probe):
             executor.add_node(n)
-        assert spin_until(executor, lambda: pub_js.get_subscription_count() >= 1 and
-                          node.pub_target.get_subscription_count() >= 1)
-        for pub, msg in zip((pub_dts, pub_js), samples(LARGEST)):
-            pub.publish(msg)
-        spin_until(executor, lambda: False, timeout=0.3)     # raised out of spin before
-        for target in targets:                               # any answer is a valid stamp
+
+        def largest_answered():
+            # Best effort: send the sample again until the node has handled it.
+            if not any(t.header.stamp.sec == LARGEST.sec for t in targets):
+                for pub, msg in zip((pub_dts, pub_js), samples(LARGEST)):
+                    pub.publish(msg)
+                return False
+            return True
+
+        # This raised out of spin before: sec_to_ns(2147483648.0) in _publish_target.
+        assert spin_until(executor, largest_answered, timeout=10.0), 'sample never handled'
+        for target in targets:                               # every answer a valid stamp
             assert 0 <= target.header.stamp.nanosec < 10 ** 9
-        # Still alive: a sample on the node's own clock is answered.
-        before = len(targets)
-        now = Time()
-        set_stamp(now, node.get_clock().now().nanoseconds)
-        for pub, msg in zip((pub_dts, pub_js), samples(now)):
-            pub.publish(msg)
-        assert spin_until(executor, lambda: len(targets) > before), 'supervisor silent'
+            assert target.header.stamp.sec <= LARGEST.sec
+        # Still alive: a command is answered with a status.
+        cmd = EngagementCommand()
+        cmd.command = EngagementCommand.RESET
+        assert spin_until(executor, lambda: pub_cmd.get_subscription_count() >= 1)
+        pub_cmd.publish(cmd)
+        assert spin_until(executor, lambda: any(s.command_count >= 1 for s in statuses)), \
+            'supervisor silent'
     finally:
         executor.shutdown()
         probe.destroy_node()
