@@ -390,3 +390,12 @@ def test_the_watchdog_lookahead_gives_zero_volts_within_the_stale_timeout():
     assert plain.fault == '' and plain.voltage != 0.0
     ahead = ctl.step(1.0 + age, -3.0, 0.0, 1.0, (-2.9, 0.0, 0.0), lookahead=0.5 * timeout)
     assert ahead.voltage == 0.0 and 'stale' in ahead.fault
+
+
+def test_a_measurement_stamped_in_the_future_gives_zero_volts():
+    ctl = SlidingModeController(ModelParams())
+    timeout = ctl.gains.stale_timeout
+    out = ctl.step(1.0, -3.0, 0.0, 1.0 + 2 * timeout, (-2.9, 0.0, 0.0))
+    assert out.voltage == 0.0 and 'in the future' in out.fault
+    ok = ctl.step(1.001, -3.0, 0.0, 1.001 + 0.5 * timeout, (-2.9, 0.0, 0.0))
+    assert ok.fault == ''               # a little ahead (clock jitter) is fine
