@@ -5,7 +5,7 @@
 import math
 from pathlib import Path
 
-from clutch_actuator.core.config import describe, load_model_params
+from clutch_actuator.core.config import describe, load_model_params, UnknownParameterError
 from clutch_actuator.core.errors import ConfigError, DesignError, ParameterError
 from clutch_actuator.core.params import from_dict, ModelParams, to_dict
 import pytest
@@ -111,7 +111,9 @@ def test_bad_values_name_the_parameter_value_and_range(tmp_path, name, value, ex
 def test_unknown_key_is_refused(tmp_path):
     model = to_dict(ModelParams())
     model['motor']['resistence'] = 1.0
-    with pytest.raises(ParameterError, match=r"'motor.resistence'.*known parameters"):
+    with pytest.raises(UnknownParameterError,
+                       match=r'unknown parameter `model.motor.resistence` in block `/\*\*`.*'
+                             r'did you mean `model.motor.resistance`\?'):
         load_model_params(write_params(tmp_path, model))
 
 
