@@ -14,6 +14,8 @@
     # every node: lockstep simulated time (plant_sim publishes /clock and waits for the
     # controller; -p lockstep:=true on the command line switches it on) [-, read-only]
     lockstep: false
+    # every node: refuse to start when a params-file block this node reads has a key no node of clutch_actuator declares, or when a -p override is overridden by a params-file block (false: log a warning and go on; for files shared with other packages) [-, read-only]
+    strict_parameters: true
     model:
       # motor
       motor:

@@ -18,6 +18,8 @@ sys.path.insert(0, str(ROOT))
 from clutch_actuator.core.config import to_yaml  # noqa: E402
 from clutch_actuator.nodes import (  # noqa: E402
     amplifier_emulator, can_bridge, controller, plant_sim, supervisor)
+from clutch_actuator.nodes.cli import is_shared  # noqa: E402
+from clutch_actuator.nodes.parameters import STRICT_SPEC  # noqa: E402
 
 HEADER = """\
 # Parameters of the clutch_actuator node graph, in ROS 2 params-file format:
@@ -31,10 +33,6 @@ HEADER = """\
 # The node blocks hold each node's own settings. Generated from the defaults
 # by scripts/write_default_config.py (the tests keep them equal).
 """
-
-
-# Declared by every node and kept in the `/**` block.
-SHARED = ('lockstep',)
 
 
 def _value(value):
@@ -74,18 +72,14 @@ def render():
     text = HEADER + '/**:\n  ros__parameters:\n    use_sim_time: false\n'
     text += ('    # every node: lockstep simulated time (plant_sim publishes /clock and waits '
              'for the\n    # controller; -p lockstep:=true on the command line switches '
-             'it on) [-, read-only]\n    lockstep: false\n    model:\n')
-    text += to_yaml()
-
-    def own(specs):
-        return [spec for spec in specs if spec.name not in SHARED]
-    text += '\n' + node_block('plant_sim', own(plant_sim.NODE_SPECS))
-    text += '\n' + node_block('controller', own(controller.gain_specs() +
-                                                controller.NODE_SPECS))
-    text += '\n' + node_block('supervisor', own(supervisor.config_specs() +
-                                                supervisor.NODE_SPECS))
-    text += '\n' + node_block('can_bridge', own(can_bridge.NODE_SPECS))
-    text += '\n' + node_block('amplifier_emulator', own(amplifier_emulator.NODE_SPECS))
+             'it on) [-, read-only]\n    lockstep: false\n')
+    text += ('    # every node: ' + STRICT_SPEC.description + ' [-, read-only]\n'
+             '    ' + STRICT_SPEC.name + ': ' + _value(STRICT_SPEC.default) + '\n')
+    text += '    model:\n' + to_yaml()
+    for module in (plant_sim, controller, supervisor, can_bridge, amplifier_emulator):
+        name = module.__name__.rsplit('.', 1)[-1]
+        own = [spec for spec in module.parameter_specs() if not is_shared(spec.name)]
+        text += '\n' + node_block(name, own)
     return text
 
 

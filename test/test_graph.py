@@ -227,17 +227,14 @@ def test_bad_parameter_value_in_the_params_file_is_named(ros_context, tmp_path):
     assert 'model.motor.resistance' in str(err.value)
 
 
-def test_unknown_key_in_the_params_file_is_reported(ros_context, tmp_path):
+def test_unknown_key_in_the_params_file_is_refused(ros_context, tmp_path):
+    from clutch_actuator.core.config import UnknownParameterError
     path = tmp_path / 'typo.yaml'
     path.write_text('/**/controller:\n  ros__parameters:\n    controller:\n      k_pp: 1.0\n')
-    node = ControllerNode(context=ros_context,
-                          cli_args=['--ros-args', '--params-file', str(path)])
-    try:
-        from clutch_actuator.nodes.common import unknown_parameter_overrides
-        declared = list(node._parameters)
-        assert unknown_parameter_overrides(node, declared) == ['controller.k_pp']
-    finally:
-        node.destroy_node()
+    with pytest.raises(UnknownParameterError) as err:
+        ControllerNode(context=ros_context, cli_args=['--ros-args', '--params-file', str(path)])
+    assert '`controller.k_pp`' in str(err.value) and 'did you mean `controller.k_p`?' in str(
+        err.value)
 
 
 def test_run_time_parameter_changes_are_validated(ros_context):

@@ -27,9 +27,10 @@ from clutch_actuator.can.emulator import (
 from clutch_actuator.can.protocol import Receiver, Sender, wrap_count
 from clutch_actuator.core.errors import ClutchActuatorError
 from clutch_actuator.nodes.can_bridge import load_protocol, open_bus
+from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     declare_node_params, DiagnosticsPublisher, model_param_specs, model_params_from_values,
-    ParamSpec, run_nodes, sec_to_stamp)
+    ParamSpec, sec_to_stamp)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -74,6 +75,11 @@ NODE_SPECS = [
 ] + FAULT_SPECS
 
 
+def parameter_specs():
+    """Return the ParamSpecs of ``amplifier_emulator``: the model tree, settings, faults."""
+    return model_param_specs() + NODE_SPECS
+
+
 class AmplifierEmulatorNode(Node):
     """Thin adapter: :class:`AmplifierEmulator` on a bus, in real time or lockstep."""
 
@@ -86,8 +92,7 @@ class AmplifierEmulatorNode(Node):
         :raises ParameterError: a bad interface, channel, DBC or fault switch
         """
         super().__init__(node_name, **kwargs)
-        values = declare_node_params(self, model_param_specs() + NODE_SPECS,
-                                     on_change=self._on_change)
+        values = declare_node_params(self, parameter_specs(), on_change=self._on_change)
         self.cfg = values
         self.params = model_params_from_values(values)
         self.dt = self.params.sensors.sample_period
@@ -240,7 +245,8 @@ class AmplifierEmulatorNode(Node):
 
 def main(args=None):
     """Run ``amplifier_emulator`` alone (``ros2 run clutch_actuator amplifier_emulator``)."""
-    return run_nodes(lambda context: AmplifierEmulatorNode(context=context), args=args)
+    return node_main('amplifier_emulator', lambda context: AmplifierEmulatorNode(context=context),
+                     args)
 
 
 if __name__ == '__main__':

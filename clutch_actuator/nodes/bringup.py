@@ -13,19 +13,21 @@ composes ``plant_sim``, ``controller`` and ``supervisor`` in the namespace
 in-process bus (with ``socketcan`` / ``can0`` the bridge alone talks to the rig).
 """
 
-import argparse
 import sys
 
+from clutch_actuator.nodes.cli import HelpParser, node_epilog, non_ros_args, summary
 from clutch_actuator.nodes.common import run_nodes
 from clutch_actuator.nodes.controller import ControllerNode
 from clutch_actuator.nodes.plant_sim import PlantSimNode
 from clutch_actuator.nodes.supervisor import SupervisorNode
-import rclpy
 
 DEFAULT_NAMESPACE = '/clutch'
 
 
 BACKENDS = ('sim', 'can')
+# Every node bringup may compose (--backend can, --record), for --help.
+GRAPH_NODES = ('plant_sim', 'controller', 'supervisor', 'can_bridge', 'amplifier_emulator',
+               'recorder')
 
 
 def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
@@ -68,14 +70,15 @@ def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
 def main(args=None):
     """Run the composed graph until SIGINT or SIGTERM."""
     argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[1])
+    parser = HelpParser(prog='bringup', description=summary(__doc__),
+                        epilog_factory=lambda: node_epilog(GRAPH_NODES, graph=True))
     parser.add_argument('--namespace', default=DEFAULT_NAMESPACE,
                         help=f'namespace of the graph (default {DEFAULT_NAMESPACE})')
     parser.add_argument('--record', metavar='DIR', help='also record a bag into DIR')
     parser.add_argument('--backend', choices=BACKENDS, default='sim',
                         help='sim: plant_sim; can: can_bridge (+ amplifier_emulator on a '
                         'virtual bus)')
-    opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    opts = parser.parse_args(non_ros_args(argv)[1:])
 
     def build(context):
         nodes = build_graph(context, opts.namespace, backend=opts.backend)

@@ -51,9 +51,10 @@ from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
     STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
+from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_stamp, stamp_to_sec)
+    model_params_from_values, ParamSpec, sec_to_stamp, stamp_to_sec)
 from clutch_actuator_interfaces.msg import ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -114,6 +115,11 @@ NODE_SPECS = [
               integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
 ]
+
+
+def parameter_specs():
+    """Return the ParamSpecs of ``can_bridge``: the model tree and its own settings."""
+    return model_param_specs() + NODE_SPECS
 
 
 def packaged_dbc_path():
@@ -192,8 +198,7 @@ class CanBridgeNode(LifecycleNode):
         """
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
-        values = declare_node_params(self, model_param_specs() + NODE_SPECS,
-                                     on_change=self._on_change)
+        values = declare_node_params(self, parameter_specs(), on_change=self._on_change)
         self.cfg = values
         self.params = model_params_from_values(values)
         sp = self.params.sensors
@@ -611,7 +616,7 @@ class CanBridgeNode(LifecycleNode):
 
 def main(args=None):
     """Run ``can_bridge`` alone (``ros2 run clutch_actuator can_bridge``)."""
-    return run_nodes(lambda context: CanBridgeNode(context=context), args=args)
+    return node_main('can_bridge', lambda context: CanBridgeNode(context=context), args)
 
 
 if __name__ == '__main__':

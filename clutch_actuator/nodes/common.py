@@ -21,23 +21,31 @@ What the thin rclpy node adapters share.
 
 import math
 import os
+import re
 import signal
 import sys
+import tempfile
 import threading
 
 from builtin_interfaces.msg import Time
-from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.core.config import ros_argument_entries
+from clutch_actuator.core.errors import ClutchActuatorError, ConfigError
 from clutch_actuator.nodes.parameters import (  # noqa: F401 (re-exported)
     declare_node_params, declare_params, model_param_specs, model_params_from_values,
-    ParamSpec, unknown_parameter_overrides)
+    ParamSpec, remember_arguments, unknown_parameter_overrides)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+
+RCLError = _rclpy.RCLError
+RCLInvalidROSArgsError = _rclpy.RCLInvalidROSArgsError
+UnknownROSArgsError = _rclpy.UnknownROSArgsError
 
 
 # -- QoS ----------------------------------------------------------------------
@@ -280,6 +288,72 @@ def _call_hooks(nodes, name, prog):
                       file=sys.stderr)
 
 
+def _rcl_message(err):
+    """Return an rcl error as one line, without rcl's source locations."""
+    text = ' '.join(str(err).split())
+    text = re.sub(r',? at /\S+:\d+', '', text)
+    return text.replace('failed to initialize rcl: ', '')
+
+
+def init_rclpy(args=None, context=None, **kwargs):
+    """
+    ``rclpy.init`` with the params files checked first and rcl's errors in one line.
+
+    Every ``--params-file`` must exist and parse
+    (:func:`clutch_actuator.core.config.ros_argument_entries`), so a missing
+    or malformed file is one line naming the file and the line; whatever rcl
+    still refuses (bad ``-p`` rule, unknown ROS argument) comes back as one
+    line too, without rcl's own log line. The entries are remembered for the
+    context, so the nodes can name the file and line of an unknown key.
+
+    :param args: command line (None: ``sys.argv``)
+    :param context: the Context to initialise (None: the default one)
+    :param kwargs: more keyword arguments of ``rclpy.init``
+    :return: the initialised context
+    :raises ConfigError: a params file or a ROS argument is bad
+    """
+    argv = list(sys.argv if args is None else args)
+    entries = ros_argument_entries(argv)
+    with _StderrCapture() as captured:
+        try:
+            rclpy.init(args=argv, context=context, **kwargs)
+        except UnknownROSArgsError as err:
+            unknown = ' '.join(re.findall(r"'([^']*)'", str(err))) or _rcl_message(err)
+            raise ConfigError(f'unknown ROS arguments: {unknown} (--help lists them)') from None
+        except (RCLError, RCLInvalidROSArgsError) as err:
+            raise ConfigError(_rcl_message(err)) from None
+    if captured.text:
+        sys.stderr.write(captured.text)
+    context = context if context is not None else rclpy.get_default_context()
+    remember_arguments(context, entries)
+    return context
+
+
+class _StderrCapture:
+    """Collect what C code writes to file descriptor 2 (rcl logs an error before raising)."""
+
+    def __enter__(self):
+        self.text = ''
+        try:
+            sys.stderr.flush()
+            self._saved = os.dup(2)
+        except (OSError, ValueError):
+            self._saved = None
+            return self
+        self._file = tempfile.TemporaryFile()
+        os.dup2(self._file.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc):
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+            self._file.seek(0)
+            self.text = self._file.read().decode(errors='replace')
+            self._file.close()
+        return False
+
+
 def run_nodes(build, args=None, spin_period=0.05, prog=None):
     """
     Run one or several nodes in one process until SIGINT, SIGTERM or shutdown.
@@ -297,16 +371,21 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None):
 
     :param build: ``callable(context) -> node or list of nodes``; it may raise
         ClutchActuatorError, ValueError or an rclpy ParameterException for bad
-        parameters, which is printed as one line ``<prog>: error: <message>``
+        parameters, which is printed as one line ``<prog>: error: <message>``,
+        as is a missing or malformed params file (:func:`init_rclpy`)
     :param args: command line for ``rclpy.init`` (None: ``sys.argv``)
     :param spin_period: longest idle wait of the executor [s]; also how soon a
         signal is noticed
     :param prog: program name for error messages (default: ``sys.argv[0]``'s name)
-    :return: exit code: 0 after a normal stop, 2 when ``build`` refused the parameters
+    :return: exit code: 0 after a normal stop, 2 when a params file, a ROS argument
+        or ``build`` refused the parameters
     """
     prog = prog or os.path.basename(sys.argv[0] or '') or 'clutch_actuator'
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
+    try:
+        context = init_rclpy(args, signal_handler_options=SignalHandlerOptions.NO)
+    except ConfigError as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return 2
     stopped, previous = stop_future_on_signals()
     nodes, executor = [], None
     try:
@@ -416,6 +495,7 @@ def sec_to_stamp(t):
 
 __all__ = ['COMMAND_QOS', 'CONTROL_QOS', 'DIAGNOSTICS_QOS', 'DiagnosticsPublisher', 'ERROR',
            'MONITOR_QOS', 'OK', 'ParamSpec', 'STALE', 'STATUS_QOS', 'WARN', 'declare_params',
-           'make_executor', 'model_param_specs', 'model_params_from_values', 'run_nodes',
-           'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'spin_until_complete', 'stamp_to_ns',
-           'stamp_to_sec', 'stop_future_on_signals', 'unknown_parameter_overrides']
+           'init_rclpy', 'make_executor', 'model_param_specs', 'model_params_from_values',
+           'run_nodes', 'sec_to_ns', 'sec_to_stamp', 'set_stamp', 'spin_until_complete',
+           'stamp_to_ns', 'stamp_to_sec', 'stop_future_on_signals',
+           'unknown_parameter_overrides']

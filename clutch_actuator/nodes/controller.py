@@ -37,9 +37,10 @@ import math
 from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
 from clutch_actuator.core.trajectory import hermite5
+from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, set_stamp, stamp_to_ns, stamp_to_sec)
+    model_params_from_values, ParamSpec, set_stamp, stamp_to_ns, stamp_to_sec)
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -87,6 +88,11 @@ NODE_SPECS = [
 ]
 
 
+def parameter_specs():
+    """Return the ParamSpecs of ``controller``: the model tree, the gains, its settings."""
+    return model_param_specs() + gain_specs() + NODE_SPECS
+
+
 class ControllerNode(Node):
     """Thin adapter around :class:`SlidingModeController`."""
 
@@ -101,7 +107,7 @@ class ControllerNode(Node):
         """
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
-        specs = model_param_specs() + gain_specs() + NODE_SPECS
+        specs = parameter_specs()
         values = declare_node_params(self, specs, on_change=self._on_change)
         self.values = values
         self.ctl = SlidingModeController(model_params_from_values(values), self._gains(values))
@@ -309,7 +315,7 @@ class ControllerNode(Node):
 
 def main(args=None):
     """Run ``controller`` alone (``ros2 run clutch_actuator controller``)."""
-    return run_nodes(lambda context: ControllerNode(context=context), args=args)
+    return node_main('controller', lambda context: ControllerNode(context=context), args)
 
 
 if __name__ == '__main__':

@@ -7,6 +7,14 @@ ROS parameters of the nodes: declared with a descriptor each and validated on ev
 the plant model's tree as ROS parameters ``model.*`` (:func:`model_param_specs`,
 :func:`model_params_from_values`); params-file keys nobody declared
 (:func:`unknown_parameter_overrides`).
+
+Strict configuration: :func:`declare_node_params` refuses (with
+:class:`~clutch_actuator.core.config.UnknownParameterError`) a key of a
+params-file block the node reads that it does not declare, and a ``-p`` that a
+params-file block overrides (:func:`clutch_actuator.core.config.check_entries`),
+unless the node's ``strict_parameters`` is false (then it logs a warning). The
+command line the process gave ``rclpy.init`` is known through
+:func:`remember_arguments`, so messages name the file and line.
 """
 
 from dataclasses import dataclass, fields, is_dataclass
@@ -15,6 +23,9 @@ import math
 from typing import Any, Callable, Optional, Tuple
 import weakref
 
+from clutch_actuator.core.config import (
+    ALWAYS_KNOWN, ALWAYS_KNOWN_PREFIXES, check_entries, ParamEntry, STRICT_PARAMETER,
+    unknown_parameter_message, UnknownParameterError)
 from clutch_actuator.core.errors import ParameterError
 from clutch_actuator.core.params import from_dict, ModelParams
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -26,8 +37,8 @@ from rclpy.parameter import Parameter
 # -- Parameters ---------------------------------------------------------------
 
 # Overrides every node receives or that rclpy handles itself.
-_ALWAYS_KNOWN = frozenset({'use_sim_time', 'start_type_description_service'})
-_ALWAYS_KNOWN_PREFIXES = ('qos_overrides.',)
+_ALWAYS_KNOWN = ALWAYS_KNOWN
+_ALWAYS_KNOWN_PREFIXES = ALWAYS_KNOWN_PREFIXES
 
 
 @dataclass(frozen=True)
@@ -36,8 +47,9 @@ class ParamSpec:
     One ROS parameter: its default, its meaning and what values it accepts.
 
     The parameter type follows the default: ``bool``, ``int`` (with
-    ``integer=True``), ``float``, ``str`` or a list of floats
-    (``double_array``; a tuple default is declared as a list).
+    ``integer=True``), ``float``, ``str``, a list of floats (``double_array``;
+    a tuple default is declared as a list) or a non-empty list of strings
+    (``string_array``).
 
     :param name: dotted ROS parameter name, e.g. ``model.motor.resistance``
     :param default: value when no override is given
@@ -79,6 +91,8 @@ class ParamSpec:
         if self.integer:
             return 'integer'
         if isinstance(self.default, (list, tuple)):
+            if self.default and all(isinstance(v, str) for v in self.default):
+                return 'string_array'
             return 'double_array'
         if isinstance(self.default, str):
             return 'string'
@@ -173,6 +187,9 @@ def _problem(spec, value):
         problem = _number_problem(spec, value, 'a finite number')
         if problem is not None:
             return problem
+    elif kind == 'string_array':
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            return 'a list of strings'
     else:
         if not isinstance(value, list):
             each = f', each {spec.range_words()}' if spec.range else ''
@@ -316,20 +333,84 @@ def declare_params(node, specs, on_change=None):
     return values
 
 
+STRICT_SPEC = ParamSpec(
+    STRICT_PARAMETER, True, 'refuse to start when a params-file block this node reads has a '
+    'key no node of clutch_actuator declares, or when a -p override is overridden by a '
+    'params-file block (false: log a warning and go on; for files shared with other '
+    'packages)', '-', None, read_only=True)
+"""Declared by every node through :func:`declare_node_params`."""
+
+# The parameter entries of the command line each context was initialised with
+# (from run_nodes), so that a node can say which file and line a key came from.
+_ARGUMENTS = weakref.WeakKeyDictionary()
+
+
+def remember_arguments(context, entries):
+    """
+    Record the parameter entries of the command line ``context`` was initialised with.
+
+    :param context: an initialised rclpy Context
+    :param entries: :func:`clutch_actuator.core.config.ros_argument_entries` of its arguments
+    """
+    _ARGUMENTS[context] = list(entries)
+
+
+def with_strict_spec(specs):
+    """Return ``specs`` with :data:`STRICT_SPEC` added unless one is named so already."""
+    specs = list(specs)
+    if not any(spec.name == STRICT_PARAMETER for spec in specs):
+        specs.append(STRICT_SPEC)
+    return specs
+
+
+def check_node_overrides(node, declared_names):
+    """
+    List what ``node`` would silently ignore among the values it was given.
+
+    The values of the command line its context was initialised with are
+    checked with their file and line (:func:`clutch_actuator.core.config.check_entries`);
+    any other override the node received (its own ``cli_args``, constructor
+    overrides) is reported when no node of the package declares it.
+
+    :param node: the rclpy node, its parameters declared
+    :param declared_names: names it declared
+    :return: list of one-line messages
+    """
+    from clutch_actuator.nodes.cli import package_parameter_names
+    declared = set(declared_names) | {
+        name for name in _overrides(node) if node.has_parameter(name)}
+    fqn = node.get_fully_qualified_name()
+    entries = _ARGUMENTS.get(node.context, [])
+    problems = check_entries(entries, fqn, declared, package_parameter_names)
+    attributed = {entry.name for entry in entries if entry.matches(fqn)}
+    for name in unknown_parameter_overrides(node, declared):
+        if name not in attributed and name not in package_parameter_names():
+            problems.append(unknown_parameter_message(
+                ParamEntry(name, None, ''), f'node {fqn}',
+                declared | package_parameter_names()))
+    return problems
+
+
 def declare_node_params(node, specs, on_change=None):
     """
-    Declare a node's parameters and warn about params-file keys it does not declare.
+    Declare a node's parameters (and ``strict_parameters``); refuse what it would ignore.
+
+    After :func:`declare_params`, :func:`check_node_overrides`: with
+    ``strict_parameters`` true (the default) the first problem is raised,
+    otherwise each one is logged as a warning.
 
     :param node: the rclpy node
     :param specs: its :class:`ParamSpec` list
     :param on_change: as for :func:`declare_params`
     :return: dict name -> value
+    :raises UnknownParameterError: an unknown key or an overridden ``-p``, strictly
     """
-    values = declare_params(node, specs, on_change=on_change)
-    unknown = unknown_parameter_overrides(node, [spec.name for spec in specs])
-    if unknown:
-        node.get_logger().warning(f'parameters in the params file that {node.get_name()} '
-                                  f'does not declare: ' + ', '.join(unknown))
+    values = declare_params(node, with_strict_spec(specs), on_change=on_change)
+    problems = check_node_overrides(node, values)
+    if problems and values[STRICT_PARAMETER]:
+        raise UnknownParameterError(problems)
+    for problem in problems:
+        node.get_logger().warning(problem)
     return values
 
 

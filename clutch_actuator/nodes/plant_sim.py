@@ -26,9 +26,10 @@ import math
 import time
 
 from clutch_actuator.core.plant import ClutchPlant
+from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_ns, set_stamp, stamp_to_ns)
+    model_params_from_values, ParamSpec, sec_to_ns, set_stamp, stamp_to_ns)
 from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -55,6 +56,11 @@ NODE_SPECS = [
 ]
 
 
+def parameter_specs():
+    """Return the ParamSpecs of ``plant_sim``: the model tree and its own settings."""
+    return model_param_specs() + NODE_SPECS
+
+
 class PlantSimNode(Node):
     """Thin adapter: ``ClutchPlant.step`` driven by a timer or by the controller's answers."""
 
@@ -69,7 +75,7 @@ class PlantSimNode(Node):
         """
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
-        specs = model_param_specs() + NODE_SPECS
+        specs = parameter_specs()
         values = declare_node_params(self, specs, on_change=self._on_change)
         self.params = model_params_from_values(values)
         self.cfg = values
@@ -221,7 +227,7 @@ class PlantSimNode(Node):
 
 def main(args=None):
     """Run ``plant_sim`` alone (``ros2 run clutch_actuator plant_sim``)."""
-    return run_nodes(lambda context: PlantSimNode(context=context), args=args)
+    return node_main('plant_sim', lambda context: PlantSimNode(context=context), args)
 
 
 if __name__ == '__main__':

@@ -38,7 +38,6 @@ rebuilds a readable bag from the bag of a recorder that was killed (see
 * Messages that arrive after the stop signal are not recorded.
 """
 
-import argparse
 import datetime
 import importlib
 import os
@@ -47,19 +46,18 @@ import struct
 import sys
 import time
 
-from clutch_actuator.nodes.common import (declare_params, DiagnosticsPublisher, ERROR,
+from clutch_actuator.nodes.cli import HelpParser, node_epilog, non_ros_args
+from clutch_actuator.nodes.common import (declare_node_params, DiagnosticsPublisher, ERROR,
                                           MONITOR_QOS, OK, ParamSpec, run_nodes, WARN)
 from clutch_actuator.recording.bag import (BagWriter, DEFAULT_CHUNK_SIZE,
                                            DEFAULT_MAX_CHUNK_DURATION, ensure_type,
                                            make_typestore, RecordingError, recover,
                                            SequenceTracker)
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-import rclpy.utilities
 from rosbags.rosbag2 import WriterError
 
 DEFAULT_NAMESPACE = '/clutch'
@@ -101,6 +99,8 @@ QOS_BY_TOPIC = {'engagement_status': _LATCHED, 'engagement_command': _COMMAND,
 FLUSH_PERIOD = 0.25
 DISCOVERY_PERIOD = 0.5
 
+TOPICS_DESCRIPTION = 'Topics to record; relative names resolve in the node namespace.'
+
 PARAM_SPECS = (
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'close an MCAP chunk (write it to the file) '
               'once it holds this many bytes', 'byte', range=(4096, 64 * 1024 * 1024),
@@ -109,6 +109,12 @@ PARAM_SPECS = (
               'is this old (wall time since its first message); bounds what a crash loses',
               's', range=(0.05, 60.0), read_only=True),
 )
+
+
+def parameter_specs():
+    """Return the ParamSpecs of ``recorder`` (``topics`` defaults to the graph's topics)."""
+    return [ParamSpec('topics', DEFAULT_TOPICS, TOPICS_DESCRIPTION.rstrip('.'), '-',
+                      read_only=True)] + list(PARAM_SPECS)
 
 
 def message_class(msgtype):
@@ -266,9 +272,9 @@ class RecorderNode(Node):
         topic_param = self.declare_parameter(
             'topics', default_topics, ParameterDescriptor(
                 type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-                description='Topics to record; relative names resolve in the node namespace. '
-                            'Read-only: set it in the params file or with -p.'))
-        values = declare_params(self, PARAM_SPECS)
+                description=(TOPICS_DESCRIPTION +
+                             ' Read-only: set it in the params file or with -p.')))
+        values = declare_node_params(self, PARAM_SPECS)
         names = list(topic_param.value)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.topics = {}
@@ -530,11 +536,12 @@ def default_bag_path(root=DEFAULT_OUT_ROOT, now=None):
 
 
 def _parser():
-    parser = argparse.ArgumentParser(
+    parser = HelpParser(
         prog='recorder', description="Record the graph's topics into a rosbag2 bag (MCAP "
                                      'storage), or recover the bag of a killed recorder.',
-        epilog='ROS arguments go after --ros-args (e.g. --params-file FILE, stored with the '
-               'bag; -p use_sim_time:=true).')
+        epilog='A params file given with --ros-args --params-file is stored with the bag; '
+               '-p use_sim_time:=true records on simulated time.',
+        epilog_factory=lambda: node_epilog(['recorder']))
     parser.add_argument('--out', metavar='DIR',
                         help='bag folder to create (default out/bags/<timestamp>); with '
                              '--recover: the recovered bag (default BAG_recovered)')
@@ -568,7 +575,7 @@ def main(args=None):
     """Record until SIGINT or SIGTERM, or recover a bag with ``--recover``."""
     argv = list(sys.argv if args is None else args)
     parser = _parser()
-    opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    opts = parser.parse_args(non_ros_args(argv)[1:])
     if opts.recover:
         if opts.topics:
             parser.error('--topics cannot be used with --recover')

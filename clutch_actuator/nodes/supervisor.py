@@ -27,9 +27,10 @@ from dataclasses import fields
 import math
 
 from clutch_actuator.core.supervisor import Measurement, State, Supervisor, SupervisorConfig
+from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_ns, sec_to_stamp, set_stamp,
+    model_params_from_values, ParamSpec, sec_to_ns, sec_to_stamp, set_stamp,
     stamp_to_sec, STATUS_QOS)
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus, PositionTarget
 from rclpy.node import Node
@@ -86,6 +87,11 @@ NODE_SPECS = [
 ]
 
 
+def parameter_specs():
+    """Return the ParamSpecs of ``supervisor``: the model tree, its configuration, settings."""
+    return model_param_specs() + config_specs() + NODE_SPECS
+
+
 class SupervisorNode(Node):
     """Thin adapter around :class:`Supervisor`."""
 
@@ -100,7 +106,7 @@ class SupervisorNode(Node):
         """
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
-        specs = model_param_specs() + config_specs() + NODE_SPECS
+        specs = parameter_specs()
         values = declare_node_params(self, specs)
         params = model_params_from_values(values)
         config = SupervisorConfig(**{f.name: values[f'supervisor.{f.name}']
@@ -274,7 +280,7 @@ class SupervisorNode(Node):
 
 def main(args=None):
     """Run ``supervisor`` alone (``ros2 run clutch_actuator supervisor``)."""
-    return run_nodes(lambda context: SupervisorNode(context=context), args=args)
+    return node_main('supervisor', lambda context: SupervisorNode(context=context), args)
 
 
 if __name__ == '__main__':

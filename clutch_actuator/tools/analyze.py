@@ -17,6 +17,7 @@ import sys
 
 from clutch_actuator.analysis.bagdata import BagError, read_bag
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.nodes.cli import non_ros_args, tool_text
 
 PROG = 'analyze'
 
@@ -33,7 +34,9 @@ def _positive(text):
 
 def build_parser():
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.strip().splitlines()[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.strip().splitlines()[0],
+                                     epilog=tool_text(None, ros='ignored'),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bags', nargs='+', metavar='BAG',
                         help='rosbag2 folder (with metadata.yaml) or a .mcap / .db3 file')
     parser.add_argument('--out', default='out/analysis',
@@ -48,12 +51,7 @@ def build_parser():
 
 def main(args=None):
     """Analyse the bags; return 0, or 2 if any input was bad or nothing could be written."""
-    argv = sys.argv if args is None else args
-    try:
-        from rclpy.utilities import remove_ros_args
-        argv = remove_ros_args(argv)
-    except ImportError:
-        pass
+    argv = non_ros_args(sys.argv if args is None else args)
     opts = build_parser().parse_args(argv[1:])
     try:
         return _run(opts)

@@ -22,9 +22,11 @@ from pathlib import Path
 import shutil
 import sys
 
+from clutch_actuator.core.config import default_config_path, warn_to_stderr
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.nodes.bringup import DEFAULT_NAMESPACE
+from clutch_actuator.nodes.cli import check_params_file, non_ros_args, tool_text
 from clutch_actuator.scenarios import run_scenario, SCENARIOS
-import rclpy
 
 COLUMNS = [('kiss_time_s', 'kiss s', '{:.3f}'), ('sync_time_s', 'sync s', '{:.3f}'),
            ('tracking_rms_rad', 'rms err rad', '{:.4f}'),
@@ -34,6 +36,10 @@ COLUMNS = [('kiss_time_s', 'kiss s', '{:.3f}'), ('sync_time_s', 'sync s', '{:.3f
            ('final_state', 'final', '{}'), ('real_time_factor', 'x real time', '{:.1f}')]
 
 
+# The nodes the scenarios create (in DEFAULT_NAMESPACE), whose parameters the file may set.
+DEMO_NODES = ('plant_sim', 'controller', 'supervisor', 'recorder')
+
+
 def _cell(fmt, value):
     return '-' if value is None else fmt.format(value)
 
@@ -41,14 +47,26 @@ def _cell(fmt, value):
 def main(args=None):
     """Run the scenarios; return 0 when all ran, 1 otherwise."""
     argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[1])
+    parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[1],
+                                     epilog=tool_text('--params-file', checked=(
+                                         'any block the scenario nodes read')),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
     parser.add_argument('--scenario', action='append', choices=sorted(ALL),
                         help='run only this scenario (repeatable)')
     parser.add_argument('--params-file', help='ROS params file (default: the packaged one)')
     parser.add_argument('--no-record', action='store_true',
                         help='do not record bags (and write no report)')
-    opts = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    opts = parser.parse_args(non_ros_args(argv)[1:])
+    if len(non_ros_args(argv)) != len(argv):
+        parser.error('demo takes no ROS arguments (--ros-args ...); give the params file '
+                     'with --params-file FILE')
+    try:
+        check_params_file(opts.params_file or default_config_path(), DEMO_NODES,
+                          DEFAULT_NAMESPACE, warn_to_stderr('demo'))
+    except ClutchActuatorError as err:
+        print(f'demo: error: {err}', file=sys.stderr)
+        return 2
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     metrics, bags = {}, {}

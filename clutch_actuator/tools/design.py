@@ -29,12 +29,13 @@ import math
 from pathlib import Path
 import sys
 
-from clutch_actuator.core.config import default_config_path, model_block, read_params_file
+from clutch_actuator.core.config import default_config_path, read_model_block
 from clutch_actuator.core.design import (
     amplification_curves, belleville_extrema, belleville_force, DEFAULT_DIAPHRAGM_SPRING,
     DEFAULT_TARGET_TORQUE, design_table, gain_characteristics)
 from clutch_actuator.core.errors import ClutchActuatorError, DesignError
 from clutch_actuator.core.params import from_dict
+from clutch_actuator.nodes.cli import tool_text
 
 PROG = 'design'
 
@@ -110,7 +111,8 @@ def build_parser():
     parser = _Parser(prog=PROG, description=(
         'Static design of the self-energizing clutch: gains (15), releasable-locking '
         'margin (22), admissible inclined angle (27), torque amplification (16) and the '
-        'motor torque for a target clutch torque.'))
+        'motor torque for a target clutch torque.'), epilog=tool_text('--params'),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--params', metavar='FILE', type=Path,
                         help='ROS 2 params file with a "model" block (default: the packaged '
                              'config/clutch_actuator.yaml)')
@@ -160,7 +162,7 @@ def load_params(opts):
     :raises ClutchActuatorError: unreadable file, invalid parameter or violated (22)
     """
     path = opts.params if opts.params is not None else default_config_path()
-    block = model_block(read_params_file(path), path)
+    block = read_model_block(path, PROG)
     overrides = {'plate.inclined_angle_deg': opts.alpha,
                  'clutch.friction_coefficient_min': opts.mu_min,
                  'clutch.friction_coefficient_max': opts.mu_max,

@@ -31,13 +31,14 @@ import os
 import sys
 import time
 
-from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
+from clutch_actuator.core.errors import ConfigError
+from clutch_actuator.nodes.cli import non_ros_args, tool_text
+from clutch_actuator.nodes.common import COMMAND_QOS, init_rclpy, STATUS_QOS
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import NameValidationException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-import rclpy.utilities
 
 EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 
@@ -154,7 +155,8 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog='engage', description='Send one engagement command to the clutch supervisor and '
         'wait for the result. Exit codes: 0 done, 1 rejected, 2 usage error, 3 fault, '
-        '4 timeout.')
+        '4 timeout.', epilog=tool_text(None, ros='accepted'),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument('--torque', type=_finite('torque'), metavar='N_M',
                        help='LAUNCH to this clutch torque [N*m] (0: the supervisor default)')
@@ -326,9 +328,13 @@ def main(args=None):
         allowed (None: ``sys.argv``)
     """
     args = list(sys.argv if args is None else args)
-    opts = parse_args(rclpy.utilities.remove_ros_args(args)[1:])
+    opts = parse_args(non_ros_args(args)[1:])
     context = Context()
-    rclpy.init(args=args, context=context)
+    try:
+        init_rclpy(args, context=context)
+    except ConfigError as err:
+        print(f'engage: error: {err}', file=sys.stderr)
+        return EXIT_USAGE
     client = None
     try:
         try:

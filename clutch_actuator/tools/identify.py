@@ -36,6 +36,7 @@ import sys
 
 from clutch_actuator.core.config import load_model_params
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.nodes.cli import tool_text
 import numpy as np
 
 #: A bag's encoder must stay this far before the kiss point to count as free motion [rad].
@@ -272,7 +273,9 @@ def records_from_bag(path, params, setup=None, namespace=None):
 def main(args=None):
     """Identify from bags; return the exit code."""
     argv = sys.argv[1:] if args is None else list(args)
-    parser = argparse.ArgumentParser(prog='identify', description=__doc__.splitlines()[1])
+    parser = argparse.ArgumentParser(prog='identify', description=__doc__.splitlines()[1],
+                                     epilog=tool_text('--params'),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bags', nargs='*', metavar='BAG',
                         help='actuator bags: free-motion tests and engagement tests')
     parser.add_argument('--motor', action='append', default=[], metavar='BAG',
@@ -297,7 +300,7 @@ def main(args=None):
         return 2
     from clutch_actuator.identification.fit import identify
     try:
-        params = load_model_params(opts.params)
+        params = load_model_params(opts.params, reader='identify')
         records, engagements, used = [], [], []
         for path, setup in [(p, None) for p in opts.bags] + [(p, 'motor') for p in opts.motor]:
             kind, rec = records_from_bag(path, params, setup, opts.namespace)
