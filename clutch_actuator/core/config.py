@@ -78,7 +78,7 @@ def _compose(path):
     except UnicodeDecodeError as err:
         raise ConfigError(f'{path}: cannot read the params file: not UTF-8 text '
                           f'(byte {err.start})') from err
-    loader = yaml.SafeLoader(text)
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)(text)  # libyaml: 10x faster
     try:
         return loader, loader.get_single_node()
     except yaml.MarkedYAMLError as err:
