@@ -18,6 +18,7 @@ import time
 from clutch_actuator.core.config import (
     check_entries, effective_entries, node_name_matches, ros_argument_entries,
     UnknownParameterError)
+from clutch_actuator.core.supervisor import SupervisorConfig
 from clutch_actuator.nodes.cli import node_specs, package_parameter_names
 from clutch_actuator.nodes.common import init_rclpy
 from clutch_actuator.nodes.supervisor import SupervisorNode
@@ -34,6 +35,8 @@ ROS2 = str(ROOT / 'scripts' / 'ros2')
 pytestmark = pytest.mark.ros
 
 NS = ['-r', '__ns:=/clutch']
+# The packaged value of the node-block parameter the override tests set to 0.5.
+SENSOR_TIMEOUT = SupervisorConfig().sensor_timeout
 # A typo in a node's own block: (node, key written, key declared).
 NODE_BLOCK_TYPOS = {
     'plant_sim': ('plant_sim', 'command_timout', 'command_timeout'),
@@ -322,7 +325,7 @@ def test_overrides_that_would_be_ignored_are_refused(tmp_path):
     assert_one_error_line(
         plain, 'bringup', '-p supervisor.sensor_timeout:=0.5 is ignored by node '
         '/clutch/supervisor', f'block `/**/supervisor` at {CONFIG}:{line} sets '
-        'supervisor.sensor_timeout = 0.05', 'second params file',
+        f'supervisor.sensor_timeout = {SENSOR_TIMEOUT!r}', 'second params file',
         '`/**/supervisor: {ros__parameters: {supervisor.sensor_timeout: 0.5}}`')
     assert_one_error_line(bridge, 'can_bridge', '-p can.interface:=socketcan is ignored by '
                           'node /clutch/can_bridge', "can.interface = 'virtual'")
@@ -355,7 +358,8 @@ def test_strict_parameters_false_warns_and_runs(ros_context, tmp_path):
                                 ['supervisor.sensor_timeout', 'strict_parameters'], proc)
     finally:
         code, out = stop(proc)
-    assert values == {'supervisor.sensor_timeout': 0.05, 'strict_parameters': False}
+    assert values == {'supervisor.sensor_timeout': SENSOR_TIMEOUT,
+                      'strict_parameters': False}
     assert code == 0, out[-2000:]
     assert '-p supervisor.sensor_timeout:=0.5 is ignored by node /clutch/supervisor' in out
 

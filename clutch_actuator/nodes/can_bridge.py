@@ -19,7 +19,10 @@ amplifier's measured current), ``drivetrain_state`` (from the rig's sensor
 frames, when the DBC has them) and ``/diagnostics``.
 
 Frames: one AmplifierCommand per new voltage, and the same value again every
-``keepalive_period`` while enabled. The bus is polled on a steady-clock timer
+``keepalive_period`` while enabled, as long as the voltage is younger than
+``command_timeout``: a controller that stops publishing gets 0 V from the
+keep-alive, which would otherwise hold its last voltage (and defeat the
+amplifier's own command watchdog). The bus is polled on a steady-clock timer
 (``bus.recv(timeout=0)``, no reader thread); every bad frame is dropped and
 counted per reason. No valid encoder frame for ``receive_timeout`` while
 active (before the first one after activation: 1 s at least): 0 V and
@@ -51,10 +54,12 @@ from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
     STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
+from clutch_actuator.core.watchdog import SilenceMonitor
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, sec_to_stamp, stamp_to_sec)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator_interfaces.msg import ControllerState
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -103,6 +108,8 @@ NODE_SPECS = [
               '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
     ParamSpec('keepalive_period', 0.01, 'the command frame is repeated at least this often '
               'while enabled', 's', (1e-3, 1.0), read_only=True),
+    ParamSpec('command_timeout', 0.02, 'a motor_voltage older than this is repeated as 0 V '
+              'by the keep-alive (the controller went silent)', 's', (1e-3, 10.0)),
     ParamSpec('restart_policy', 'none', "on bus-off or a lost bus: 'none' (stay faulted) or "
               "'reopen' (reopen the bus after restart_backoff)", '-', None,
               validator=_policy),
@@ -114,7 +121,7 @@ NODE_SPECS = [
               'joint_states has this many subscribers', '-', (0, 100), read_only=True,
               integer=True),
     ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
-]
+] + GUARD_SPECS
 
 
 def parameter_specs():
@@ -183,7 +190,7 @@ def load_protocol(dbc_file, mapping_file=''):
     return protocol
 
 
-class CanBridgeNode(LifecycleNode):
+class CanBridgeNode(GuardedNode, LifecycleNode):
     """Lifecycle node bridging the graph's topics to the amplifier and encoder on CAN."""
 
     def __init__(self, node_name='can_bridge', topics=None, qos=CONTROL_QOS, **kwargs):
@@ -199,6 +206,7 @@ class CanBridgeNode(LifecycleNode):
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
         values = declare_node_params(self, parameter_specs(), on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
         self.cfg = values
         self.params = model_params_from_values(values)
         sp = self.params.sensors
@@ -223,6 +231,10 @@ class CanBridgeNode(LifecycleNode):
         else:
             self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
         self.timer = self.create_timer(values['can.poll_period'], self.poll, clock=self.wall)
+        # A second commander on motor_voltage (controller_state in lockstep) or a
+        # second actuator on joint_states: 0 V is sent meanwhile.
+        self.watch_single_writers([topics['joint_states']] + (
+            [topics['controller_state']] if self.lockstep else [topics['motor_voltage']]))
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: CAN bridge',
                                                 hardware_id='CAN amplifier and encoder')
         self.diagnostics.set_callback(self._diagnose)
@@ -236,10 +248,18 @@ class CanBridgeNode(LifecycleNode):
         self.cfg.update(changes)
         return None
 
+    def _silence_monitor(self):
+        # Silence judged only by timely polls: after a stall of this process the
+        # frames queued meanwhile (and, in one process, the emulator) come first.
+        timeout = self.cfg['receive_timeout']
+        return SilenceMonitor(timeout, max(2.5 * self.cfg['can.poll_period'], 0.25 * timeout))
+
     def _reset_run_state(self):
+        self.silence = self._silence_monitor()
         self.active = False
         self.fault = ''
         self.voltage = 0.0
+        self.voltage_at = None       # steady time of the latest motor_voltage
         self.enabled = False
         self.last_tx = None
         self.last_encoder = None
@@ -294,6 +314,7 @@ class CanBridgeNode(LifecycleNode):
         self.active = True
         self.enabled = True
         self.activated_at = self.time_source()
+        self.silence.restart(self.activated_at)
         if not self.lockstep:
             self._send(0.0, True)
         self.lifecycle = 'active'
@@ -374,8 +395,12 @@ class CanBridgeNode(LifecycleNode):
 
     def _on_voltage(self, msg):
         voltage = self._valid_voltage(msg.data)
+        if self.writer_conflicts:
+            voltage = 0.0           # refuse to drive while another commander is present
+            self.stats['refused_commands'] += 1
         if self.active and not self.fault:
             self.voltage = voltage
+            self.voltage_at = self.time_source()
             self._send(voltage, True)
 
     def _on_answer(self, msg):
@@ -387,17 +412,24 @@ class CanBridgeNode(LifecycleNode):
                 self.cfg['lockstep_min_subscribers']:
             return          # not everyone is listening yet: sample 0 goes out again
         self.voltage = self._valid_voltage(msg.voltage)
+        if self.writer_conflicts:
+            self.voltage = 0.0
+            self.stats['refused_commands'] += 1
         if self._send(self.voltage, True):
             self.waiting = None
 
-    def set_fault(self, reason):
+    def enter_safe_state(self, reason):
         """
         Latch FAULT: command 0 V, disabled, until deactivate / activate.
+
+        The supervisor learns of it on ``safe_state`` and latches FAULT EXTERNAL
+        naming this node.
 
         :param reason: what happened, for the log and the diagnostics
         """
         if self.fault:
             return
+        super().enter_safe_state(reason)
         self.fault = reason
         self.stats['faults'] += 1
         self.voltage = 0.0
@@ -446,14 +478,20 @@ class CanBridgeNode(LifecycleNode):
                     now - self.published_at >= self.cfg['lockstep_resend_period']:
                 self._publish_again(now)
             return
-        since = self.last_encoder if self.last_encoder is not None else self.activated_at
         limit = self.cfg['receive_timeout'] if self.last_encoder is not None else \
             max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
-        if not self.fault and now - since > limit:
+        self.silence.timeout = limit
+        verdict = self.silence.check(now)
+        if not self.fault and verdict.silent:
             self.stats['timeouts'] += 1
-            self.set_fault(f'no valid encoder frame for {now - since:.3f} s '
-                           f'(receive_timeout {self.cfg["receive_timeout"]} s)')
+            self.enter_safe_state(f'no valid encoder frame for {verdict.age:.3f} s '
+                                  f'(receive_timeout {self.cfg["receive_timeout"]} s)')
         if self.last_tx is None or now - self.last_tx >= self.cfg['keepalive_period']:
+            fresh = self.voltage_at is not None and \
+                now - self.voltage_at <= self.cfg['command_timeout']
+            if not fresh and self.voltage != 0.0:
+                self.stats['command_timeouts'] += 1
+                self.voltage = 0.0
             self._send(self.voltage if self.enabled else 0.0, self.enabled)
 
     def _on_frame(self, message, now):
@@ -485,6 +523,7 @@ class CanBridgeNode(LifecycleNode):
 
     def _on_encoder(self, decoded, now):
         self.last_encoder = now
+        self.silence.feed(now)
         count = self.tracker.update(decoded['count'])
         lost = self.inbox.receivers[ENCODER].lost
         steps = 1 + max(0, lost - self.prev_lost)
@@ -543,7 +582,7 @@ class CanBridgeNode(LifecycleNode):
 
     def _lost_bus(self, now, reason):
         self.stats['bus_off'] += 1
-        self.set_fault(reason)
+        self.enter_safe_state(reason)
         if self.cfg['restart_policy'] != 'reopen':
             return
         try:
@@ -597,7 +636,8 @@ class CanBridgeNode(LifecycleNode):
                   'interface': self.cfg['can.interface'], 'channel': self.cfg['can.channel'],
                   'samples': self.samples, 'voltage_v': f'{self.voltage:.3f}',
                   'enabled': self.enabled, 'fault': self.fault or 'none',
-                  'dropped': sum(drops.values())}
+                  'dropped': sum(drops.values()), 'own_stalls': self.silence.own_stalls,
+                  'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}'}
         values.update({f'drops.{k}': v for k, v in sorted(drops.items())})
         values.update(sorted(self.stats.items()))
         values.update(self._rates())

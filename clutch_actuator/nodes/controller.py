@@ -41,6 +41,7 @@ from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, set_stamp, stamp_to_ns, stamp_to_sec)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -85,7 +86,7 @@ NODE_SPECS = [
               'deterministic) instead of on a timer', '-', None, read_only=True),
     ParamSpec('joint', 'motor', 'name of the motor joint in joint_states', '-', None,
               read_only=True),
-]
+] + GUARD_SPECS
 
 
 def parameter_specs():
@@ -93,7 +94,7 @@ def parameter_specs():
     return model_param_specs() + gain_specs() + NODE_SPECS
 
 
-class ControllerNode(Node):
+class ControllerNode(GuardedNode, Node):
     """Thin adapter around :class:`SlidingModeController`."""
 
     def __init__(self, node_name='controller', topics=None, qos=CONTROL_QOS, **kwargs):
@@ -109,6 +110,7 @@ class ControllerNode(Node):
         topics = {**TOPICS, **(topics or {})}
         specs = parameter_specs()
         values = declare_node_params(self, specs, on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
         self.values = values
         self.ctl = SlidingModeController(model_params_from_values(values), self._gains(values))
         self.joint = values['joint']
@@ -120,7 +122,9 @@ class ControllerNode(Node):
         self.answered = None        # lockstep: stamp of the last answered sample
         self.last_msgs = None
         self._out = (Float64(), ControllerState())   # rewritten by every update
-        self.stats = {'updates': 0, 'overruns': 0, 'stale': 0, 'faults': 0, 'max_period': 0.0}
+        self.stats = {'updates': 0, 'sample_updates': 0, 'overruns': 0, 'faults': 0,
+                      'max_period': 0.0}
+        self.last_from_sample = False   # the previous update was clocked by a sample
         self.last_fault = ''
         self.last_update = None
         self.shut_down = False      # after on_shutdown: every update outputs 0 V
@@ -131,9 +135,14 @@ class ControllerNode(Node):
                                  qos)
         if not self.lockstep:
             # The watchdog only has to notice silence within the stale timeout: half of
-            # it is enough, and a 1 kHz timer would cost several % of a core here.
-            self.timer = self.create_timer(max(self.period, 0.5 * self.ctl.gains.stale_timeout),
-                                           self._tick)
+            # it is enough, and a 1 kHz timer would cost several % of a core here. It
+            # looks one tick ahead, so the 0 V comes within the timeout, not after it.
+            self.tick_period = max(self.period, 0.5 * self.ctl.gains.stale_timeout)
+            self.timer = self.create_timer(self.tick_period, self._tick)
+        # Two controllers (or any other writer) on motor_voltage, two plants on
+        # joint_states or two supervisors on position_target: drive 0 V meanwhile.
+        self.watch_single_writers([topics['motor_voltage'], topics['position_target'],
+                                   topics['joint_states']])
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: sliding-mode '
                                                       'controller')
         self.diagnostics.set_callback(self._diagnose)
@@ -173,7 +182,7 @@ class ControllerNode(Node):
         if self.lockstep:
             self._lockstep_update()
         else:
-            self._update(*self._clock_now(), self._target_at(stamp))
+            self._update(*self._clock_now(), self._target_at(stamp), from_sample=True)
 
     def _on_target(self, msg):
         target = (stamp_to_sec(msg.header.stamp),
@@ -201,7 +210,7 @@ class ControllerNode(Node):
         if target is None:
             return                               # wait for this sample's target
         self.answered = stamp
-        self._update(stamp, self.measurement[3], target)
+        self._update(stamp, self.measurement[3], target, from_sample=True)
 
     def _target_for(self, stamp):
         """Lockstep: the reference of this sample, once a target at or after it has come."""
@@ -238,13 +247,22 @@ class ControllerNode(Node):
         """Watchdog: update without a new sample when none came for 1.5 periods."""
         now, now_ns = self._clock_now()
         if self.last_update is None or now - self.last_update > 1.5 * self.period:
-            self._update(now, now_ns, self._target_at(now))
+            self._update(now, now_ns, self._target_at(now), lookahead=self.tick_period)
 
-    def _update(self, now, now_ns, target_msg):
-        """Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's)."""
+    def _update(self, now, now_ns, target_msg, from_sample=False, lookahead=0.0):
+        """
+        Run the law at ``now`` [s]; publish stamped ``now_ns`` (lockstep: the sample's).
+
+        :param from_sample: a joint_states sample clocks this update (False: the
+            watchdog); only consecutive sample-clocked updates can overrun
+        :param lookahead: the watchdog's tick period, passed to the law's stale check
+        """
         self.last_update = now
+        conflict = self.writer_conflict_reason()
         if self.shut_down:
             out = self.ctl.safe('shutting down', self.period)
+        elif conflict:
+            out = self.ctl.safe(conflict, self.period)
         elif self.measurement is None:
             out = self.ctl.step(now, math.nan, math.nan, now, None)
         else:
@@ -255,10 +273,13 @@ class ControllerNode(Node):
                 out = self.ctl.safe('motor off (supervisor safe state)', self.period,
                                     target[0], position)
             else:
-                out = self.ctl.step(now, position, velocity, stamp, target)
+                out = self.ctl.step(now, position, velocity, stamp, target, lookahead)
         self.stats['updates'] += 1
-        if out.period > 1.5 * self.period:
-            self.stats['overruns'] += 1
+        if from_sample:
+            self.stats['sample_updates'] += 1
+            if self.last_from_sample and out.period > 1.5 * self.period:
+                self.stats['overruns'] += 1
+        self.last_from_sample = from_sample
         self.stats['max_period'] = max(self.stats['max_period'], out.period)
         if out.fault:
             self.stats['faults'] += 1
@@ -268,6 +289,13 @@ class ControllerNode(Node):
         self._publish(out, now_ns)
 
     def _publish(self, out, stamp_ns):
+        if not (math.isfinite(out.voltage) and abs(out.voltage) <= self.ctl.v_max):
+            # The last check before the motor: whatever happened in the law, 0 V goes out.
+            self.ctl.reset()
+            out = self.ctl.safe(f'law output {out.voltage!r} V not finite or beyond the '
+                                f'supply; law state reset', out.period, out.reference,
+                                out.position)
+            self.last_fault = out.fault
         v, state = self._out
         v.data = float(out.voltage)
         if self.pub_v.get_subscription_count():
@@ -303,6 +331,19 @@ class ControllerNode(Node):
         elif s['overruns']:
             level, message = DiagnosticsPublisher.WARN, f'{s["overruns"]} overruns'
         return level, message, {**s, 'mode': 'lockstep' if self.lockstep else 'timer'}
+
+    def enter_safe_state(self, reason):
+        """0 V at once (answering the current sample in lockstep), the law's state reset."""
+        super().enter_safe_state(reason)
+        self.ctl.reset()
+        out = self.ctl.safe(reason, self.period)
+        self.last_fault = reason
+        if self.lockstep and self.measurement is not None:
+            self.answered = self.measurement[0]
+            stamp_ns = self.measurement[3]
+        else:
+            stamp_ns = self._clock_now()[1]
+        self._publish(out, stamp_ns)
 
     def on_shutdown(self):
         """Leave the actuator at 0 V: publish it now, and only 0 V from any later update."""

@@ -49,6 +49,7 @@ import time
 from clutch_actuator.nodes.cli import HelpParser, node_epilog, non_ros_args
 from clutch_actuator.nodes.common import (declare_node_params, DiagnosticsPublisher, ERROR,
                                           MONITOR_QOS, OK, ParamSpec, run_nodes, WARN)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator.recording.bag import (BagWriter, DEFAULT_CHUNK_SIZE,
                                            DEFAULT_MAX_CHUNK_DURATION, ensure_type,
                                            make_typestore, RecordingError, recover,
@@ -114,7 +115,7 @@ PARAM_SPECS = (
 def parameter_specs():
     """Return the ParamSpecs of ``recorder`` (``topics`` defaults to the graph's topics)."""
     return [ParamSpec('topics', DEFAULT_TOPICS, TOPICS_DESCRIPTION.rstrip('.'), '-',
-                      read_only=True)] + list(PARAM_SPECS)
+                      read_only=True)] + list(PARAM_SPECS) + GUARD_SPECS
 
 
 def message_class(msgtype):
@@ -241,8 +242,12 @@ class _Topic:
         self.received = 0
 
 
-class RecorderNode(Node):
+class RecorderNode(GuardedNode, Node):
     """Records topics, as serialized messages, into a rosbag2 bag with MCAP storage."""
+
+    # The recorder drives nothing: its safe state (an exception caught by the
+    # guard) is logged and counted, not announced to the supervisor.
+    ANNOUNCE_SAFE_STATE = False
 
     def __init__(self, bag_path, topics=None, namespace=DEFAULT_NAMESPACE, params_file=None,
                  node_name='recorder', run_info=None, **kwargs):
@@ -274,7 +279,8 @@ class RecorderNode(Node):
                 type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
                 description=(TOPICS_DESCRIPTION +
                              ' Read-only: set it in the params file or with -p.')))
-        values = declare_node_params(self, PARAM_SPECS)
+        values = declare_node_params(self, list(PARAM_SPECS) + GUARD_SPECS)
+        self.init_guard(values['handle_exceptions'])
         names = list(topic_param.value)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.topics = {}
