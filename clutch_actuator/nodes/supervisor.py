@@ -29,9 +29,10 @@ import math
 from clutch_actuator.core.supervisor import (
     Fault, Measurement, State, Supervisor, SupervisorConfig)
 from clutch_actuator.core.watchdog import SilenceMonitor
+from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, run_nodes, sec_to_ns, sec_to_stamp, set_stamp,
+    model_params_from_values, ParamSpec, sec_to_ns, sec_to_stamp, set_stamp,
     stamp_to_sec, STATUS_QOS)
 from clutch_actuator.nodes.guard import (
     GUARD_SPECS, GuardedNode, SAFE_STATE_QOS, SAFE_STATE_TOPIC)
@@ -99,6 +100,11 @@ NODE_SPECS = [
 ] + GUARD_SPECS
 
 
+def parameter_specs():
+    """Return the ParamSpecs of ``supervisor``: the model tree, its configuration, settings."""
+    return model_param_specs() + config_specs() + NODE_SPECS
+
+
 class SupervisorNode(GuardedNode, Node):
     """Thin adapter around :class:`Supervisor`."""
 
@@ -113,7 +119,7 @@ class SupervisorNode(GuardedNode, Node):
         """
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
-        specs = model_param_specs() + config_specs() + NODE_SPECS
+        specs = parameter_specs()
         values = declare_node_params(self, specs)
         self.init_guard(values['handle_exceptions'])
         params = model_params_from_values(values)
@@ -385,7 +391,7 @@ class SupervisorNode(GuardedNode, Node):
 
 def main(args=None):
     """Run ``supervisor`` alone (``ros2 run clutch_actuator supervisor``)."""
-    return run_nodes(lambda context: SupervisorNode(context=context), args=args)
+    return node_main('supervisor', lambda context: SupervisorNode(context=context), args)
 
 
 if __name__ == '__main__':
