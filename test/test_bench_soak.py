@@ -260,8 +260,11 @@ def test_voltage_after_a_kill_finds_the_zero_that_holds_and_what_came_before():
 # --- the params file -------------------------------------------------------------
 
 def test_read_timeouts_from_the_shipped_file_and_from_made_up_ones(tmp_path):
+    from clutch_actuator.core.controller import ControllerGains
+    from clutch_actuator.core.supervisor import SupervisorConfig
+    defaults = (ControllerGains().stale_timeout, SupervisorConfig().sensor_timeout)
     stale, sensor, sources = read_timeouts(ROOT / 'config' / 'clutch_actuator.yaml')
-    assert (stale, sensor) == (0.01, 0.05)
+    assert (stale, sensor) == defaults          # the shipped file holds the defaults
     assert all('clutch_actuator.yaml' in v for v in sources.values())
     flat = tmp_path / 'flat.yaml'
     flat.write_text('/**/controller:\n  ros__parameters:\n    controller.stale_timeout: 0.02\n'
@@ -271,7 +274,7 @@ def test_read_timeouts_from_the_shipped_file_and_from_made_up_ones(tmp_path):
     empty = tmp_path / 'empty.yaml'
     empty.write_text('/**:\n  ros__parameters:\n    lockstep: false\n')
     stale, sensor, sources = read_timeouts(empty)
-    assert (stale, sensor) == (0.01, 0.05)              # the nodes' defaults
+    assert (stale, sensor) == defaults                  # the nodes' defaults
     assert sources['supervisor.sensor_timeout'].startswith('default')
     bad = tmp_path / 'bad.yaml'
     bad.write_text('- a list\n')

@@ -7,8 +7,9 @@ Defect 10: joint_states stamped sec 2^31 - 1, nanosec 999999999 made
 ``sec_to_ns`` raise in the supervisor node's ``_publish_target`` (the float
 2147483648.0 s lies one rounding past the int32 range), the exception left the
 subscription callback and the process exited. The conversions are total now
-(``clutch_actuator.core.timebase``); the node answers with the largest stamp
-and stays up.
+(``clutch_actuator.core.timebase``), and the supervisor rejects and counts a
+sample stamped that far from its clock (``stamp_tolerance``), so the node stays
+up and answers.
 """
 
 import time
@@ -57,19 +58,21 @@ def test_supervisor_survives_the_largest_stamp_and_answers_a_command(ros_context
         for n in (node, probe):
             executor.add_node(n)
 
-        def largest_answered():
-            # Best effort: send the sample again until the node has handled it.
-            if not any(t.header.stamp.sec == LARGEST.sec for t in targets):
+        def largest_taken():
+            # Best effort: send the sample again until the node has taken it. It lies
+            # far beyond stamp_tolerance of the clock, so it is rejected and counted;
+            # before, it raised out of spin (sec_to_ns(2147483648.0) in _publish_target).
+            if not node.rejected_stamps['joint_states']:
                 for pub, msg in zip((pub_dts, pub_js), samples(LARGEST)):
                     pub.publish(msg)
                 return False
             return True
 
-        # This raised out of spin before: sec_to_ns(2147483648.0) in _publish_target.
-        assert spin_until(executor, largest_answered, timeout=10.0), 'sample never handled'
-        for target in targets:                               # every answer a valid stamp
+        assert spin_until(executor, largest_taken, timeout=10.0), 'sample never taken'
+        assert node.callback_exceptions == 0, node.last_exception
+        for target in targets:                               # every target a valid stamp
             assert 0 <= target.header.stamp.nanosec < 10 ** 9
-            assert target.header.stamp.sec <= LARGEST.sec
+            assert target.header.stamp.sec < LARGEST.sec
         # Still alive: a command is answered with a status.
         cmd = EngagementCommand()
         cmd.command = EngagementCommand.RESET
