@@ -196,7 +196,7 @@ class SupervisorNode(GuardedNode, Node):
                 f'command stamped {t_cmd:.3f} s, more than max_command_lead = '
                 f'{self.max_command_lead:g} s ahead of {now:.3f} s'), msg)
             return
-        if t_cmd > 0.0 and (self.last_status is None or t_cmd > now + 1e-9):
+        if t_cmd > 0.0 and (self.samples == 0 or t_cmd > now + 1e-9):
             bisect.insort(self.pending, (t_cmd, self.scheduled, msg))
             self.scheduled += 1
             return
@@ -234,8 +234,8 @@ class SupervisorNode(GuardedNode, Node):
             self.get_logger().info(f'command {msg.command}: {detail}')
         else:
             self.get_logger().warning(f'command {msg.command}: {detail}')
-        if self.last_status is not None:
-            self._publish_status(self.sup.status(t), force=True)
+        # Answered even before the first sample, so the sender learns the outcome.
+        self._publish_status(self.sup.status(t), force=True)
 
     def _on_safe_state(self, msg):
         if msg.node == self.get_fully_qualified_name():
@@ -302,7 +302,7 @@ class SupervisorNode(GuardedNode, Node):
     # --- the update ---------------------------------------------------------
 
     def _handle(self, stamp, position, drive):
-        if self.lockstep and self.last_status is not None and stamp <= self.sup.time:
+        if self.lockstep and self.samples > 0 and stamp <= self.sup.time:
             # A repeated sample: the plant is waiting, perhaps because the newest
             # target was lost on the way to the controller. Send it again.
             self.pub_target.publish(self._target_msg)
@@ -324,7 +324,7 @@ class SupervisorNode(GuardedNode, Node):
 
     def _watchdog(self):
         now = self._now()
-        if self.last_status is not None:
+        if self.samples > 0:
             self._apply_due(now)
         verdict = self.silence.check(now)
         if self.sup.last_measurement is None or not verdict.silent:
