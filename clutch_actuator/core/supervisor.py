@@ -305,6 +305,15 @@ class Supervisor:
 
     # --- commands -----------------------------------------------------------
 
+    def refuse(self, why):
+        """
+        Count and reject a command refused before the table (by the node); return (False, detail).
+
+        :param why: the reason, e.g. a stamp too far ahead or a second writer
+        """
+        self.command_count += 1
+        return self.reject(why)
+
     def reject(self, why):
         """Reject a command: set ``detail`` and ``command_accepted``; return (False, detail)."""
         self.command_accepted = False

@@ -191,8 +191,7 @@ class SupervisorNode(GuardedNode, Node):
         # sample comes (a RESET after the plant died); lockstep: the last sample.
         now = self._reference_time()
         if t_cmd > now + self.max_command_lead:
-            self.sup.command_count += 1
-            self._answer(False, self.sup.reject(
+            self._answer(False, self.sup.refuse(
                 f'command stamped {t_cmd:.3f} s, more than max_command_lead = '
                 f'{self.max_command_lead:g} s ahead of {now:.3f} s'), msg)
             return
@@ -213,8 +212,7 @@ class SupervisorNode(GuardedNode, Node):
         if conflict and msg.command not in (EngagementCommand.DISENGAGE,
                                             EngagementCommand.RESET):
             # Another supervisor (or plant) shares the topics: no engagement now.
-            self.sup.command_count += 1
-            self._answer(False, self.sup.reject(f'{conflict}: only DISENGAGE and RESET are '
+            self._answer(False, self.sup.refuse(f'{conflict}: only DISENGAGE and RESET are '
                                                 'taken until one writer remains'), msg, t)
             return
         ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
