@@ -173,14 +173,18 @@ class SupervisorNode(GuardedNode, Node):
         """Time a received stamp is compared with: the clock, or in lockstep the last sample."""
         return self.sup.time if self.lockstep else self._now()
 
-    def _stamp_ok(self, topic, stamp):
-        """Return True if a sensor stamp lies within ``stamp_tolerance`` of the node's time."""
-        if abs(stamp - self._reference_time()) <= self.stamp_tolerance:
+    def _stamp_ok(self, topic, stamp, reference):
+        """
+        Return True if a sensor stamp lies within ``stamp_tolerance`` of the node's time.
+
+        :param reference: :meth:`_reference_time`, read once by the caller
+        """
+        if abs(stamp - reference) <= self.stamp_tolerance:
             return True
         self.rejected_stamps[topic] += 1
         self.get_logger().warning(
             f'{topic}: sample stamped {stamp:.6f} s rejected: more than stamp_tolerance = '
-            f'{self.stamp_tolerance:g} s from {self._reference_time():.6f} s '
+            f'{self.stamp_tolerance:g} s from {reference:.6f} s '
             f'({sum(self.rejected_stamps.values())} rejected so far)',
             throttle_duration_sec=1.0)
         return False
@@ -260,10 +264,10 @@ class SupervisorNode(GuardedNode, Node):
         except (ValueError, IndexError):
             position = math.nan
         stamp = stamp_to_sec(msg.header.stamp)
-        if not self._stamp_ok('joint_states', stamp):
+        now = self._reference_time()        # in real time the node's clock: read once
+        if not self._stamp_ok('joint_states', stamp, now):
             return
         if not self.lockstep:
-            now = self._now()
             self.silence.feed(now)
             # The sample counts as taken now: its stamp is checked, never trusted as time.
             self._handle(now, position, self.latest_drive)
@@ -281,7 +285,7 @@ class SupervisorNode(GuardedNode, Node):
                 values[idx] = (math.nan, math.nan)
         drive = (values[0][0], values[1][0], values[0][1], values[1][1])
         stamp = stamp_to_sec(msg.header.stamp)
-        if not self._stamp_ok('drivetrain_state', stamp):
+        if not self._stamp_ok('drivetrain_state', stamp, self._reference_time()):
             return
         self.latest_drive = drive
         if self.lockstep:
