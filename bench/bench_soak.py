@@ -83,7 +83,8 @@ from clutch_actuator.core.supervisor import Fault, SupervisorConfig
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, make_executor, MONITOR_QOS, spin_until_complete, stamp_to_ns, STATUS_QOS,
     stop_future_on_signals)
-from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+from clutch_actuator_interfaces.msg import (
+    ControllerState, EngagementCommand, EngagementStatus)
 from graph_probe import ProcessCpu, ROSOUT_QOS, STATE_NAMES
 from rcl_interfaces.msg import Log
 import rclpy
@@ -633,29 +634,37 @@ def _param(doc, node, key):
     return None
 
 
-def read_timeouts(path):
+def read_timeouts(*paths):
     """
-    Return (controller.stale_timeout, supervisor.sensor_timeout, sources) from a params file.
+    Return (controller.stale_timeout, supervisor.sensor_timeout, sources) from params files.
 
-    A value the file does not hold is the node's default, and its source says so.
+    A later file overrides an earlier one, as a second ``--params-file`` does; a value no
+    file holds is the node's default, and its source says so.
 
-    :param path: the params file
-    :raises ValueError: the file is missing or no YAML mapping (one line, names the file)
+    :param paths: the params files, in the order they are given to the nodes
+    :raises ValueError: a file is missing or no YAML mapping (one line, names the file)
     """
-    try:
-        with open(path) as f:
-            doc = yaml.safe_load(f)
-    except (OSError, yaml.YAMLError) as err:
-        raise ValueError(f'params file {path}: {" ".join(str(err).split())}') from None
-    if not isinstance(doc, dict):
-        raise ValueError(f'params file {path}: expected a mapping of node blocks')
+    docs = []
+    for path in paths:
+        try:
+            with open(path) as f:
+                doc = yaml.safe_load(f)
+        except (OSError, yaml.YAMLError) as err:
+            raise ValueError(f'params file {path}: {" ".join(str(err).split())}') from None
+        if not isinstance(doc, dict):
+            raise ValueError(f'params file {path}: expected a mapping of node blocks')
+        docs.append((path, doc))
     out, sources = [], {}
     for node, key, default in (('controller', 'controller.stale_timeout',
                                 ControllerGains().stale_timeout),
                                ('supervisor', 'supervisor.sensor_timeout',
                                 SupervisorConfig().sensor_timeout)):
-        value = _param(doc, node, key)
-        sources[key] = str(path) if value is not None else 'default (not in the file)'
+        value, source = None, 'default (not in the file)'
+        for path, doc in docs:
+            found = _param(doc, node, key)
+            if found is not None:
+                value, source = found, str(path)
+        sources[key] = source
         out.append(float(default if value is None else value))
     return out[0], out[1], sources
 
@@ -807,17 +816,44 @@ class Child:
         self.log.close()
 
 
-def graph_commands(mode):
+def raise_monitor_priority(priority):
+    """
+    Put every thread of this process (the monitor's middleware threads too) at SCHED_FIFO.
+
+    With SCHED_RESET_ON_FORK, so that no process or thread started later (the graph,
+    engage, the load) inherits it: the monitor measures from outside without queueing
+    behind the load, as the nodes do with ``realtime.priority``.
+
+    :param priority: SCHED_FIFO priority (1-99)
+    :return: what was done, or why not, for the printout
+    """
+    policy = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
+    done = 0
+    for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
+        try:
+            os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            done += 1
+        except ProcessLookupError:
+            continue                # the thread ended meanwhile
+        except OSError as err:
+            return f'refused ({err.strerror}): the monitor runs at normal priority'
+    return f'SCHED_FIFO {priority} on {done} threads (reset on fork)'
+
+
+def graph_commands(mode, extra_params=()):
     """
     Return ``{name: argv}`` of the node processes of a run mode, as a user starts them.
 
     :param mode: 'bringup' or 'processes'
+    :param extra_params: params files given after the shipped one (they override it)
     """
     run = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator']
+    files = []
+    for path in (PARAMS_FILE,) + tuple(extra_params):
+        files += ['--params-file', str(path)]
     if mode == 'bringup':
-        return {'bringup': run + ['bringup', '--ros-args', '--params-file', PARAMS_FILE]}
-    return {exe: run + [exe, '--ros-args', '--params-file', PARAMS_FILE, '-r',
-                        f'__ns:={NAMESPACE}']
+        return {'bringup': run + ['bringup', '--ros-args'] + files}
+    return {exe: run + [exe, '--ros-args'] + files + ['-r', f'__ns:={NAMESPACE}']
             for exe in ('plant_sim', 'controller', 'supervisor')}
 
 
@@ -851,6 +887,7 @@ class SoakMonitor(Node):
         self.tally, self.stall, self.t0_ns = tally, stall, t0_ns
         self.recording = True
         self.volts = None           # [(s, value)] while a stop is measured
+        self.decided = None         # [(controller_state stamp s, voltage)] meanwhile
         self.joint_count = self.voltage_count = 0
         self.last_joint_s = None
         self.last_voltage = None
@@ -865,6 +902,8 @@ class SoakMonitor(Node):
                                  STATUS_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joints, MONITOR_QOS)
         self.create_subscription(Float64, 'motor_voltage', self._on_voltage, MONITOR_QOS)
+        self.create_subscription(ControllerState, 'controller_state', self._on_controller,
+                                 MONITOR_QOS)
         self.create_subscription(Log, '/rosout', self._on_log, ROSOUT_QOS)
 
     def now(self):
@@ -883,6 +922,10 @@ class SoakMonitor(Node):
         self.last_voltage = msg.data
         if self.volts is not None:
             self.volts.append((self.now(), msg.data))
+
+    def _on_controller(self, msg):
+        if self.decided is not None:        # when the controller decided: its stamp
+            self.decided.append((stamp_to_ns(msg.header.stamp) * 1e-9, msg.voltage))
 
     def _on_status(self, msg):
         self.latest = msg
@@ -929,7 +972,8 @@ class SoakMonitor(Node):
 class SoakRun:
     """One run mode from start to stop: the graph, the schedule, the figures."""
 
-    def __init__(self, mode, duration, seed, domain_id, timeouts, stopped):
+    def __init__(self, mode, duration, seed, domain_id, timeouts, stopped, extra_params=(),
+                 monitor_priority=0):
         """
         Prepare a run.
 
@@ -939,8 +983,12 @@ class SoakRun:
         :param domain_id: ROS_DOMAIN_ID of every participant
         :param timeouts: (stale_timeout, sensor_timeout) [s]
         :param stopped: Future a signal completes
+        :param extra_params: params files the nodes get after the shipped one
+        :param monitor_priority: SCHED_FIFO priority of the monitor (0: normal priority)
         """
         self.mode, self.duration, self.domain_id = mode, duration, domain_id
+        self.extra_params = tuple(extra_params)
+        self.monitor_priority = monitor_priority
         self.stale_timeout, self.sensor_timeout = timeouts
         self.stopped = stopped
         self.schedule = make_schedule(random.Random(seed), duration)
@@ -1063,7 +1111,8 @@ class SoakRun:
         """Run the mode from start to stop; return its figures (also after an error)."""
         result = {'mode': self.mode, 'duration_s': self.duration,
                   'commands_started': {k: ' '.join(shlex.quote(a) for a in v)
-                                       for k, v in graph_commands(self.mode).items()}}
+                                       for k, v in graph_commands(
+                                           self.mode, self.extra_params).items()}}
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=self.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -1071,8 +1120,11 @@ class SoakRun:
             self.monitor = SoakMonitor(self.tally, self.stall, self.t0_ns, self.context)
             self.executor = make_executor(self.context)
             self.executor.add_node(self.monitor)
+            if self.monitor_priority:
+                result['monitor_priority'] = raise_monitor_priority(self.monitor_priority)
+                print(f'{self.mode}: monitor {result["monitor_priority"]}', flush=True)
             try:
-                for name, argv in graph_commands(self.mode).items():
+                for name, argv in graph_commands(self.mode, self.extra_params).items():
                     self.children[name] = Child(name, argv, self.env, self.t0_ns)
                 self._soak(result)
                 if not self.aborted:
@@ -1154,6 +1206,8 @@ class SoakRun:
         last_js = monitor.last_joint_s
         monitor.recording = False
         plant.expected_exit = True
+        monitor.decided = []
+        t_kill_wall = time.time_ns() * 1e-9        # the nodes' clock: system time
         t_kill = monitor.now()
         plant.signal(signal.SIGKILL)
         self.tally.plant_killed = True
@@ -1164,10 +1218,12 @@ class SoakRun:
         if self.spin_for(seen, STOP_WINDOW):
             self.spin_for(lambda: False, 0.5)      # does the 0 V hold?
         volts = voltage_after(t_kill, monitor.volts)
+        decided = voltage_after(t_kill_wall, monitor.decided)
         fault = self._fault_after(t_kill)
-        monitor.volts = None
+        monitor.volts = monitor.decided = None
         zero = volts['zero_held_ms']
         out = {'state_at_kill': state, 'kill_s': t_kill, 'voltage': volts,
+               'decided_zero_held_ms': decided['zero_held_ms'],
                'voltage_before': volts['last_nonzero_before'],
                'driven': volts['last_nonzero_before'] is not None,
                'last_joint_states_before_kill_ms': None if last_js is None else
@@ -1351,6 +1407,9 @@ def print_run(r):
               f'(controller.stale_timeout {k["stale_timeout_ms"]:g} ms; the last joint_states '
               f'came {_ms(k["last_joint_states_before_kill_ms"])} before the kill; the first '
               f'motor_voltage after it, of any value, after {_ms(v["first_after_ms"])})')
+        _line('  kill -> 0.0 V decided by the controller',
+              f'{_ms(k.get("decided_zero_held_ms"))} (the stamp of its controller_state, '
+              f'on the system clock; the rest of the figure above is delivery to here)')
         _line('  kill -> FAULT on engagement_status',
               f'{_ms(k["fault_ms"])} (supervisor.sensor_timeout {k["sensor_timeout_ms"]:g} ms): '
               f'{k["fault_detail"]}')
@@ -1473,6 +1532,13 @@ def build_parser():
                         '0: none)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID of the run (default: random in 150-229)')
+    parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                        help='a params file the nodes get after the shipped one, which '
+                             'overrides it (repeatable), e.g. config/soak_realtime.yaml')
+    parser.add_argument('--monitor-priority', type=int, default=0, metavar='N',
+                        help="SCHED_FIFO priority of the bench's own monitor (1-99; default 0: "
+                             'normal priority); with a realtime params file, so that the '
+                             'figures measured from outside do not queue behind the load')
     parser.add_argument('--json', metavar='FILE', help='also write the figures to FILE as JSON')
     return parser
 
@@ -1486,10 +1552,13 @@ def main(argv=None):
         parser.error(f'--duration {args.duration!r}: expected a positive number of seconds')
     if args.load is not None and args.load < 0:
         parser.error(f'--load {args.load}: expected 0 or more processes')
+    if not 0 <= args.monitor_priority <= 99:
+        parser.error(f'--monitor-priority {args.monitor_priority}: expected 0 to 99')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'--domain-id {args.domain_id}: expected 0 to 232')
+    extra_params = [os.path.abspath(p) for p in args.params_file]
     try:
-        timeouts = read_timeouts(ROOT / PARAMS_FILE)
+        timeouts = read_timeouts(ROOT / PARAMS_FILE, *extra_params)
     except ValueError as err:
         print(f'bench_soak: error: {err}', file=sys.stderr)
         return 2
@@ -1509,7 +1578,8 @@ def main(argv=None):
     print(f'soak {duration:g} s per run mode ({", ".join(modes)}), an engagement every '
           f'{ENGAGEMENT_PERIOD:g} s, seed {args.seed}; load: {load.n} busy process(es) at '
           f'normal priority; parent-death signal: {"setpriv" if PDEATHSIG else "none"}')
-    print(f'from {PARAMS_FILE}: controller.stale_timeout {timeouts[0] * 1e3:g} ms, '
+    print(f'from {" + ".join([PARAMS_FILE] + extra_params)}: '
+          f'controller.stale_timeout {timeouts[0] * 1e3:g} ms, '
           f'supervisor.sensor_timeout {timeouts[1] * 1e3:g} ms '
           f'({", ".join(f"{k}: {v}" for k, v in timeouts[2].items())})')
     differ = install_differs()
@@ -1523,7 +1593,8 @@ def main(argv=None):
         if load.n:
             load.start()
         for mode in modes:
-            run = SoakRun(mode, duration, args.seed, domain_id, timeouts[:2], stopped)
+            run = SoakRun(mode, duration, args.seed, domain_id, timeouts[:2], stopped,
+                          extra_params, args.monitor_priority)
             results.append(run.run())
             if 'stopped' in results[-1]:
                 code = 130
@@ -1543,7 +1614,8 @@ def main(argv=None):
               'runs', file=sys.stderr)
     if args.json:
         doc = {'duration_s': duration, 'seed': args.seed, 'domain_id': domain_id,
-               'load_processes': load.n, 'stale_timeout_s': timeouts[0],
+               'load_processes': load.n, 'params_files': [PARAMS_FILE] + extra_params,
+               'stale_timeout_s': timeouts[0],
                'sensor_timeout_s': timeouts[1], 'install_differs': differ,
                'runs': results, 'targets': {r['mode']: [dict(zip(
                    ('figure', 'measured', 'target', 'met'), row)) for row in targets(r)]

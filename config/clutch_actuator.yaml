@@ -260,6 +260,13 @@
     max_command_lead: 600.0
     # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
     handle_exceptions: true
+    realtime:
+      # SCHED_FIFO priority given at start to every thread of the process (threads created later inherit it); 0: leave the scheduling as it is (e.g. set by chrt) [-, 0 to 99, read-only]
+      priority: 0
+      # lock all present and future memory of the process in RAM at start (mlockall MCL_CURRENT | MCL_FUTURE), so no page fault stalls the control path [-, read-only]
+      lock_memory: false
+      # CPUs every thread of the process may run on, in the form of taskset -c and isolcpus, e.g. '2', '2-3' or '0,2'; a string: quote a single CPU on the command line; '': leave the affinity as it is [-, read-only]
+      cpu_affinity: ''
 
 /**/can_bridge:
   ros__parameters:

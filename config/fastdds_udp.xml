@@ -13,6 +13,12 @@
   scripts/env.sh points FASTRTPS_DEFAULT_PROFILES_FILE here (the name Fast DDS
   2.14 reads; FASTDDS_DEFAULT_PROFILES_FILE is read from 3.0 on) unless the
   user chose a transport or a profile. Figures: bench/bench_transport.py.
+
+  A participant that stops announcing itself for 3 s (a process killed with
+  SIGKILL says no goodbye) is dropped from the graph, its endpoints with it;
+  Fast DDS's default is 20 s, during which a restarted plant_sim counts as a
+  second writer on joint_states and the controller refuses to drive. The
+  participant announces itself every second (a third of the lease).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -23,6 +29,16 @@
             <udpv4/>
           </locator>
         </defaultUnicastLocatorList>
+        <builtin>
+          <discovery_config>
+            <leaseDuration>
+              <sec>3</sec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <sec>1</sec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
       </rtps>
     </participant>
   </profiles>

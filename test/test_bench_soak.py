@@ -300,3 +300,29 @@ def test_targets_table_reads_the_figures():
     run['kill']['driven'] = False
     rows = {figure: (measured, met) for figure, measured, _, met in bench_soak.targets(run)}
     assert rows['killed plant -> 0 V (from outside)'][1] is None     # nothing to measure
+
+
+def test_a_later_params_file_overrides_the_timeouts_and_reaches_every_node(tmp_path):
+    overlay = tmp_path / 'overlay.yaml'
+    overlay.write_text('/**/supervisor:\n  ros__parameters:\n    supervisor:\n'
+                       '      sensor_timeout: 0.25\n')
+    stale, sensor, sources = read_timeouts(ROOT / 'config' / 'clutch_actuator.yaml', overlay)
+    assert sensor == 0.25 and sources['supervisor.sensor_timeout'] == str(overlay)
+    assert 'clutch_actuator.yaml' in sources['controller.stale_timeout']
+    for mode in ('bringup', 'processes'):
+        for argv in bench_soak.graph_commands(mode, [overlay]).values():
+            files = [argv[i + 1] for i, a in enumerate(argv) if a == '--params-file']
+            assert files == [bench_soak.PARAMS_FILE, str(overlay)]
+
+
+def test_the_monitor_priority_is_refused_with_a_reason_not_an_exception(monkeypatch):
+    calls = []
+
+    def refuse(tid, policy, param):
+        calls.append((tid, policy, param.sched_priority))
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(bench_soak.os, 'sched_setscheduler', refuse)
+    text = bench_soak.raise_monitor_priority(60)
+    assert text.startswith('refused (Operation not permitted)')
+    assert calls and calls[0][1] == bench_soak.os.SCHED_FIFO | bench_soak.os.SCHED_RESET_ON_FORK
+    assert calls[0][2] == 60

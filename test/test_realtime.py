@@ -346,8 +346,10 @@ def test_real_calls_without_the_capabilities_warn_unless_the_limits_allow_them()
 
 @pytest.mark.ros
 @pytest.mark.parametrize('module,cls', [('plant_sim', 'PlantSimNode'),
-                                        ('controller', 'ControllerNode')])
-def test_the_control_rate_nodes_apply_the_settings_and_report_them(ros_context, module, cls):
+                                        ('controller', 'ControllerNode'),
+                                        ('supervisor', 'SupervisorNode')])
+def test_the_control_rate_nodes_and_the_supervisor_apply_the_settings_and_report_them(
+        ros_context, module, cls):
     import importlib
     from rclpy.parameter import Parameter
     cpus = ','.join(str(c) for c in sorted(os.sched_getaffinity(0)))   # changes nothing

@@ -456,3 +456,14 @@ def test_a_node_names_the_file_and_line_of_a_typo(tmp_path):
     assert str(err.value).startswith(f'{path}:{line_of(path, "supervisor.hold_tim")}: '
                                      'unknown parameter `supervisor.hold_tim`')
     assert 'did you mean `supervisor.hold_time`?' in str(err.value)
+
+
+@pytest.mark.parametrize('node', ['plant_sim', 'controller', 'supervisor', 'can_bridge'])
+def test_the_shipped_realtime_overlay_holds_only_declared_parameters(node):
+    overlay = Path(__file__).resolve().parent.parent / 'config' / 'realtime.yaml'
+    entries = ros_argument_entries(['--ros-args', '--params-file', str(CONFIG),
+                                    '--params-file', str(overlay)])
+    declared = {spec.name for spec in node_specs(node)}
+    assert check_entries(entries, f'/clutch/{node}', declared, package_parameter_names) == []
+    effective = effective_entries(entries, f'/clutch/{node}')
+    assert effective['realtime.priority'].value == 50      # the overlay wins

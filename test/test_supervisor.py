@@ -414,6 +414,35 @@ def test_stale_sensors_latch_a_fault():
     assert sup.target_at(late + 1.0) == pytest.approx((HOME, 0.0, 0.0), abs=1e-9)
 
 
+@pytest.mark.parametrize('lookahead', [0.01, 0.005])
+def test_stale_sensors_latch_one_check_period_ahead(lookahead):
+    # The node's watchdog checks every `lookahead`: the FAULT comes within the timeout.
+    bench = Bench()
+    bench.launch()
+    bench.run_until(1.0)
+    sup = bench.sup
+    timeout = sup.config.sensor_timeout
+    last = sup.last_measurement.time
+    assert not sup.check_stale(last + timeout - lookahead - 1e-4, lookahead)
+    assert sup.state == State.APPROACH
+    assert sup.check_stale(last + timeout - lookahead + 1e-4, lookahead)
+    assert sup.fault == Fault.STALE_SENSORS
+    assert f'acts {1e3 * lookahead:.0f} ms ahead' in sup.status(last + timeout).detail
+
+
+@pytest.mark.parametrize('lookahead', [math.nan, -1.0, math.inf, 0.0])
+def test_a_nonsense_lookahead_means_none(lookahead):
+    # NaN, inf or negative: no lookahead, the plain timeout
+    bench = Bench()
+    bench.launch()
+    bench.run_until(1.0)
+    sup = bench.sup
+    last = sup.last_measurement.time
+    timeout = sup.config.sensor_timeout
+    assert not sup.check_stale(last + timeout - 1e-4, lookahead)
+    assert sup.check_stale(last + timeout + 1e-4, lookahead)
+
+
 def test_stale_measurement_passed_to_step_latches_a_fault():
     bench = Bench()
     bench.launch()

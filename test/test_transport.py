@@ -117,3 +117,62 @@ def test_with_default_transports_the_same_node_maps_shared_memory_ports(ros_cont
     env = {k: v for k, v in os.environ.items() if k not in VARS}
     env['FASTDDS_BUILTIN_TRANSPORTS'] = 'DEFAULT'
     assert run_plant(ros_context, env) != set()
+
+
+def test_the_profile_drops_a_killed_participant_within_3_s():
+    # Fast DDS's default lease is 20 s: a plant_sim restarted after SIGKILL counted as a
+    # second writer on joint_states that long, and the controller refused to drive.
+    import xml.etree.ElementTree as ET
+    ns = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    config = ET.parse(PROFILE).getroot().find(
+        './/d:participant/d:rtps/d:builtin/d:discovery_config', ns)
+    lease = float(config.find('d:leaseDuration/d:sec', ns).text)
+    announce = float(config.find('d:leaseAnnouncement/d:sec', ns).text)
+    assert lease == 3.0 and announce <= lease / 3.0
+
+
+def start_plant(env):
+    return subprocess.Popen(
+        [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', 'plant_sim', '--ros-args',
+         '-r', '__ns:=/transport_test'], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_a_plant_killed_and_restarted_is_one_writer_again_within_the_lease(ros_context):
+    # What a user does: kill -9 plant_sim, start it again. The dead participant must leave
+    # the graph (3 s lease), or the single-writer check refuses the motor meanwhile.
+    node = rclpy.create_node('transport_probe', namespace='/transport_test',
+                             context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    got = []
+    node.create_subscription(JointState, 'joint_states', got.append, qos_profile_sensor_data)
+    env = dict(os.environ)      # the transport and profile conftest.py chose, as env.sh does
+
+    def spin_until(condition, timeout):
+        deadline = time.monotonic() + timeout
+        while not condition() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        return condition()
+
+    procs = [start_plant(env)]
+    try:
+        assert spin_until(lambda: got, 60.0), 'no joint_states from the first plant_sim'
+        procs[0].kill()
+        procs[0].wait(timeout=10)
+        procs.append(start_plant(env))
+        del got[:]
+        assert spin_until(lambda: got, 60.0), 'no joint_states from the restarted plant_sim'
+        # Default Fast DDS (20 s lease) keeps the killed writer listed about 17 s more.
+        assert spin_until(lambda: node.count_publishers('joint_states') == 1, 12.0), \
+            f'{node.count_publishers("joint_states")} writers listed 12 s after the restart'
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+            p.communicate(timeout=30)
+        executor.shutdown()
+        node.destroy_node()

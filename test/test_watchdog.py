@@ -41,6 +41,27 @@ def test_an_input_that_stops_is_silent_after_the_timeout():
     assert first - stopped == pytest.approx(TIMEOUT + PERIOD, abs=PERIOD + 1e-9)
 
 
+def test_with_a_lookahead_the_verdict_comes_within_the_timeout():
+    m = monitor()
+    t, _ = run(m, 0.0, 0.5)
+    stopped = t
+    verdicts, now = [], t
+    while now < t + 0.3:
+        now += PERIOD
+        verdicts.append((now, m.check(now, lookahead=PERIOD)))
+    first = next(when for when, v in verdicts if v.silent)
+    assert TIMEOUT - PERIOD < first - stopped <= TIMEOUT + 1e-9
+
+
+@pytest.mark.parametrize('lookahead', [math.nan, -0.5, math.inf])
+def test_a_nonsense_lookahead_is_harmless(lookahead):
+    m = monitor()
+    t, _ = run(m, 0.0, 0.5)
+    verdict = m.check(t + PERIOD / 2, lookahead=lookahead)
+    assert verdict.age == pytest.approx(PERIOD / 2)
+    assert not verdict.silent and not verdict.deferred     # NaN, inf, negative: none
+
+
 def test_the_nodes_own_stall_is_not_silence():
     m = monitor()
     t, _ = run(m, 0.0, 0.5)
@@ -89,3 +110,27 @@ def test_no_input_yet_is_silent_only_on_time_and_restart_starts_over():
 def test_bad_settings_are_refused(timeout, stall_after):
     with pytest.raises(ValueError, match='positive'):
         SilenceMonitor(timeout, stall_after)
+
+
+@pytest.mark.parametrize('timeout,min_period,max_period', [
+    (0.01, 0.001, math.inf), (0.1, 0.001, 0.01), (0.002, 0.001, math.inf),
+    (10.0, 0.001, 0.01), (1e-4, 1e-3, 1.0)])
+def test_watchdog_timing_checks_often_enough_and_never_acts_on_a_young_input(
+        timeout, min_period, max_period):
+    from clutch_actuator.core.watchdog import CHECKS_PER_TIMEOUT, watchdog_timing
+    period, lookahead = watchdog_timing(timeout, min_period, max_period)
+    assert min_period <= period <= max_period
+    assert period <= timeout / CHECKS_PER_TIMEOUT or period == min_period
+    assert 0.0 < lookahead <= 0.5 * timeout
+    # a monitor with that lookahead never calls an input younger than half the timeout silent
+    m = SilenceMonitor(timeout, 2.5 * period)
+    m.feed(0.0)
+    assert not m.check(0.49 * timeout, lookahead).silent
+
+
+@pytest.mark.parametrize('args', [(0.0, 0.001), (math.nan, 0.001), (math.inf, 0.001),
+                                  (0.1, 0.0), (0.1, 0.02, 0.01)])
+def test_watchdog_timing_refuses_nonsense(args):
+    from clutch_actuator.core.watchdog import watchdog_timing
+    with pytest.raises(ValueError, match='positive'):
+        watchdog_timing(*args)

@@ -443,12 +443,24 @@ class Supervisor:
         """
         self._fault(t, Fault(code), why)
 
-    def check_stale(self, t):
-        """Latch the stale-sensor fault if the last measurement is too old at time ``t``."""
-        if self._last is not None and t - self._last.time > self.config.sensor_timeout:
+    def check_stale(self, t, lookahead=0.0):
+        """
+        Latch the stale-sensor fault if the last measurement is too old at time ``t``.
+
+        :param t: time of the check [s]
+        :param lookahead: time to the next check [s]: latch already when the measurement
+            will be older than ``sensor_timeout`` by then (the watchdog's period), so the
+            FAULT comes within the timeout
+        :return: whether a FAULT is latched
+        """
+        if not (_finite(lookahead) and lookahead > 0.0):
+            lookahead = 0.0
+        lookahead = min(lookahead, self.config.sensor_timeout)
+        if self._last is not None and t - self._last.time + lookahead > self.config.sensor_timeout:
+            ahead = f'; the watchdog acts {1e3 * lookahead:.0f} ms ahead' if lookahead else ''
             self._fault(t, Fault.STALE_SENSORS,
                         f'joint_states {1e3 * (t - self._last.time):.0f} ms old (timeout '
-                        f'{1e3 * self.config.sensor_timeout:.0f} ms)')
+                        f'{1e3 * self.config.sensor_timeout:.0f} ms{ahead})')
         return self.state == State.FAULT
 
     # --- the periodic update ------------------------------------------------

@@ -23,6 +23,40 @@ from dataclasses import dataclass
 import math
 
 
+CHECKS_PER_TIMEOUT = 4
+"""A watchdog checks at least this often per timeout."""
+WATCHDOG_TICKS_AHEAD = 2
+"""A watchdog acts this many checks before the timeout would be exceeded: one check for
+the period itself, one for a check that comes a period late or a reaction (publishing,
+delivery) that takes that long, so the reaction arrives within the timeout."""
+
+
+def watchdog_timing(timeout, min_period, max_period=math.inf):
+    """
+    Return (check period, lookahead) [s] of a watchdog guarding ``timeout``.
+
+    The period is ``timeout / CHECKS_PER_TIMEOUT`` within ``[min_period, max_period]``;
+    the lookahead is ``WATCHDOG_TICKS_AHEAD`` periods, at most half the timeout (a
+    watchdog must never act on an input younger than that).
+
+    >>> watchdog_timing(0.01, 0.001)             # the controller: 10 ms stale timeout
+    (0.0025, 0.005)
+    >>> watchdog_timing(0.1, 0.001, 0.01)        # the supervisor: 100 ms sensor timeout
+    (0.01, 0.02)
+
+    :param timeout: the input's timeout [s], > 0
+    :param min_period: shortest check period worth running [s]
+    :param max_period: longest check period allowed [s]
+    :raises ValueError: a non-positive or non-finite timeout or period
+    """
+    if not (math.isfinite(timeout) and timeout > 0.0 and min_period > 0.0
+            and max_period >= min_period):
+        raise ValueError(f'timeout {timeout!r}, periods {min_period!r} to {max_period!r}: '
+                         'expected positive numbers of s, min <= max')
+    period = min(max(timeout / CHECKS_PER_TIMEOUT, min_period), max_period)
+    return period, min(WATCHDOG_TICKS_AHEAD * period, 0.5 * timeout)
+
+
 @dataclass(frozen=True)
 class Verdict:
     """One check: ``silent`` (age beyond the timeout, judged by a timely check) or not."""
@@ -84,11 +118,15 @@ class SilenceMonitor:
         self.last_check = now
         self.last_stall = None
 
-    def check(self, now):
+    def check(self, now, lookahead=0.0):
         """
         Judge the input at ``now`` [s]; return a :class:`Verdict`.
 
         :param now: time of this check [s] (the checking node's clock)
+        :param lookahead: time to the next check [s]: the input is judged silent already
+            when it will be older than the timeout by then, so the verdict comes within
+            the timeout, not up to a check period after it; the timely window the
+            verdict needs shrinks by the same amount
         """
         late = 0.0
         if self.last_check is not None and now - self.last_check > self.stall_after:
@@ -97,13 +135,16 @@ class SilenceMonitor:
             self.longest_stall = max(self.longest_stall, late)
             self.last_stall = now
         self.last_check = now
+        lookahead = min(max(lookahead, 0.0), self.timeout) if math.isfinite(lookahead) else 0.0
         age = now - self.last_input if self.last_input is not None else math.inf
-        if age <= self.timeout:
+        if age + lookahead <= self.timeout:
             return Verdict(False, age, late, False)
-        on_time = self.last_stall is None or now - self.last_stall >= self.timeout
+        window = self.timeout - lookahead
+        on_time = self.last_stall is None or now - self.last_stall >= window
         if on_time or age > self.timeout + self.max_grace:
             return Verdict(True, age, late, False)
         return Verdict(False, age, late, True)
 
 
-__all__ = ['SilenceMonitor', 'Verdict']
+__all__ = ['CHECKS_PER_TIMEOUT', 'SilenceMonitor', 'Verdict', 'WATCHDOG_TICKS_AHEAD',
+           'watchdog_timing']

@@ -54,7 +54,7 @@ from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
     STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
-from clutch_actuator.core.watchdog import SilenceMonitor
+from clutch_actuator.core.watchdog import SilenceMonitor, WATCHDOG_TICKS_AHEAD
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
@@ -483,7 +483,9 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         limit = self.cfg['receive_timeout'] if self.last_encoder is not None else \
             max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
         self.silence.timeout = limit
-        verdict = self.silence.check(now)
+        # Two polls ahead, as every watchdog of the graph (core.watchdog.watchdog_timing).
+        verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD
+                                     * self.cfg['can.poll_period'])
         if not self.fault and verdict.silent:
             self.stats['timeouts'] += 1
             self.enter_safe_state(f'no valid encoder frame for {verdict.age:.3f} s '

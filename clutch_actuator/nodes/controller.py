@@ -37,6 +37,7 @@ import math
 from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
 from clutch_actuator.core.trajectory import hermite5
+from clutch_actuator.core.watchdog import watchdog_timing
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
@@ -136,10 +137,12 @@ class ControllerNode(GuardedNode, Node):
         self.create_subscription(PositionTarget, topics['position_target'], self._on_target,
                                  qos)
         if not self.lockstep:
-            # The watchdog only has to notice silence within the stale timeout: half of
-            # it is enough, and a 1 kHz timer would cost several % of a core here. It
-            # looks one tick ahead, so the 0 V comes within the timeout, not after it.
-            self.tick_period = max(self.period, 0.5 * self.ctl.gains.stale_timeout)
+            # The watchdog ticks four times per stale timeout (a 1 kHz timer would cost
+            # several % of a core here) and looks two ticks ahead: the 0 V goes out
+            # within the timeout even when a tick comes a period late or the 0 V takes
+            # that long to arrive (core.watchdog.watchdog_timing).
+            self.tick_period, self.tick_lookahead = watchdog_timing(
+                self.ctl.gains.stale_timeout, self.period)
             self.timer = self.create_timer(self.tick_period, self._tick)
         # Two controllers (or any other writer) on motor_voltage, two plants on
         # joint_states or two supervisors on position_target: drive 0 V meanwhile.
@@ -249,7 +252,7 @@ class ControllerNode(GuardedNode, Node):
         """Watchdog: update without a new sample when none came for 1.5 periods."""
         now, now_ns = self._clock_now()
         if self.last_update is None or now - self.last_update > 1.5 * self.period:
-            self._update(now, now_ns, self._target_at(now), lookahead=self.tick_period)
+            self._update(now, now_ns, self._target_at(now), lookahead=self.tick_lookahead)
 
     def _update(self, now, now_ns, target_msg, from_sample=False, lookahead=0.0):
         """
@@ -257,7 +260,7 @@ class ControllerNode(GuardedNode, Node):
 
         :param from_sample: a joint_states sample clocks this update (False: the
             watchdog); only consecutive sample-clocked updates can overrun
-        :param lookahead: the watchdog's tick period, passed to the law's stale check
+        :param lookahead: how far the watchdog looks ahead, passed to the law's stale check
         """
         self.last_update = now
         conflict = self.writer_conflict_reason()

@@ -210,8 +210,10 @@ class GuardedNode:
                 self.get_logger().error(
                     'more than one writer on ' + ', '.join(
                         f'{t} ({n} publishers)' for t, n in sorted(conflicts.items())) +
-                    ': two graphs share this namespace and domain, or another node '
-                    'commands the motor; refusing to drive it until only one remains')
+                    ': two graphs share this namespace and domain, another node '
+                    'commands the motor, or a writer killed a moment ago is still listed '
+                    '(the middleware drops it within its lease, 3 s with '
+                    'config/fastdds_udp.xml); refusing to drive it until only one remains')
             else:
                 self.get_logger().warning('one writer per topic again: '
                                           + ', '.join(sorted(self.writer_conflicts)))

@@ -28,7 +28,7 @@ import math
 
 from clutch_actuator.core.supervisor import (
     Fault, Measurement, State, Supervisor, SupervisorConfig)
-from clutch_actuator.core.watchdog import SilenceMonitor
+from clutch_actuator.core.watchdog import SilenceMonitor, watchdog_timing
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
@@ -36,6 +36,7 @@ from clutch_actuator.nodes.common import (
     stamp_to_sec, STATUS_QOS)
 from clutch_actuator.nodes.guard import (
     GUARD_SPECS, GuardedNode, SAFE_STATE_QOS, SAFE_STATE_TOPIC)
+from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import (
     EngagementCommand, EngagementStatus, PositionTarget, SafeState)
 from rclpy.node import Node
@@ -45,7 +46,7 @@ TOPICS = {'engagement_command': 'engagement_command', 'joint_states': 'joint_sta
           'drivetrain_state': 'drivetrain_state', 'position_target': 'position_target',
           'engagement_status': 'engagement_status', 'safe_state': SAFE_STATE_TOPIC}
 
-WATCHDOG_PERIOD = 0.01      # real time: period of the sensor watchdog [s]
+WATCHDOG_PERIOD = 0.01      # real time: longest period of the sensor watchdog [s]
 
 CONFIG_DOC = {
     'home_offset': 'home position this far before the nominal kiss point',
@@ -97,7 +98,7 @@ NODE_SPECS = [
     ParamSpec('max_command_lead', 600.0, 'a command stamped further ahead than this is '
               'rejected (a stamp ahead schedules the command at that time)', 's',
               (0.0, 86400.0), read_only=True),
-] + GUARD_SPECS
+] + GUARD_SPECS + REALTIME_SPECS
 
 
 def parameter_specs():
@@ -122,6 +123,7 @@ class SupervisorNode(GuardedNode, Node):
         specs = parameter_specs()
         values = declare_node_params(self, specs)
         self.init_guard(values['handle_exceptions'])
+        self.realtime = apply_realtime(values, self.get_logger())
         params = model_params_from_values(values)
         config = SupervisorConfig(**{f.name: values[f'supervisor.{f.name}']
                                      for f in fields(SupervisorConfig)})
@@ -132,7 +134,10 @@ class SupervisorNode(GuardedNode, Node):
         self.max_command_lead = values['max_command_lead']
         self.rejected_stamps = collections.Counter()   # topic -> samples rejected
         # Real time: silence of joint_states judged by timely watchdog ticks only.
-        self.silence = SilenceMonitor(config.sensor_timeout, 2.5 * WATCHDOG_PERIOD)
+        # Checks at least 4 times per timeout, FAULT two checks ahead (watchdog_timing).
+        self.watchdog_period, self.watchdog_lookahead = watchdog_timing(
+            config.sensor_timeout, 1e-3, WATCHDOG_PERIOD)
+        self.silence = SilenceMonitor(config.sensor_timeout, 2.5 * self.watchdog_period)
         self.status_every = max(1, round(1.0 / (values['status_rate'] * self.dt)))
         # How far ahead a target is stamped: the TCU cycle in whole samples.
         self.horizon = max(1, round(values['target_period'] / self.dt)) * self.dt
@@ -157,7 +162,7 @@ class SupervisorNode(GuardedNode, Node):
         self.create_subscription(SafeState, topics['safe_state'], self._on_safe_state,
                                  SAFE_STATE_QOS)
         if not self.lockstep:
-            self.create_timer(WATCHDOG_PERIOD, self._watchdog)
+            self.create_timer(self.watchdog_period, self._watchdog)
         self.watch_single_writers([topics['engagement_status'], topics['position_target'],
                                    topics['joint_states']])
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: engagement '
@@ -328,11 +333,12 @@ class SupervisorNode(GuardedNode, Node):
         now = self._now()
         if self.samples > 0:
             self._apply_due(now)
-        verdict = self.silence.check(now)
+        # Two ticks ahead: the FAULT arrives within sensor_timeout, not up to a tick after.
+        verdict = self.silence.check(now, lookahead=self.watchdog_lookahead)
         if self.sup.last_measurement is None or not verdict.silent:
             return      # nothing yet, fresh, or this tick came late itself (own stall)
-        if self.sup.check_stale(now) and self.last_status is not None and \
-                self.last_status.state != State.FAULT:
+        latched = self.sup.check_stale(now, lookahead=self.watchdog_lookahead)
+        if latched and self.last_status is not None and self.last_status.state != State.FAULT:
             self._publish_safe(now)
 
     def _publish_target(self, t, motor_off):
@@ -376,7 +382,8 @@ class SupervisorNode(GuardedNode, Node):
     def _diagnose(self):
         s = self.last_status
         if s is None:
-            return DiagnosticsPublisher.STALE, 'no joint_states yet', {}
+            return (DiagnosticsPublisher.STALE, 'no joint_states yet',
+                    self.realtime.diagnostic_values())
         level = DiagnosticsPublisher.ERROR if s.state == State.FAULT else DiagnosticsPublisher.OK
         # In FAULT the latched fault's reason, not the last rejection's.
         detail = self.sup.fault_detail if s.state == State.FAULT else s.detail
@@ -385,7 +392,8 @@ class SupervisorNode(GuardedNode, Node):
             s.kiss_point_detected, 'samples': self.samples, 'pending_commands': len(self.pending),
             'rejected_stamps': sum(self.rejected_stamps.values()),
             'own_stalls': self.silence.own_stalls,
-            'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}'}
+            'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}',
+            **self.realtime.diagnostic_values()}
 
     def on_shutdown(self):
         """Nothing to do: the controller leaves the motor at 0 V."""
