@@ -37,13 +37,14 @@ VOLTAGE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
 SCRIPT = """
 import ctypes
 import sys
+import time
 
 import rclpy
 from clutch_actuator.nodes.common import run_nodes
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
-MODE = sys.argv[1]      # normal, destroy, destroy-gil, callback
+MODE = sys.argv[1]      # normal, destroy, destroy-gil, callback, busy
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                  depth=10, durability=DurabilityPolicy.VOLATILE)
 
@@ -61,7 +62,12 @@ def hang_in_c(hold_gil):
 def build(context):
     node = rclpy.create_node('shutdown_probe', context=context)
     pub = node.create_publisher(Float64, 'probe_voltage', QOS)
-    node.on_shutdown = lambda: pub.publish(Float64(data=0.0))
+    node.shut = False
+
+    def on_shutdown():
+        node.shut = True
+        pub.publish(Float64(data=0.0))
+    node.on_shutdown = on_shutdown
     if MODE in ('destroy', 'destroy-gil'):
         node.destroy_node = lambda: hang_in_c(MODE == 'destroy-gil')
 
@@ -72,6 +78,16 @@ def build(context):
             print('ready', flush=True)
             if MODE == 'callback':
                 node.create_timer(0.01, lambda: hang_in_c(False))
+            if MODE == 'busy':
+                node.create_timer(0.001, overrun)
+
+    def overrun():
+        # A 1 kHz control timer that overruns every period: the executor is never idle.
+        start = time.perf_counter()
+        while time.perf_counter() - start < 0.002:
+            pass
+        if node.shut:
+            print('timer after shutdown', file=sys.stderr, flush=True)
 
     timer = node.create_timer(0.01, ready)
     return node
@@ -184,6 +200,24 @@ def test_sigterm_still_exits_0_and_publishes_0v(ros_context):
         probe.proc.send_signal(signal.SIGTERM)
         code, err = probe.finish()
         assert code == 0, err
+        assert forced_lines(err) == []
+        assert probe.received[-1] == 0.0
+    finally:
+        probe.close()
+
+
+@pytest.mark.timeout(90)
+def test_a_timer_that_always_overruns_stops_before_the_flush_and_the_exit_is_clean(ros_context):
+    # Found under load: the flush after on_shutdown kept running a 1 kHz timer's backlog
+    # past the 3 s deadline (exit 124). The timers stop first; none runs after on_shutdown.
+    probe = Probe(ros_context, 'busy')
+    try:
+        probe.ready()
+        time.sleep(0.2)                 # let the overrun build up
+        probe.proc.send_signal(signal.SIGTERM)
+        code, err = probe.finish()
+        assert code == 0, err
+        assert 'timer after shutdown' not in err
         assert forced_lines(err) == []
         assert probe.received[-1] == 0.0
     finally:

@@ -260,6 +260,15 @@ def spin_until_complete(executor, context, future, timeout_sec=None, idle_period
     return future.done()
 
 
+def _cancel_timers(nodes):
+    for node in nodes:
+        for timer in list(node.timers):
+            try:
+                timer.cancel()
+            except Exception:   # a timer destroyed meanwhile: nothing to stop
+                pass
+
+
 def _flush(executor, context, duration):
     spin_until_complete(executor, context, Future(), timeout_sec=duration, idle_period=0.01)
 
@@ -387,6 +396,9 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None, shutdown_timeout_s=
                     way_out.run_hooks()
                 way_out.step = 'flushing the last messages'
                 if executor is not None:
+                    # The nodes' timers stop first: under load a 1 kHz timer's backlog
+                    # kept the flush (and the process) busy past the shutdown deadline.
+                    _cancel_timers(nodes)
                     _flush(executor, context, 0.05)
                 way_out.step = 'on_flushed'
                 _call_hooks(nodes, 'on_flushed', prog)
