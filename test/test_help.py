@@ -162,3 +162,21 @@ def test_a_stray_argument_outside_ros_args_is_refused():
                             timeout=60, env=dict(os.environ, ROS_DOMAIN_ID='not-a-number'))
     assert result.returncode == 2
     assert 'controller: error: unrecognized arguments: -p rate:=500.0' in result.stderr
+
+
+@pytest.mark.parametrize('exe', list(NODE_EXECUTABLES) + list(TOOLS))
+def test_an_abbreviated_option_is_a_usage_error_not_another_option(monkeypatch, capsys, exe):
+    # Found by hand: `engage --status` was taken as --status-timeout ("expected one
+    # argument"); every executable refuses abbreviations, so a typo names itself.
+    import rclpy
+    monkeypatch.setattr(rclpy, 'init', lambda *a, **k: pytest.fail(f'{exe} started rclpy'))
+    module = (NODE_EXECUTABLES.get(exe) or TOOLS[exe])[0]
+    main = importlib.import_module(module).main
+    required = {'engage': ['--reset'], 'analyze': ['some.bag']}.get(exe, [])
+    argv = ['--hel'] if exe in ('design', 'identify') else [exe, *required, '--hel']
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    assert code == 2
+    assert 'unrecognized arguments: --hel' in capsys.readouterr().err

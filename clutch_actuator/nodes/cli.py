@@ -220,6 +220,7 @@ class HelpParser(argparse.ArgumentParser):
         :param epilog_factory: ``callable() -> str``, the epilog (it may import every node)
         """
         kwargs.setdefault('formatter_class', argparse.RawDescriptionHelpFormatter)
+        kwargs.setdefault('allow_abbrev', False)    # a typo is an error, not another option
         super().__init__(*args, **kwargs)
         self._epilog_factory = epilog_factory
 

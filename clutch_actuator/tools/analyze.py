@@ -34,9 +34,10 @@ def _positive(text):
 
 def build_parser():
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.strip().splitlines()[0],
-                                     epilog=tool_text(None, ros='ignored'),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog=PROG, description=__doc__.strip().splitlines()[0],
+        epilog=tool_text(None, ros='ignored'),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bags', nargs='+', metavar='BAG',
                         help='rosbag2 folder (with metadata.yaml) or a .mcap / .db3 file')
     parser.add_argument('--out', default='out/analysis',

@@ -48,10 +48,11 @@ def _cell(fmt, value):
 def main(args=None):
     """Run the scenarios; return 0 when all ran, 1 otherwise."""
     argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[1],
-                                     epilog=tool_text('--params-file', checked=(
-                                         'any block the scenario nodes read')),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='demo', description=__doc__.splitlines()[1],
+        epilog=tool_text('--params-file', checked=(
+            'any block the scenario nodes read')),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
     parser.add_argument('--scenario', action='append', choices=sorted(ALL),
                         help='run only this scenario (repeatable)')

@@ -108,7 +108,7 @@ def _non_negative(text):
 
 def build_parser():
     """Return the argument parser of the ``design`` executable."""
-    parser = _Parser(prog=PROG, description=(
+    parser = _Parser(allow_abbrev=False, prog=PROG, description=(
         'Static design of the self-energizing clutch: gains (15), releasable-locking '
         'margin (22), admissible inclined angle (27), torque amplification (16) and the '
         'motor torque for a target clutch torque.'), epilog=tool_text('--params'),

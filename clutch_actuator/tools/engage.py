@@ -162,6 +162,7 @@ def _finite(kind, allow_negative=False):
 def build_parser():
     """Return the argument parser of ``engage``."""
     parser = argparse.ArgumentParser(
+        allow_abbrev=False,
         prog='engage', description='Send one engagement command to the clutch supervisor and '
         'wait for the result. Exit codes: 0 done, 1 rejected, 2 usage error, 3 fault, '
         '4 timeout, 5 the supervisor stopped answering.',

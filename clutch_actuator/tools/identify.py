@@ -273,9 +273,10 @@ def records_from_bag(path, params, setup=None, namespace=None):
 def main(args=None):
     """Identify from bags; return the exit code."""
     argv = sys.argv[1:] if args is None else list(args)
-    parser = argparse.ArgumentParser(prog='identify', description=__doc__.splitlines()[1],
-                                     epilog=tool_text('--params'),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='identify', description=__doc__.splitlines()[1],
+        epilog=tool_text('--params'),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bags', nargs='*', metavar='BAG',
                         help='actuator bags: free-motion tests and engagement tests')
     parser.add_argument('--motor', action='append', default=[], metavar='BAG',
