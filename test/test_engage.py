@@ -221,6 +221,17 @@ def test_tracker_reset_tolerates_the_fault_it_answers():
     assert tracker.update(done) == ['DISENGAGED'] and tracker.outcome[0] == engage.EXIT_OK
 
 
+@pytest.mark.parametrize('state', [EngagementStatus.ENGAGED, EngagementStatus.DISENGAGED,
+                                   EngagementStatus.RELEASING])
+def test_tracker_reset_without_a_fault_is_done_at_once(state):
+    # Found by hand: `engage --reset` while ENGAGED waited 30 s for DISENGAGED, exit 4.
+    tracker = engage.CommandTracker(EngagementCommand.RESET, baseline=2)
+    answer = EngagementStatus(state=state, command_count=3, command_accepted=True,
+                              detail='reset: no fault latched')
+    tracker.update(answer)
+    assert tracker.outcome is not None and tracker.outcome[0] == engage.EXIT_OK
+
+
 def test_a_supervisor_that_disappears_exits_5_within_seconds(ros_context, namespace):
     fake = FakeSupervisor(ros_context, namespace)
     fake.ticks_to_engage = 10 ** 6

@@ -21,8 +21,9 @@ pub --once`` on ``<namespace>/engagement_command``, but closing the loop on
 3. the first status with a larger ``command_count`` answers it: not accepted
    -> print ``detail``, exit 1; accepted -> with ``--no-wait`` exit 0,
    otherwise follow the states (a line per change) until the goal state
-   (LAUNCH -> ENGAGED, DISENGAGE -> DISENGAGED, HOLD -> HOLDING, RESET ->
-   DISENGAGED), print a summary and exit 0.
+   (LAUNCH -> ENGAGED, DISENGAGE -> DISENGAGED, HOLD -> HOLDING, RESET -> any
+   state but FAULT: with no fault latched a RESET changes nothing and is done
+   at once), print a summary and exit 0.
 
 FAULT while waiting exits 3, no answer within ``--timeout`` exits 4, a usage
 error exits 2. A supervisor that stops answering while ``engage`` waits (no
@@ -137,7 +138,9 @@ class CommandTracker:
                 return lines
         if changed:
             lines.append(state_name(status) + (f': {status.detail}' if status.detail else ''))
-        if status.state == self.goal:
+        if status.state == self.goal or (self.command == EngagementCommand.RESET and
+                                         status.state != EngagementStatus.FAULT):
+            # A RESET is done once no fault shows: with none latched it changes nothing.
             self.outcome = (EXIT_OK, summary(status))
         elif status.state == EngagementStatus.FAULT and not (
                 answer and self.command == EngagementCommand.RESET):
