@@ -36,6 +36,24 @@ def scenarios():
             for name in ('free_motion', 'launch', 'reverse')}
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize('gap', [0.3, 0.5])
+def test_a_launch_while_releasing_engages_without_a_fault(gap):
+    # Found by the soak (2 of 1090 commands): LAUNCH 0.5 s after DISENGAGE, while the
+    # plate was still moving home, latched FAULT TRACKING. Through the graph, in lockstep.
+    from clutch_actuator.scenarios import Scenario
+    scenario = Scenario('relaunch', 12.0, settle_time=0.5, commands=(
+        (0.2, EngagementCommand.LAUNCH, 0.0, 0.0),
+        (4.0, EngagementCommand.DISENGAGE, 0.0, 0.0),
+        (4.0 + gap, EngagementCommand.LAUNCH, 0.0, 1.21)))
+    _, _, statuses = run_scenario(scenario, wall_timeout=200.0)
+    states = [State(s[1]) for s in statuses]
+    assert State.FAULT not in states, [s[3] for s in statuses if s[1] == State.FAULT][:1]
+    after = [State(s[1]) for s in statuses if s[0] > 4.0 + gap]
+    assert State.APPROACH in after and after[-1] == State.ENGAGED
+
+
 def test_free_motion_tracks_within_a_few_counts(scenarios):
     metrics, series, _ = scenarios['free_motion']
     assert metrics['samples'] >= 5900

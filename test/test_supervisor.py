@@ -700,3 +700,38 @@ def test_closed_loop_reversed_engine_never_engages():
     assert State.ENGAGED not in states
     assert State.SLIPPING in states
     assert status.state != State.ENGAGED
+
+
+@pytest.mark.parametrize('after', [0.05, 0.2, 0.5, 0.7, 0.95, 1.2])
+def test_a_launch_while_releasing_plans_within_the_travel_and_without_a_jump(after):
+    # Found by the soak: a LAUNCH 0.5 s into a release planned one quintic from -5 rad/s
+    # over the 5 s approach; the target swung 3.7 rad below home into the end stop and the
+    # tracking error latched FAULT TRACKING. Now a smooth stop first, then the approach.
+    bench = Bench()
+    bench.launch()
+    bench.slip = 0.0                            # synchronizes once clamped
+    bench.run_until(T0 + 8.0, stop=lambda s: s.state == State.ENGAGED)
+    assert bench.sup.state == State.ENGAGED
+    bench.command(Command.DISENGAGE)
+    bench.run_until(bench.t + after)
+    released = bench.sup.state
+    p, v, _ = bench.sup.target_at(bench.t)
+    bench.command(Command.LAUNCH, 0.0, 1.21)     # checks: no jump at the re-plan
+    assert bench.sup.state == State.APPROACH, released
+    cfg = bench.sup.config
+    t = np.arange(bench.t, bench.sup.plan.trajectory.t_end + 0.5, 1e-3)
+    path = np.array([bench.sup.target_at(x) for x in t])
+    # Within home (10 mrad: the smooth stop's last dip, far from the end stop 0.9 rad
+    # beyond) and no further out than a HOLD's stop would go.
+    low = cfg.home - 0.01
+    assert path[:, 0].min() >= low, f'{path[:, 0].min()} below home {cfg.home} (v {v})'
+    reach = 0.5 * abs(v) * cfg.hold_time
+    assert path[:, 0].max() <= max(p, cfg.kiss_position_nominal) + reach + 1e-9
+    assert path[-1, 0] == pytest.approx(cfg.kiss_position_nominal)
+    assert np.all(np.isfinite(path))
+    # No faster than the nominal approach once the smooth stop is over (when moving away).
+    span = bench.sup.plan.trajectory.t_end - bench.t
+    assert span <= cfg.hold_time + cfg.approach_time + 1e-9
+    bench.run_until(bench.sup.plan.trajectory.t_end + 3.0,
+                    stop=lambda s: s.state == State.ENGAGED)
+    assert bench.sup.state == State.ENGAGED

@@ -65,3 +65,34 @@ def test_quintic_from_rest_is_the_minimum_jerk_profile():
     assert q.sample(-1.0) == (1.0, 0.0, 0.0) and q.sample(5.0) == (3.0, 0.0, 0.0)
     with pytest.raises(ValueError, match='duration'):
         Quintic(t0=0.0, duration=0.0, start=0.0, end=1.0)
+
+
+@pytest.mark.parametrize('start,end,v0,a0,duration', [
+    (0.0, 1.0, 0.0, 0.0, 1.0), (-0.279, 0.0, -9.43, -7.7, 5.0), (1.467, 0.0, -0.48, -30.0, 2.45),
+    (-2.993, -3.0, -0.397, 15.0, 0.2), (2.0, 2.0, 0.0, 0.0, 0.5), (0.0, 0.0, 3.0, 0.0, 1e-3)])
+def test_extent_is_the_range_the_samples_cover(start, end, v0, a0, duration):
+    from clutch_actuator.core.trajectory import Quintic
+    q = Quintic(1.0, duration, start, end, v0=v0, a0=a0)
+    samples = [q.sample(t)[0] for t in np.linspace(q.t0, q.t_end, 20001)]
+    low, high = q.extent()
+    span = max(high - low, 1e-12)
+    assert low == pytest.approx(min(samples), abs=1e-6 * span + 1e-12)
+    assert high == pytest.approx(max(samples), abs=1e-6 * span + 1e-12)
+
+
+def test_a_sequence_plays_its_segments_in_turn_and_refuses_a_gap():
+    from clutch_actuator.core.trajectory import Quintic, Sequence
+    first = Quintic(0.0, 0.2, -1.0, -1.1, v0=-1.0)
+    second = Quintic(0.2, 1.0, -1.1, 0.0)
+    seq = Sequence((first, second))
+    assert seq.t0 == 0.0 and seq.t_end == pytest.approx(1.2) and seq.end == 0.0
+    assert seq.sample(0.1) == first.sample(0.1)
+    assert seq.sample(0.7) == second.sample(0.7)
+    assert seq.sample(0.2) == pytest.approx(second.sample(0.2))
+    assert seq.sample(5.0) == (0.0, 0.0, 0.0)
+    assert seq.extent() == (pytest.approx(min(first.extent()[0], second.extent()[0])),
+                            pytest.approx(max(first.extent()[1], second.extent()[1])))
+    with pytest.raises(ValueError, match='where the previous one ends'):
+        Sequence((first, Quintic(0.3, 1.0, -1.1, 0.0)))
+    with pytest.raises(ValueError, match='at least one'):
+        Sequence(())

@@ -50,7 +50,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .params import check_ranges, ModelParams
-from .trajectory import Quintic
+from .trajectory import Quintic, Sequence
 
 
 # Plausibility limits of a Measurement's fields (magnitudes): beyond these a
@@ -393,15 +393,42 @@ class Supervisor:
             # Every launch from open finds the kiss point again (it drifts with wear).
             self.kiss_detected = False
             self._above = -1             # armed by the first sample at or below the threshold
-            kiss = cfg.kiss_position_nominal
-            self.plan = _Plan(Quintic(t, cfg.approach_time, p, v0=v, a0=a, end=kiss),
-                              'approach')
+            self.plan = _Plan(self._approach(t, p, v, a), 'approach')
             self._enter(State.APPROACH, f'approach to the kiss point, then {torque:g} N*m '
                                         f'in {duration:g} s')
         self.command_accepted = True
         return True, self.detail
 
     # --- helpers ------------------------------------------------------------
+
+    def _approach(self, t, p, v, a):
+        """
+        Plan the approach to the nominal kiss point from the target state (p, v, a) at t.
+
+        At the nominal approach speed (``approach_time`` for the ``home_offset`` from
+        home, in proportion from elsewhere), in one quintic if it stays within the
+        travel between home (or the start) and the kiss point; otherwise, e.g. for a
+        LAUNCH while RELEASING, a smooth stop over ``hold_time`` comes first, as HOLD's:
+        one quintic from -9 rad/s over the 5 s approach swung 12 rad below home into
+        the end stop, and the tracking error latched FAULT TRACKING.
+        """
+        cfg = self.config
+        kiss = cfg.kiss_position_nominal
+        low, high = min(p, cfg.home), max(p, kiss)      # the travel between here and there
+
+        def move(t, p, v, a):
+            share = abs(kiss - p) / cfg.home_offset if cfg.home_offset > 0.0 else 1.0
+            duration = max(cfg.hold_time, cfg.approach_time * min(1.0, share))
+            return Quintic(t, duration, p, v0=v, a0=a, end=kiss)
+        direct = move(t, p, v, a)
+        lowest, highest = direct.extent()
+        margin = 1e-3 * max(cfg.home_offset, 1.0)
+        if lowest >= low - margin and highest <= high + margin:
+            return direct
+        # The start state would swing the target out of that travel: stop first.
+        stop = min(max(p + 0.5 * v * cfg.hold_time, low), high)
+        halt = Quintic(t, cfg.hold_time, p, v0=v, a0=a, end=stop)
+        return Sequence((halt, move(halt.t_end, stop, 0.0, 0.0)))
 
     def clamp_position(self):
         """Motor position of the clamp for the current target torque [rad]."""

@@ -25,6 +25,8 @@ nearer sample over such an interval and is total.
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 MIN_DURATION = 1e-9     # [s]
 MAX_DURATION = 1e9      # [s]
 
@@ -127,3 +129,76 @@ class Quintic:
         c = quintic_coefficients(self.duration, self.start, self.v0, self.a0, self.end, 0.0,
                                  0.0)
         return _evaluate(c, t - self.t0)
+
+    def extent(self):
+        """
+        Return (lowest, highest) position the segment passes through [rad].
+
+        The extremes are at the ends or where the velocity is zero: the real roots in
+        [0, 1] of the derivative in normalized time s = (t - t0) / duration.
+        """
+        h = self.duration
+        c = quintic_coefficients(h, self.start, self.v0, self.a0, self.end, 0.0, 0.0)
+        u = [ck * h ** k for k, ck in enumerate(c)]           # p(s) = sum u_k s^k
+        points = [0.0, 1.0]
+        derivative = [k * u[k] for k in range(5, 0, -1)]        # descending powers of s
+        if any(derivative):
+            for root in np.roots(derivative):
+                if abs(root.imag) < 1e-9 and 0.0 < root.real < 1.0:
+                    points.append(float(root.real))
+        values = [sum(uk * s ** k for k, uk in enumerate(u)) for s in points]
+        return min(values), max(values)
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """
+    Segments one after the other, each starting where (and when) the previous one ends.
+
+    Used to re-plan from a state moving away from the goal: a smooth stop first,
+    then the move from rest, so that no single quintic with a large initial
+    velocity over a long duration swings far beyond its start (a quintic from
+    -5 rad/s over 5 s overshoots by several rad).
+    """
+
+    segments: tuple
+
+    def __post_init__(self):
+        if not self.segments:
+            raise ValueError('trajectory sequence: expected at least one segment')
+        for before, after in zip(self.segments, self.segments[1:]):
+            if abs(after.t0 - before.t_end) > 1e-9 or abs(after.start - before.end) > 1e-9:
+                raise ValueError(f'trajectory sequence: a segment starts at {after.t0!r} s, '
+                                 f'{after.start!r} rad, where the previous one ends at '
+                                 f'{before.t_end!r} s, {before.end!r} rad')
+
+    @property
+    def t0(self):
+        """Start time of the first segment [s]."""
+        return self.segments[0].t0
+
+    @property
+    def t_end(self):
+        """Time at which the last segment reaches its end [s]."""
+        return self.segments[-1].t_end
+
+    @property
+    def end(self):
+        """Final position [rad]."""
+        return self.segments[-1].end
+
+    def sample(self, t):
+        """
+        Return (position, velocity, acceleration) at time ``t``.
+
+        :param t: time [s]; NaN gives the start state
+        """
+        for segment in self.segments[:-1]:
+            if not t >= segment.t_end:
+                return segment.sample(t)
+        return self.segments[-1].sample(t)
+
+    def extent(self):
+        """Return (lowest, highest) position the sequence passes through [rad]."""
+        lows, highs = zip(*(segment.extent() for segment in self.segments))
+        return min(lows), max(highs)
