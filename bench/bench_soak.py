@@ -747,7 +747,8 @@ class Child:
         self.started_s = (time.perf_counter_ns() - t0_ns) * 1e-9
         self.exit_ns = None
         self.exited = threading.Event()
-        self.proc = subprocess.Popen(PDEATHSIG + self.argv, cwd=str(ROOT), env=env,
+        self.proc = subprocess.Popen(PDEATHSIG + CHILD_SCHEDULING + self.argv, cwd=str(ROOT),
+                                     env=env,
                                      stdout=self.log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
         threading.Thread(target=self._watch, name=f'watch-{name}', daemon=True).start()
@@ -816,28 +817,35 @@ class Child:
         self.log.close()
 
 
+CHILD_SCHEDULING = []
+"""Prefix of every command the bench starts: ``chrt --other 0`` once the monitor is
+SCHED_FIFO, so that the graph, engage and the load run at normal priority."""
+
+
 def raise_monitor_priority(priority):
     """
     Put every thread of this process (the monitor's middleware threads too) at SCHED_FIFO.
 
-    With SCHED_RESET_ON_FORK, so that no process or thread started later (the graph,
-    engage, the load) inherits it: the monitor measures from outside without queueing
-    behind the load, as the nodes do with ``realtime.priority``.
+    Threads started later inherit it (a deadline timer at normal priority holding the
+    GIL would stall the monitor behind the load: priority inversion); every process
+    started later runs under ``chrt --other 0`` (:data:`CHILD_SCHEDULING`), so nothing
+    else inherits it. The monitor then measures from outside without queueing behind
+    the load, as the nodes do with ``realtime.priority``.
 
     :param priority: SCHED_FIFO priority (1-99)
     :return: what was done, or why not, for the printout
     """
-    policy = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
     done = 0
     for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
         try:
-            os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
             done += 1
         except ProcessLookupError:
             continue                # the thread ended meanwhile
         except OSError as err:
             return f'refused ({err.strerror}): the monitor runs at normal priority'
-    return f'SCHED_FIFO {priority} on {done} threads (reset on fork)'
+    CHILD_SCHEDULING[:] = ['chrt', '--other', '0']
+    return f'SCHED_FIFO {priority} on {done} threads (processes it starts: chrt --other 0)'
 
 
 def graph_commands(mode, extra_params=()):

@@ -324,5 +324,12 @@ def test_the_monitor_priority_is_refused_with_a_reason_not_an_exception(monkeypa
     monkeypatch.setattr(bench_soak.os, 'sched_setscheduler', refuse)
     text = bench_soak.raise_monitor_priority(60)
     assert text.startswith('refused (Operation not permitted)')
-    assert calls and calls[0][1] == bench_soak.os.SCHED_FIFO | bench_soak.os.SCHED_RESET_ON_FORK
-    assert calls[0][2] == 60
+    assert calls and calls[0][1:] == (bench_soak.os.SCHED_FIFO, 60)
+    assert bench_soak.CHILD_SCHEDULING == []        # refused: the children are left alone
+
+
+def test_once_the_monitor_is_fifo_every_child_runs_at_normal_priority(monkeypatch):
+    monkeypatch.setattr(bench_soak.os, 'sched_setscheduler', lambda *args: None)
+    monkeypatch.setattr(bench_soak, 'CHILD_SCHEDULING', [])
+    assert 'SCHED_FIFO 60' in bench_soak.raise_monitor_priority(60)
+    assert bench_soak.CHILD_SCHEDULING == ['chrt', '--other', '0']
