@@ -184,7 +184,7 @@ class Sequence:
 
     @property
     def end(self):
-        """Final position [rad]."""
+        """Return the final position [rad]."""
         return self.segments[-1].end
 
     def sample(self, t):
