@@ -23,6 +23,7 @@ EXECUTABLES = {
     'identify': 'clutch_actuator.tools.identify:main',
     'can_bridge': 'clutch_actuator.nodes.can_bridge:main',
     'amplifier_emulator': 'clutch_actuator.nodes.amplifier_emulator:main',
+    'can_hub': 'clutch_actuator.can.hub:main',
 }
 
 setup(

@@ -273,12 +273,16 @@
     # configure and activate at start (false: wait for lifecycle transitions) [-, read-only]
     autostart: true
     can:
-      # python-can interface: virtual (in-process emulator), socketcan on the rig, ... [-, read-only]
+      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), ... [-, read-only]
       interface: 'virtual'
-      # python-can channel (can0 on the rig) [-, read-only]
+      # python-can channel (can0 on the rig and on a socketcand server) [-, read-only]
       channel: 'clutch'
       # CAN bit rate (for interfaces that take one) [bit/s, 10000 to 1000000, read-only]
       bitrate: 500000
+      # socketcand server (interface 'socketcand' only): the local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon [-, read-only]
+      host: '127.0.0.1'
+      # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
+      port: 29536
       # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
       mapping_file: ''
       # period of the receive poll [s, 0.0001 to 0.1, read-only]
@@ -314,12 +318,19 @@
 /**/amplifier_emulator:
   ros__parameters:
     can:
-      # python-can interface of the emulated device [-, read-only]
+      # python-can interface of the emulated device: virtual (bridge in this process), socketcand (through a can_hub) [-, read-only]
       interface: 'virtual'
-      # python-can channel [-, read-only]
+      # python-can channel (can0 on a can_hub) [-, read-only]
       channel: 'clutch'
       # CAN bit rate (for interfaces that take one) [bit/s, 10000 to 1000000, read-only]
       bitrate: 500000
+      # socketcand server (interface 'socketcand' only): the local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon [-, read-only]
+      host: '127.0.0.1'
+      # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
+      port: 29536
+    # first wait before reopening a lost bus (socketcand: the hub went away; doubled on each failure) [s, 0.01 to 60.0]
+    restart_backoff: 0.5
+    can:
       # YAML mapping of logical names ('': default) [-, read-only]
       mapping_file: ''
       # lockstep: period of the receive poll [s, 0.0001 to 0.1, read-only]

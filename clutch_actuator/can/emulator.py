@@ -39,6 +39,7 @@ import math
 import random
 
 import can
+from clutch_actuator.can.bus import BusConnectionLost
 from clutch_actuator.can.protocol import (
     checksum, COMMAND, DEVICE_FRAMES, ENCODER, Protocol, Receiver, Sender, STATUS,
     wrap_count)
@@ -374,13 +375,17 @@ class AmplifierEmulator:
         :param t: time at the start of the sample [s]
         :param dt: sample period [s]
         :return: the frames sent (those the bus refused are counted in ``tx_errors``)
+        :raises BusConnectionLost: the bus's connection is gone (reopen it); the
+            sample was stepped if the receive went through
         """
         bus = self.bus if bus is None else bus
         for _ in range(MAX_RX_PER_SAMPLE):
             try:
                 message = bus.recv(timeout=0.0)
-            except (can.CanError, OSError):
+            except (can.CanError, OSError) as err:
                 self._rx_other['bus_error'] += 1
+                if isinstance(err, BusConnectionLost):
+                    raise
                 break
             if message is None:
                 break
@@ -389,8 +394,10 @@ class AmplifierEmulator:
         for message in self.step(t, dt):
             try:
                 bus.send(message, timeout=0.0)
-            except (can.CanError, OSError):
+            except (can.CanError, OSError) as err:
                 self._stats['tx_errors'] += 1
+                if isinstance(err, BusConnectionLost):
+                    raise
                 continue
             sent.append(message)
         return sent

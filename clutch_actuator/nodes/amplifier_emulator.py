@@ -5,8 +5,19 @@
 
 Wraps :class:`clutch_actuator.can.emulator.AmplifierEmulator` (the plant model
 behind the DBC's frames) on a python-can bus from the same ``can.*``
-parameters as ``can_bridge`` (``can.interface`` 'virtual' and one
-``can.channel`` put both in one process on python-can's in-process bus).
+parameters as ``can_bridge``: ``can.interface`` 'virtual' and one
+``can.channel`` put both in one process on python-can's in-process bus;
+'socketcand' (``can.host``, ``can.port``, ``can.channel`` 'can0') reaches a
+bridge in another process through a ``can_hub``. 'virtual' in a process of its
+own (``ros2 run clutch_actuator amplifier_emulator``) meets nobody: the node
+warns at start, and again (diagnostics WARN) while nobody in the process
+shares its channel.
+
+A lost socketcand connection (the hub stopped): the bus is closed and opened
+again after ``restart_backoff``, doubled on every failed try (at most 8 times).
+Meanwhile the device runs on in real time (its command watchdog gives 0 V),
+and stands still in lockstep; after the reconnect it sends the frames of its
+current sample again.
 
 Time: real time by default (a steady timer at the sample period calls
 ``run_on_bus``). With ``lockstep`` the device sends the frames of sample 0 at
@@ -21,14 +32,17 @@ Fault switches, settable at run time (``ros2 param set``): ``fault.drop_probabil
 ``fault.error_frames``, ``fault.seed`` (see :class:`EmulatorFaults`).
 """
 
+from collections import Counter
 from dataclasses import fields as dataclass_fields
 
 import can
+from clutch_actuator.can.bus import (
+    BusConnectionLost, is_connection_lost, load_protocol, open_configured_bus,
+    SOCKETCAND_PARAMETERS, VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
 from clutch_actuator.can.emulator import (
     AmplifierEmulator, COMMAND, EmulatorFaults, ENCODER, FAULT_FIELDS, STATUS, TX_FRAMES)
 from clutch_actuator.can.protocol import Receiver, Sender, wrap_count
-from clutch_actuator.core.errors import ClutchActuatorError
-from clutch_actuator.nodes.can_bridge import load_protocol, open_bus
+from clutch_actuator.core.errors import ClutchActuatorError, ParameterError
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     declare_node_params, DiagnosticsPublisher, model_param_specs, model_params_from_values,
@@ -57,14 +71,24 @@ FAULT_SPECS = [
               integer=True),
 ]
 
+NO_PEER_TIMEOUT = 1.0
+"""Wall time [s] alone on a 'virtual' channel before the node says why nothing arrives."""
+MAX_BACKOFF_DOUBLINGS = 8
+
 NODE_SPECS = [
     ParamSpec('lockstep', False, 'step once per accepted command frame and publish /clock',
               '-', None, read_only=True),
-    ParamSpec('can.interface', 'virtual', 'python-can interface of the emulated device',
-              '-', None, read_only=True),
-    ParamSpec('can.channel', 'clutch', 'python-can channel', '-', None, read_only=True),
+    ParamSpec('can.interface', 'virtual', 'python-can interface of the emulated device: '
+              'virtual (bridge in this process), socketcand (through a can_hub)', '-', None,
+              read_only=True),
+    ParamSpec('can.channel', 'clutch', 'python-can channel (can0 on a can_hub)', '-', None,
+              read_only=True),
     ParamSpec('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
               (10000, 1000000), read_only=True, integer=True),
+] + [ParamSpec(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
+     for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
+    ParamSpec('restart_backoff', 0.5, 'first wait before reopening a lost bus (socketcand: '
+              'the hub went away; doubled on each failure)', 's', (0.01, 60.0)),
     ParamSpec('can.mapping_file', '', "YAML mapping of logical names ('': default)", '-',
               None, read_only=True),
     ParamSpec('can.poll_period', 0.0005, 'lockstep: period of the receive poll', 's',
@@ -98,13 +122,16 @@ class AmplifierEmulatorNode(GuardedNode, Node):
     # own command watchdog then gives 0 V), not announced as the graph's.
     ANNOUNCE_SAFE_STATE = False
 
-    def __init__(self, node_name='amplifier_emulator', **kwargs):
+    def __init__(self, node_name='amplifier_emulator', own_process=False, **kwargs):
         """
         Create the node and open its bus.
 
         :param node_name: ROS node name
+        :param own_process: the node is alone in its process (its executable):
+            'virtual' cannot reach a bridge, which it warns of
         :param kwargs: passed to ``rclpy.node.Node``
-        :raises ParameterError: a bad interface, channel, DBC or fault switch
+        :raises ParameterError: a bad interface, channel, DBC or fault switch, or no
+            socketcand server at can.host:can.port
         """
         super().__init__(node_name, **kwargs)
         values = declare_node_params(self, parameter_specs(), on_change=self._on_change)
@@ -117,13 +144,21 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         self.emulator = AmplifierEmulator(self.params, self.protocol,
                                           command_timeout=values['command_timeout'],
                                           faults=self._faults(values))
-        self.bus = open_bus(values['can.interface'], values['can.channel'],
-                            values['can.bitrate'])
+        self.bus = open_configured_bus(values)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.sample = 0
         self.tx_errors = 0
         self.last_frames = []
         self.sent_at = None
+        self.started_at = self._now()
+        self.bus_stats = Counter()
+        self.reopen_at = None        # steady time of the next reopen try (bus lost)
+        self.reopen_failures = 0
+        self.alone_warned = False
+        if own_process and values['can.interface'] == 'virtual':
+            self.get_logger().warning(
+                f'{self.get_name()} runs as its own process on virtual channel '
+                f'{values["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
         if self.lockstep:
             self.gate = Receiver(self.protocol, COMMAND)
             self.pub_clock = self.create_publisher(ClockMsg, '/clock', 10)
@@ -182,14 +217,70 @@ class AmplifierEmulatorNode(GuardedNode, Node):
             out.append(Sender(self.protocol, name, start=-1).message(fields))
         return out
 
+    def _now(self):
+        return self.wall.now().nanoseconds * 1e-9
+
     def _send(self, frames):
         for message in frames:
+            if self.bus is None:
+                break
             try:
                 self.bus.send(message, timeout=0.0)
-            except (can.CanError, OSError):
+            except (can.CanError, OSError) as err:
                 self.tx_errors += 1
+                if is_connection_lost(err):
+                    self._lost_bus(err)
         self.last_frames = list(frames)
-        self.sent_at = self.wall.now().nanoseconds * 1e-9
+        self.sent_at = self._now()
+
+    # --- lost bus and reopen --------------------------------------------------
+
+    def _backoff(self):
+        return self.cfg['restart_backoff'] * 2 ** min(self.reopen_failures,
+                                                      MAX_BACKOFF_DOUBLINGS)
+
+    def _lost_bus(self, err):
+        """Close a bus whose connection is gone; reopen it after the back-off."""
+        self.bus_stats['connection_lost'] += 1
+        try:
+            self.bus.shutdown()
+        except (can.CanError, OSError):
+            pass
+        self.bus = None
+        self.reopen_at = self._now() + self._backoff()
+        self.get_logger().warning(f'{err}: reopening the bus in {self._backoff():.2f} s')
+
+    def _maybe_reopen(self, now):
+        """Try to reopen a lost bus when its back-off has passed; return True if open."""
+        if self.reopen_at is None or now < self.reopen_at:
+            return False
+        try:
+            self.bus = open_configured_bus(self.cfg)
+        except ParameterError as err:
+            self.reopen_failures += 1
+            self.reopen_at = now + self._backoff()
+            self.get_logger().warning(f'reopen failed ({err}); next try in '
+                                      f'{self._backoff():.2f} s', throttle_duration_sec=5.0)
+            return False
+        self.bus_stats['reconnects'] += 1
+        self.reopen_failures = 0
+        self.reopen_at = None
+        self.get_logger().info('bus reopened')
+        if self.lockstep:
+            self._send(self.last_frames)     # the bridge still awaits this sample
+        return True
+
+    def _alone(self, now):
+        """Return the 'virtual reaches only this process' text once alone for a while."""
+        if self.bus is None or now - self.started_at < NO_PEER_TIMEOUT or \
+                virtual_peers(self.bus) != 0:
+            return ''
+        text = (f'nobody else in this process is on virtual channel '
+                f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
+        if not self.alone_warned:
+            self.alone_warned = True
+            self.get_logger().warning(f'no bridge for {NO_PEER_TIMEOUT} s; {text}')
+        return text
 
     def _publish_clock(self):
         msg = ClockMsg()
@@ -199,22 +290,36 @@ class AmplifierEmulatorNode(GuardedNode, Node):
     # --- stepping -----------------------------------------------------------
 
     def _tick(self):
-        """Real time: one sample on the bus."""
-        if self.bus is None:
+        """Real time: one sample on the bus (without a bus while it is lost)."""
+        now = self._now()
+        if self.bus is None and not self._maybe_reopen(now):
+            if self.reopen_at is not None:
+                self.emulator.step(now, self.dt)     # the device runs on; frames go nowhere
+                self.bus_stats['samples_unsent'] += 1
+                self.sample += 1
             return
-        now = self.wall.now().nanoseconds * 1e-9
-        self.emulator.run_on_bus(self.bus, now, self.dt)
+        if not self.alone_warned:
+            self._alone(now)
+        try:
+            self.emulator.run_on_bus(self.bus, now, self.dt)
+        except BusConnectionLost as err:
+            self._lost_bus(err)
         self.sample += 1
 
     def _poll(self):
         """Lockstep: step once per accepted command frame."""
-        if self.bus is None:
+        if self.bus is None and not self._maybe_reopen(self._now()):
             return
+        if not self.alone_warned:
+            self._alone(self._now())
         for _ in range(1000):
             try:
                 message = self.bus.recv(timeout=0.0)
-            except (can.CanError, OSError):
+            except (can.CanError, OSError) as err:
                 self.tx_errors += 1
+                if is_connection_lost(err):
+                    self._lost_bus(err)
+                    return
                 break
             if message is None:
                 break
@@ -225,7 +330,9 @@ class AmplifierEmulatorNode(GuardedNode, Node):
             self.sample += 1
             self._send(frames)
             self._publish_clock()
-        now = self.wall.now().nanoseconds * 1e-9
+            if self.bus is None:
+                return
+        now = self._now()
         if self.sent_at is not None and now - self.sent_at >= \
                 self.cfg['lockstep_resend_period']:
             self._send(self.last_frames)
@@ -237,10 +344,18 @@ class AmplifierEmulatorNode(GuardedNode, Node):
                   'samples': self.sample, 'bus_tx_errors': self.tx_errors,
                   'voltage_v': f'{self.emulator.applied_voltage:.3f}',
                   'enabled': self.emulator.applied_enabled,
-                  'faults': describe_faults(self.emulator.faults)}
+                  'faults': describe_faults(self.emulator.faults),
+                  'interface': self.cfg['can.interface'], 'channel': self.cfg['can.channel'],
+                  'bus': 'open' if self.bus is not None else 'lost',
+                  **dict(sorted(self.bus_stats.items()))}
         level, message = DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time'
+        alone = self._alone(self._now())
         if self.emulator.fault_bits:
             level, message = DiagnosticsPublisher.WARN, f'fault bits {self.emulator.fault_bits}'
+        if alone:
+            level, message = DiagnosticsPublisher.WARN, f'no bridge; {alone}'
+        if self.bus is None:
+            level, message = DiagnosticsPublisher.WARN, 'bus lost: reopening'
         return level, message, values
 
     def on_shutdown(self):
@@ -248,7 +363,8 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         self.close()
 
     def close(self):
-        """Shut the bus down (idempotent)."""
+        """Shut the bus down (idempotent; no reopen after it)."""
+        self.reopen_at = None
         if self.bus is not None:
             self.bus.shutdown()
             self.bus = None
@@ -261,8 +377,8 @@ class AmplifierEmulatorNode(GuardedNode, Node):
 
 def main(args=None):
     """Run ``amplifier_emulator`` alone (``ros2 run clutch_actuator amplifier_emulator``)."""
-    return node_main('amplifier_emulator', lambda context: AmplifierEmulatorNode(context=context),
-                     args)
+    return node_main('amplifier_emulator', lambda context: AmplifierEmulatorNode(
+        context=context, own_process=True), args)
 
 
 if __name__ == '__main__':

@@ -11,6 +11,12 @@ composes ``plant_sim``, ``controller`` and ``supervisor`` in the namespace
 ``--backend can`` replaces ``plant_sim`` by ``can_bridge``, and, while its
 ``can.interface`` is 'virtual', by ``amplifier_emulator`` on the same
 in-process bus (with ``socketcan`` / ``can0`` the bridge alone talks to the rig).
+``--can-transport socketcand`` runs the bridge alone on a socketcand server's
+``can0`` (``can.host`` / ``can.port``, by default the local ``can_hub``), the
+device in its own process: ``ros2 run clutch_actuator can_hub``, then
+``ros2 run clutch_actuator amplifier_emulator --ros-args --params-file FILE -p
+can.interface:=socketcand -p can.channel:=can0``, then this.
+``--can-transport virtual`` forces the in-process pair.
 """
 
 import sys
@@ -25,13 +31,18 @@ DEFAULT_NAMESPACE = '/clutch'
 
 
 BACKENDS = ('sim', 'can')
+CAN_TRANSPORTS = {
+    # transport -> can_bridge overrides (None: the params file decides)
+    'virtual': {'can.interface': 'virtual'},
+    'socketcand': {'can.interface': 'socketcand', 'can.channel': 'can0'},
+}
 # Every node bringup may compose (--backend can, --record), for --help.
 GRAPH_NODES = ('plant_sim', 'controller', 'supervisor', 'can_bridge', 'amplifier_emulator',
                'recorder')
 
 
 def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
-                with_supervisor=True, backend='sim'):
+                with_supervisor=True, backend='sim', can_transport=None):
     """
     Create the graph's nodes on a context (the caller adds them to an executor).
 
@@ -42,15 +53,22 @@ def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
         themselves leave it out)
     :param backend: 'sim' (``plant_sim``) or 'can' (``can_bridge``, plus
         ``amplifier_emulator`` when the bridge's ``can.interface`` is 'virtual')
+    :param can_transport: None (the params decide), or a key of :data:`CAN_TRANSPORTS`
     """
     if backend not in BACKENDS:
         raise ValueError(f'backend {backend!r}: expected one of {", ".join(BACKENDS)}')
+    if can_transport is not None and can_transport not in CAN_TRANSPORTS:
+        raise ValueError(f'can_transport {can_transport!r}: expected one of '
+                         f'{", ".join(CAN_TRANSPORTS)}')
     overrides = parameter_overrides or {}
     if backend == 'can':
         from clutch_actuator.nodes.amplifier_emulator import AmplifierEmulatorNode
         from clutch_actuator.nodes.can_bridge import CanBridgeNode
+        from rclpy.parameter import Parameter
+        transport = [Parameter(name, value=value)
+                     for name, value in CAN_TRANSPORTS.get(can_transport, {}).items()]
         bridge = CanBridgeNode(context=context, namespace=namespace,
-                               parameter_overrides=overrides.get('can_bridge', []))
+                               parameter_overrides=overrides.get('can_bridge', []) + transport)
         nodes = [bridge]
         if bridge.cfg['can.interface'] == 'virtual':
             nodes.append(AmplifierEmulatorNode(
@@ -78,10 +96,18 @@ def main(args=None):
     parser.add_argument('--backend', choices=BACKENDS, default='sim',
                         help='sim: plant_sim; can: can_bridge (+ amplifier_emulator on a '
                         'virtual bus)')
+    parser.add_argument('--can-transport', choices=sorted(CAN_TRANSPORTS),
+                        help="with --backend can: 'virtual' (amplifier_emulator in this "
+                        "process) or 'socketcand' (can_bridge alone on can0 of the can_hub "
+                        'or socketcand daemon at can.host:can.port; start the hub and '
+                        'amplifier_emulator yourself); default: the params file decides')
     opts = parser.parse_args(non_ros_args(argv)[1:])
+    if opts.can_transport and opts.backend != 'can':
+        parser.error('--can-transport needs --backend can')
 
     def build(context):
-        nodes = build_graph(context, opts.namespace, backend=opts.backend)
+        nodes = build_graph(context, opts.namespace, backend=opts.backend,
+                            can_transport=opts.can_transport)
         if opts.record:
             from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
             nodes.append(RecorderNode(opts.record, namespace=opts.namespace, context=context,

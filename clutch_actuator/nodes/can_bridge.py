@@ -6,7 +6,8 @@
 A lifecycle node. ``configure`` loads the DBC (``dbc_file``, '' for the
 packaged ``config/clutch_actuator.dbc``; ``can.mapping_file`` an optional YAML
 file with the logical-name mapping) and opens the bus (``can.interface``,
-``can.channel``, ``can.bitrate``); ``activate`` enables the amplifier;
+``can.channel``, ``can.bitrate``; for 'socketcand' ``can.host`` and
+``can.port``, see :mod:`clutch_actuator.can.bus`); ``activate`` enables the amplifier;
 ``deactivate`` sends 0 V with enable = 0; ``cleanup`` and ``shutdown`` send the
 same frame if the bus is open and close it. With ``autostart`` (default) the
 node configures and activates itself, so ``bringup`` needs no lifecycle manager.
@@ -28,9 +29,16 @@ counted per reason. No valid encoder frame for ``receive_timeout`` while
 active (before the first one after activation: 1 s at least): 0 V and
 disable, FAULT (diagnostics ERROR and a log line), latched until an explicit
 deactivate / activate. A bus-off error frame or repeated bus
-errors are a fault too; ``restart_policy`` 'reopen' reopens the bus after
-``restart_backoff`` (doubled on every failure, at most 8 times). A refused
-send (full transmit queue, OS error) is counted, never raised.
+errors are a fault too, and so is a lost socketcand connection (the server
+closed or reset it: the first failed send or receive); ``restart_policy``
+'reopen' reopens the bus after ``restart_backoff`` (doubled on every failure,
+at most 8 times), and the FAULT stays latched. A refused send (full transmit
+queue, OS error) is counted, never raised.
+
+Across processes: 'virtual' reaches only buses of this process. Run as its own
+process on 'virtual' (``ros2 run clutch_actuator can_bridge``), the bridge
+warns at configure, and a FAULT for a silent device while nobody else in the
+process is on its channel names the socketcand alternative (a ``can_hub``).
 
 Lockstep (deterministic, simulated time): ``amplifier_emulator`` steps exactly
 once per accepted command frame and then sends the frames of the new sample.
@@ -46,13 +54,14 @@ lockstep; an unanswered sample is published again after
 
 from collections import Counter
 import math
-from pathlib import Path
 import time
 
 import can
+from clutch_actuator.can.bus import (
+    is_connection_lost, load_protocol, open_configured_bus, SOCKETCAND_PARAMETERS,
+    VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
 from clutch_actuator.can.protocol import (
-    COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
-    STATUS)
+    COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Sender, SENSOR_FRAMES, STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
 from clutch_actuator.core.watchdog import SilenceMonitor, WATCHDOG_TICKS_AHEAD
 from clutch_actuator.nodes.cli import node_main
@@ -66,7 +75,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-import yaml
 
 TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
           'drivetrain_state': 'drivetrain_state', 'controller_state': 'controller_state'}
@@ -81,7 +89,6 @@ BUS_ERRORS_TO_RESTART = 10
 """Consecutive receive or send errors that count as a lost bus."""
 STARTUP_TIMEOUT = 1.0
 """Longest wait [s] for the first encoder frame after activation (then receive_timeout)."""
-REFUSED_INTERFACES = {'udp_multicast': 'its traffic leaves the loopback interface'}
 
 
 def _policy(value):
@@ -93,12 +100,15 @@ NODE_SPECS = [
               '(with amplifier_emulator in lockstep)', '-', None, read_only=True),
     ParamSpec('autostart', True, 'configure and activate at start (false: wait for '
               'lifecycle transitions)', '-', None, read_only=True),
-    ParamSpec('can.interface', 'virtual', 'python-can interface: virtual (in-process '
-              'emulator), socketcan on the rig, ...', '-', None, read_only=True),
-    ParamSpec('can.channel', 'clutch', 'python-can channel (can0 on the rig)', '-', None,
-              read_only=True),
+    ParamSpec('can.interface', 'virtual', 'python-can interface: virtual (emulator in this '
+              'process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of '
+              'this machine), ...', '-', None, read_only=True),
+    ParamSpec('can.channel', 'clutch', 'python-can channel (can0 on the rig and on a '
+              'socketcand server)', '-', None, read_only=True),
     ParamSpec('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
               (10000, 1000000), read_only=True, integer=True),
+] + [ParamSpec(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
+     for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
     ParamSpec('can.mapping_file', '', 'YAML file mapping logical names to DBC messages '
               "and signals ('': the default mapping)", '-', None, read_only=True),
     ParamSpec('can.poll_period', 0.0005, 'period of the receive poll', 's', (1e-4, 0.1),
@@ -130,77 +140,19 @@ def parameter_specs():
     return model_param_specs() + NODE_SPECS
 
 
-def packaged_dbc_path():
-    """Return ``clutch_actuator.dbc`` next to the packaged ``clutch_actuator.yaml``."""
-    from clutch_actuator.core.config import default_config_path
-    return default_config_path().parent / 'clutch_actuator.dbc'
-
-
-def open_bus(interface, channel, bitrate):
-    """
-    Open a python-can bus; raise :class:`ParameterError` naming the bad parameter.
-
-    :param interface: python-can interface name
-    :param channel: channel name
-    :param bitrate: bit rate [bit/s] (ignored by the virtual interface)
-    """
-    if interface in REFUSED_INTERFACES:
-        raise ParameterError('can.interface', interface,
-                             f'another interface ({REFUSED_INTERFACES[interface]})')
-    if interface not in can.VALID_INTERFACES:
-        raise ParameterError('can.interface', interface,
-                             'one of ' + ', '.join(sorted(set(can.VALID_INTERFACES) -
-                                                          set(REFUSED_INTERFACES))))
-    kwargs = {'interface': interface, 'channel': channel}
-    if interface != 'virtual':
-        kwargs['bitrate'] = int(bitrate)
-    try:
-        return can.Bus(**kwargs)
-    except (can.CanError, OSError, ValueError, ImportError) as err:
-        detail = ' '.join(str(err).split()) or type(err).__name__
-        raise ParameterError('can.channel', channel,
-                             f'a channel {interface} can open ({detail})') from err
-
-
-def load_protocol(dbc_file, mapping_file=''):
-    """
-    Load the DBC and the mapping; raise :class:`ParameterError` naming the bad parameter.
-
-    :param dbc_file: DBC path ('' for the packaged one)
-    :param mapping_file: YAML mapping path ('' for the default mapping)
-    """
-    path = Path(dbc_file) if dbc_file else packaged_dbc_path()
-    if not path.is_file():
-        raise ParameterError('dbc_file', str(path), 'an existing DBC file')
-    mapping = None
-    if mapping_file:
-        try:
-            mapping = yaml.safe_load(Path(mapping_file).read_text())
-        except (OSError, yaml.YAMLError) as err:
-            raise ParameterError('can.mapping_file', mapping_file,
-                                 f'a readable YAML mapping ({type(err).__name__})') from err
-    try:
-        protocol = Protocol(path, mapping)
-    except ValueError as err:
-        where = 'can.mapping_file' if mapping_file else 'dbc_file'
-        raise ParameterError(where, mapping_file or str(path),
-                             ' '.join(str(err).split())) from err
-    for name in (COMMAND, ENCODER):
-        if not protocol.has(name):
-            raise ParameterError('dbc_file', str(path), f'a database with {name!r}')
-    return protocol
-
-
 class CanBridgeNode(GuardedNode, LifecycleNode):
     """Lifecycle node bridging the graph's topics to the amplifier and encoder on CAN."""
 
-    def __init__(self, node_name='can_bridge', topics=None, qos=CONTROL_QOS, **kwargs):
+    def __init__(self, node_name='can_bridge', topics=None, qos=CONTROL_QOS, own_process=False,
+                 **kwargs):
         """
         Create the node (unconfigured; configured and activated when ``autostart``).
 
         :param node_name: ROS node name
         :param topics: overrides of the topic names in :data:`TOPICS`
         :param qos: QoS of the control-rate topics
+        :param own_process: the node is alone in its process (its executable):
+            'virtual' cannot reach a device, which configure warns of
         :param kwargs: passed to ``rclpy.lifecycle.LifecycleNode``
         :raises ParameterError: ``autostart`` and configuring failed
         """
@@ -218,6 +170,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         self.kt = self.params.motor.torque_constant
         self.supply = self.params.motor.supply_voltage
         self.lockstep = bool(values['lockstep'])
+        self.own_process = bool(own_process)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.time_source = lambda: self.wall.now().nanoseconds * 1e-9
         self.lifecycle = 'unconfigured'
@@ -280,6 +233,9 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         self.backoff = None
         self.restarts_failed = 0
         self.bus_errors_in_row = 0
+        self.bus_error = ''          # the latest send / receive error, for the FAULT reason
+        self.connection_lost = False
+        self.silence_warned = False
 
     # --- lifecycle ----------------------------------------------------------
 
@@ -287,8 +243,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         """Load the DBC and mapping and open the bus; FAILURE with a clear log on bad input."""
         try:
             self.protocol = load_protocol(self.cfg['dbc_file'], self.cfg['can.mapping_file'])
-            self.bus = open_bus(self.cfg['can.interface'], self.cfg['can.channel'],
-                                self.cfg['can.bitrate'])
+            self.bus = open_configured_bus(self.cfg)
         except ParameterError as err:
             self.config_error = ' '.join(str(err).split())
             self.get_logger().error(f'configure failed: {self.config_error}')
@@ -303,9 +258,25 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         self.config_error = ''
         self.lifecycle = 'inactive'
         self.get_logger().info(
-            f'bus {self.cfg["can.interface"]}:{self.cfg["can.channel"]} open, '
-            f'DBC {self.protocol.path}')
+            f'bus {self.cfg["can.interface"]}:{self.cfg["can.channel"]} open'
+            f'{self._endpoint_text()}, DBC {self.protocol.path}')
+        if self.own_process and self.cfg['can.interface'] == 'virtual':
+            self.get_logger().warning(
+                f'{self.get_name()} runs as its own process on virtual channel '
+                f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
         return TransitionCallbackReturn.SUCCESS
+
+    def _endpoint_text(self):
+        if self.cfg['can.interface'] != 'socketcand':
+            return ''
+        return f' at {self.cfg["can.host"]}:{self.cfg["can.port"]}'
+
+    def _virtual_hint(self):
+        """Return the 'virtual reaches only this process' text if nobody here shares the bus."""
+        if self.bus is not None and virtual_peers(self.bus) == 0:
+            return (f'nobody else in this process is on virtual channel '
+                    f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
+        return ''
 
     def on_activate(self, state):
         """Enable the amplifier (real time: a 0 V, enable = 1 frame) and start publishing."""
@@ -388,7 +359,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
             self.bus.send(message, timeout=0.0)
         except (can.CanError, OSError) as err:
             self.stats['tx_errors'] += 1
-            self.bus_errors_in_row += 1
+            self._bus_failed(err)
             self.get_logger().warning(f'send refused: {err}', throttle_duration_sec=1.0)
             return False
         self.bus_errors_in_row = 0
@@ -457,7 +428,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
                 message = self.bus.recv(timeout=0.0)
             except (can.CanError, OSError) as err:
                 self.stats['rx_errors'] += 1
-                self.bus_errors_in_row += 1
+                self._bus_failed(err)
                 self.get_logger().warning(f'receive failed: {err}', throttle_duration_sec=1.0)
                 break
             if message is None:
@@ -471,11 +442,16 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
             if self.bus is None:
                 return          # bus-off: closed for a restart
         if self.bus_errors_in_row >= BUS_ERRORS_TO_RESTART:
-            self._lost_bus(now, f'{self.bus_errors_in_row} bus errors in a row')
+            self._lost_bus(now, self.bus_error or f'{self.bus_errors_in_row} bus errors in a row')
             return
         if not self.active:
             return
         if self.lockstep:
+            if not self.silence_warned and self.stats['rx_frames'] == 0 and \
+                    now - self.activated_at >= STARTUP_TIMEOUT and self._virtual_hint():
+                self.silence_warned = True
+                self.get_logger().warning(f'no frame from the device in {STARTUP_TIMEOUT} s; '
+                                          f'{self._virtual_hint()}')
             if self.waiting is not None and self.published_at is not None and \
                     now - self.published_at >= self.cfg['lockstep_resend_period']:
                 self._publish_again(now)
@@ -488,8 +464,10 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
                                      * self.cfg['can.poll_period'])
         if not self.fault and verdict.silent:
             self.stats['timeouts'] += 1
+            hint = self._virtual_hint()
             self.enter_safe_state(f'no valid encoder frame for {verdict.age:.3f} s '
-                                  f'(receive_timeout {self.cfg["receive_timeout"]} s)')
+                                  f'(receive_timeout {self.cfg["receive_timeout"]} s)'
+                                  + (f'; {hint}' if hint else ''))
         if self.last_tx is None or now - self.last_tx >= self.cfg['keepalive_period']:
             fresh = self.voltage_at is not None and \
                 now - self.voltage_at <= self.cfg['command_timeout']
@@ -584,16 +562,32 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
 
     # --- bus loss and restart -----------------------------------------------
 
+    def _bus_failed(self, err):
+        """Count a failed send or receive; a lost connection counts as a lost bus at once."""
+        self.bus_errors_in_row += 1
+        self.bus_error = ' '.join(str(err).split()) or type(err).__name__
+        if is_connection_lost(err):
+            self.connection_lost = True
+            self.bus_errors_in_row = max(self.bus_errors_in_row, BUS_ERRORS_TO_RESTART)
+
     def _lost_bus(self, now, reason):
         self.stats['bus_off'] += 1
         self.enter_safe_state(reason)
-        if self.cfg['restart_policy'] != 'reopen':
+        if self.connection_lost:
+            self.stats['connection_lost'] += 1
+        if self.cfg['restart_policy'] != 'reopen' and not self.connection_lost:
             return
+        self.connection_lost = False
+        self.bus_errors_in_row = 0
         try:
             self.bus.shutdown()
         except (can.CanError, OSError):
             pass
         self.bus = None
+        if self.cfg['restart_policy'] != 'reopen':
+            # A dead bus stays closed (FAULT latched); activate after cleanup / configure.
+            self.get_logger().warning(f'{reason}: bus closed (restart_policy none)')
+            return
         self.backoff = self.cfg['restart_backoff'] * 2 ** min(self.restarts_failed, 8)
         self.restart_at = now + self.backoff
         self.get_logger().warning(f'{reason}: reopening the bus in {self.backoff:.2f} s')
@@ -602,8 +596,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         if self.restart_at is None or now < self.restart_at:
             return
         try:
-            self.bus = open_bus(self.cfg['can.interface'], self.cfg['can.channel'],
-                                self.cfg['can.bitrate'])
+            self.bus = open_configured_bus(self.cfg)
         except ParameterError as err:
             self.restarts_failed += 1
             self.backoff = self.cfg['restart_backoff'] * 2 ** min(self.restarts_failed, 8)
@@ -654,6 +647,9 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
             return DiagnosticsPublisher.ERROR, f'configure failed: {self.config_error}', values
         if self.lifecycle != 'active':
             return DiagnosticsPublisher.WARN, self.lifecycle, values
+        hint = self._virtual_hint() if self.stats['rx_frames'] == 0 else ''
+        if hint:
+            return DiagnosticsPublisher.WARN, f'no frame from the device; {hint}', values
         if self.stats['error_frames'] or self.stats['tx_errors'] or self.stats['rx_errors']:
             return DiagnosticsPublisher.WARN, 'bus errors', values
         return DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time', values
@@ -661,7 +657,8 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
 
 def main(args=None):
     """Run ``can_bridge`` alone (``ros2 run clutch_actuator can_bridge``)."""
-    return node_main('can_bridge', lambda context: CanBridgeNode(context=context), args)
+    return node_main('can_bridge', lambda context: CanBridgeNode(context=context,
+                                                                 own_process=True), args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,330 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Opening the CAN bus and loading the protocol, for ``can_bridge`` and ``amplifier_emulator``.
+
+No ROS here. :func:`open_bus` opens a python-can bus and raises
+:class:`~clutch_actuator.core.errors.ParameterError` naming the parameter that
+was wrong; :func:`load_protocol` reads the DBC file and the name mapping.
+
+Interfaces, by where the two sides run:
+
+* ``virtual``: python-can's in-process bus. It reaches only buses of the same
+  process (``bringup --backend can`` puts the bridge and the emulator there).
+  Two processes on 'virtual' never meet: :func:`virtual_peers` tells a node
+  that nobody else in its process is on its channel, and
+  :data:`VIRTUAL_ONLY_IN_PROCESS` is the text it adds to its warning.
+* ``socketcand``: python-can's client of the socketcand protocol over TCP
+  (``can.host``, ``can.port``; ``can.channel`` is the CAN channel the server
+  serves, e.g. ``can0``). The same configuration reaches a real
+  ``socketcand`` daemon in front of a rig's ``can0`` or the local hub
+  ``can_hub`` (:mod:`clutch_actuator.can.hub`) between processes on one
+  machine. :class:`SocketcandBus` wraps python-can's client where it needs it
+  (see its docstring).
+* ``socketcan``: a real (or vcan) ``can0`` of this machine's kernel.
+"""
+
+import logging
+from pathlib import Path
+import socket
+import struct
+import threading
+
+import can
+from can.interfaces import virtual
+from can.interfaces.socketcand import SocketCanDaemonBus
+from clutch_actuator.can.protocol import COMMAND, ENCODER, Protocol
+from clutch_actuator.core.errors import ParameterError
+import yaml
+
+DEFAULT_HOST = '127.0.0.1'
+"""Default ``can.host``: the local hub (``can_hub``) on this machine."""
+DEFAULT_PORT = 29536
+"""Default ``can.port``: socketcand's customary TCP port, and the hub's default."""
+REFUSED_INTERFACES = {'udp_multicast': 'its traffic leaves the loopback interface'}
+"""python-can interfaces :func:`open_bus` refuses, with the reason."""
+PROBE_TIMEOUT = 0.5
+"""Longest wait [s] for the TCP connect that checks a socketcand server listens."""
+HANDSHAKE_TIMEOUT = 2.0
+"""Longest wait [s] for each of the server's answers (< hi >, < ok >) when opening."""
+HANDSHAKE_ATTEMPTS = 3
+"""Handshakes :func:`open_bus` tries: a frame that follows the server's last < ok > at once
+is read with it, and python-can then refuses the answer."""
+SEND_TIMEOUT = 0.5
+"""Longest a send may block [s] on a server that stopped reading (then: connection lost)."""
+HUB_HINT = ('start the local hub with `ros2 run clutch_actuator can_hub` (or '
+            '`python -m clutch_actuator.can.hub`), or point can.host / can.port at the '
+            "rig's socketcand daemon")
+VIRTUAL_ONLY_IN_PROCESS = (
+    "can.interface 'virtual' reaches only buses in the same process: a device or "
+    'bridge started as another process never meets it; across processes use '
+    "can.interface 'socketcand' with a can_hub (`ros2 run clutch_actuator can_hub`) "
+    "and the same can.channel (e.g. 'can0') on both sides")
+
+# (name, default, description, unit, range) of the socketcand parameters, for the
+# ParamSpecs of both nodes (they matter only for can.interface 'socketcand').
+SOCKETCAND_PARAMETERS = [
+    ('can.host', DEFAULT_HOST, "socketcand server (interface 'socketcand' only): the "
+     "local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon", '-', None),
+    ('can.port', DEFAULT_PORT, "TCP port of the socketcand server (interface 'socketcand' "
+     'only)', '-', (1, 65535)),
+]
+
+_SOCKETCAND_LOGGER = 'can.interfaces.socketcand.socketcand'
+_INCOMPLETE = 'Got incomplete message'
+
+
+class BusConnectionLost(can.CanOperationError):
+    """The connection to the socketcand server is gone: the bus must be closed and reopened."""
+
+
+class _SplitReadFilter(logging.Filter):
+    """
+    Hide python-can's "Got incomplete message" warning and count it instead.
+
+    python-can's socketcand client logs it (at WARNING, once per TCP read that
+    ended inside a frame) and keeps the partial frame for the next read: no
+    frame is lost, so at 1 kHz it is noise, not news.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.count = 0
+
+    def filter(self, record):  # noqa: A003 (logging's name)
+        if record.getMessage().startswith(_INCOMPLETE):
+            self.count += 1
+            return False
+        return True
+
+
+SPLIT_READS = _SplitReadFilter()
+"""Counts (``SPLIT_READS.count``) the TCP reads python-can found ending inside a frame."""
+logging.getLogger(_SOCKETCAND_LOGGER).addFilter(SPLIT_READS)
+
+_DEFAULT_TIMEOUT_LOCK = threading.Lock()
+
+
+def packaged_dbc_path():
+    """Return ``clutch_actuator.dbc`` next to the packaged ``clutch_actuator.yaml``."""
+    from clutch_actuator.core.config import default_config_path
+    return default_config_path().parent / 'clutch_actuator.dbc'
+
+
+def check_server(host, port, timeout=PROBE_TIMEOUT):
+    """
+    Check that a TCP server listens at ``host:port``; raise :class:`ParameterError` if not.
+
+    python-can's socketcand constructor retries a refused connect in a busy
+    loop for 10 s; this short connect (closed at once) fails in ``timeout``.
+
+    :param host: host name or address
+    :param port: TCP port
+    :param timeout: longest wait for the connect [s]
+    """
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as err:
+        reason = err.strerror or str(err) or type(err).__name__
+        raise ParameterError('can.port', int(port),
+                             f'a socketcand server listening at {host}:{port} ({reason}); '
+                             f'{HUB_HINT}') from err
+
+
+class SocketcandBus(SocketCanDaemonBus):
+    """
+    python-can's socketcand client, with the failures a node can act on made explicit.
+
+    * Before connecting, :func:`check_server` (python-can would busy-loop 10 s
+      on a refused connect); the server's greeting and answers are awaited at
+      most :data:`HANDSHAKE_TIMEOUT` each (python-can would wait forever on a
+      server that accepts and says nothing).
+    * Every failure of the connection raises :class:`BusConnectionLost` (a
+      ``can.CanOperationError``), raised from the original error: python-can
+      raises plain ``OSError`` (``BrokenPipeError``, ``ConnectionResetError``)
+      from ``send``, and reports a connection the server closed as "no frame"
+      for ever; a line it could not parse stays in its buffer and fails every
+      later receive. The caller closes the bus and opens a new one.
+    * TCP_NODELAY and TCP_QUICKACK (python-can's ``tcp_tune``): without them a
+      sample's frames wait for delayed acknowledgements.
+    * A TCP read that ends inside a frame: python-can keeps the piece and
+      completes the frame on the next read, nothing is lost; its warning is
+      counted in :data:`SPLIT_READS` instead of printed.
+
+    Error frames: socketcand's rawmode has no command to send one, so python-can
+    sends an error frame as a data frame with the error class as identifier.
+    A real daemon reports the controller's error frames as ``< error ... >``,
+    which python-can turns into error frames.
+    """
+
+    def __init__(self, channel, host=DEFAULT_HOST, port=DEFAULT_PORT, **kwargs):
+        """
+        Connect, open ``channel`` and switch to rawmode.
+
+        :param channel: CAN channel the server serves (``can0``)
+        :param host: server host
+        :param port: server TCP port
+        :raises ParameterError: nothing listens at host:port
+        :raises BusConnectionLost: the server did not answer as socketcand does
+        """
+        self.endpoint = f'{host}:{port}'
+        check_server(host, port)
+        with _DEFAULT_TIMEOUT_LOCK:
+            # python-can creates and uses its socket inside the constructor: the
+            # default timeout is the only way to bound its blocking reads there.
+            previous = socket.getdefaulttimeout()
+            socket.setdefaulttimeout(HANDSHAKE_TIMEOUT)
+            try:
+                super().__init__(channel, host, int(port), tcp_tune=True, **kwargs)
+            except can.CanError as err:
+                self._close_socket()
+                raise BusConnectionLost(f'socketcand {self.endpoint}: handshake for '
+                                        f'channel {channel!r} failed ({err})') from err
+            except OSError as err:
+                self._close_socket()
+                raise BusConnectionLost(f'socketcand {self.endpoint}: no answer '
+                                        f'({type(err).__name__}: {err})') from err
+            finally:
+                socket.setdefaulttimeout(previous)
+        self._sock = getattr(self, '_SocketCanDaemonBus__socket')
+        # Blocking again (a Python timeout would make every read wait in select
+        # first), with the kernel's send timeout for a server that stopped reading.
+        self._sock.settimeout(None)
+        seconds = int(SEND_TIMEOUT)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, struct.pack(
+            'll', seconds, int(round((SEND_TIMEOUT - seconds) * 1e6))))
+
+    def _close_socket(self):
+        sock = getattr(self, '_SocketCanDaemonBus__socket', None)
+        if sock is not None:
+            sock.close()
+
+    def send(self, msg, timeout=None):
+        """Send one frame; :class:`BusConnectionLost` if the connection failed."""
+        try:
+            super().send(msg, timeout)
+        except OSError as err:
+            raise BusConnectionLost(f'socketcand {self.endpoint}: send failed '
+                                    f'({type(err).__name__}: {err})') from err
+
+    def _recv_internal(self, timeout):
+        try:
+            message, filtered = super()._recv_internal(timeout)
+        except (can.CanError, OSError) as err:
+            cause = err.__cause__ if isinstance(err, can.CanError) and err.__cause__ else err
+            raise BusConnectionLost(f'socketcand {self.endpoint}: receive failed '
+                                    f'({type(cause).__name__}: '
+                                    f'{str(cause).splitlines()[0] if str(cause) else ""})'
+                                    ) from err
+        if message is None and self._closed_by_server():
+            raise BusConnectionLost(f'socketcand {self.endpoint} closed the connection')
+        return message, filtered
+
+    def _closed_by_server(self):
+        """Return True when the server closed (or reset) the connection."""
+        try:
+            data = self._sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT)
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError:
+            return True
+        return data == b''
+
+
+def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
+    """
+    Open a python-can bus; raise :class:`ParameterError` naming the bad parameter.
+
+    :param interface: python-can interface name
+    :param channel: channel name
+    :param bitrate: bit rate [bit/s] (ignored by 'virtual' and 'socketcand': a
+        socketcand server's bus has its bit rate set on the server's host)
+    :param host: socketcand server host (interface 'socketcand' only)
+    :param port: socketcand server TCP port (interface 'socketcand' only)
+    """
+    if interface in REFUSED_INTERFACES:
+        raise ParameterError('can.interface', interface,
+                             f'another interface ({REFUSED_INTERFACES[interface]})')
+    if interface not in can.VALID_INTERFACES:
+        raise ParameterError('can.interface', interface,
+                             'one of ' + ', '.join(sorted(set(can.VALID_INTERFACES) -
+                                                          set(REFUSED_INTERFACES))))
+    if interface == 'socketcand':
+        for attempt in range(HANDSHAKE_ATTEMPTS):
+            try:
+                return SocketcandBus(channel, host, port)
+            except BusConnectionLost as err:
+                failure = err
+        raise ParameterError('can.channel', channel,
+                             f'a channel the socketcand server at {host}:{port} serves '
+                             f'({failure})') from failure
+    kwargs = {'interface': interface, 'channel': channel}
+    if interface != 'virtual':
+        kwargs['bitrate'] = int(bitrate)
+    try:
+        return can.Bus(**kwargs)
+    except (can.CanError, OSError, ValueError, ImportError) as err:
+        detail = ' '.join(str(err).split()) or type(err).__name__
+        raise ParameterError('can.channel', channel,
+                             f'a channel {interface} can open ({detail})') from err
+
+
+def open_configured_bus(values):
+    """
+    Open the bus of a node's ``can.*`` parameters (see :func:`open_bus`).
+
+    :param values: dict with ``can.interface``, ``can.channel``, ``can.bitrate``,
+        ``can.host`` and ``can.port``
+    """
+    return open_bus(values['can.interface'], values['can.channel'], values['can.bitrate'],
+                    values.get('can.host', DEFAULT_HOST), values.get('can.port', DEFAULT_PORT))
+
+
+def is_connection_lost(err):
+    """Return True for an error after which the bus must be reopened (a lost connection)."""
+    return isinstance(err, BusConnectionLost)
+
+
+def virtual_peers(bus):
+    """
+    Return how many other buses of this process share a 'virtual' bus's channel.
+
+    None for another interface (its peers cannot be counted from here).
+
+    :param bus: an open python-can bus
+    """
+    if not isinstance(bus, virtual.VirtualBus):
+        return None
+    with virtual.channels_lock:
+        listeners = virtual.channels.get(bus.channel_id, [])
+        return max(0, len(listeners) - 1)
+
+
+def load_protocol(dbc_file, mapping_file=''):
+    """
+    Load the DBC and the mapping; raise :class:`ParameterError` naming the bad parameter.
+
+    :param dbc_file: DBC path ('' for the packaged one)
+    :param mapping_file: YAML mapping path ('' for the default mapping)
+    """
+    path = Path(dbc_file) if dbc_file else packaged_dbc_path()
+    if not path.is_file():
+        raise ParameterError('dbc_file', str(path), 'an existing DBC file')
+    mapping = None
+    if mapping_file:
+        try:
+            mapping = yaml.safe_load(Path(mapping_file).read_text())
+        except (OSError, yaml.YAMLError) as err:
+            raise ParameterError('can.mapping_file', mapping_file,
+                                 f'a readable YAML mapping ({type(err).__name__})') from err
+    try:
+        protocol = Protocol(path, mapping)
+    except ValueError as err:
+        where = 'can.mapping_file' if mapping_file else 'dbc_file'
+        raise ParameterError(where, mapping_file or str(path),
+                             ' '.join(str(err).split())) from err
+    for name in (COMMAND, ENCODER):
+        if not protocol.has(name):
+            raise ParameterError('dbc_file', str(path), f'a database with {name!r}')
+    return protocol
