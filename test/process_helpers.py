@@ -11,10 +11,18 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config' / 'clutch_actuator.yaml'
 
 
-def start_node(exe, params=CONFIG, namespace='/clutch', lockstep=True):
-    """Start ``ros2 run clutch_actuator <exe>`` in a session of its own; return the Popen."""
-    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, '--ros-args',
-           '--params-file', str(params), '-r', f'__ns:={namespace}']
+def start_node(exe, params=CONFIG, namespace='/clutch', lockstep=True, args=(), overlays=()):
+    """
+    Start ``ros2 run clutch_actuator <exe>`` in a session of its own; return the Popen.
+
+    :param args: the executable's own arguments (before ``--ros-args``)
+    :param overlays: further params files, read after ``params``
+    """
+    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, *args, '--ros-args',
+           '--params-file', str(params)]
+    for overlay in overlays:
+        cmd += ['--params-file', str(overlay)]
+    cmd += ['-r', f'__ns:={namespace}']
     if lockstep:
         cmd[-2:-2] = ['-p', 'lockstep:=true']
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,

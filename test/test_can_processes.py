@@ -1,0 +1,89 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""can_hub, amplifier_emulator and bringup --backend can as three processes, as on a HIL rig."""
+
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import time
+
+from clutch_actuator.core.supervisor import State
+from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
+from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
+from process_helpers import output_tails, start_node, stop_nodes
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.ros
+
+
+def start_hub():
+    """Start ``ros2 run clutch_actuator can_hub --port 0``; return (Popen, port)."""
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', 'can_hub',
+                             '--port', '0'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=dict(os.environ), start_new_session=True)
+    line = proc.stdout.readline().decode()
+    match = re.match(r'can_hub: listening on 127\.0\.0\.1:(\d+), channels can0', line)
+    if not match:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise AssertionError(f'can_hub did not start: {line!r}')
+    return proc, int(match.group(1))
+
+
+def overlay(path, port):
+    """Write the shipped socketcand overlay with the hub's port; return its path."""
+    text = (ROOT / 'config' / 'socketcand.yaml').read_text()
+    path.write_text(text.replace('port: 29536', f'port: {port}'))
+    return path
+
+
+@pytest.mark.timeout(240)
+def test_hub_emulator_and_bridge_as_processes_reach_engaged_in_lockstep(ros_context, tmp_path):
+    hub, port = start_hub()
+    params = overlay(tmp_path / 'socketcand.yaml', port)
+    procs = [hub]
+    node = executor = None
+    try:
+        procs.append(start_node('amplifier_emulator', overlays=[params]))
+        procs.append(start_node('bringup', args=['--backend', 'can', '--can-transport',
+                                                 'socketcand'], overlays=[params]))
+        node = rclpy.create_node('process_test', namespace='/clutch', context=ros_context)
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        statuses = []
+        node.create_subscription(EngagementStatus, 'engagement_status', statuses.append,
+                                 STATUS_QOS)
+        pub = node.create_publisher(EngagementCommand, 'engagement_command', COMMAND_QOS)
+        deadline = time.monotonic() + 90.0
+        while time.monotonic() < deadline and not (statuses and
+                                                   pub.get_subscription_count() > 0):
+            executor.spin_once(timeout_sec=0.05)
+            assert all(p.poll() is None for p in procs), 'a process exited early'
+        assert statuses, 'no engagement_status from the supervisor process'
+        msg = EngagementCommand()
+        msg.command = EngagementCommand.LAUNCH
+        pub.publish(msg)
+        deadline = time.monotonic() + 150.0
+        while time.monotonic() < deadline and not (statuses and
+                                                   statuses[-1].state == State.ENGAGED):
+            executor.spin_once(timeout_sec=0.05)
+            assert all(p.poll() is None for p in procs), 'a process exited early'
+        states = [s.state for s in statuses]
+        assert State.APPROACH in states and State.SLIPPING in states
+        assert statuses[-1].state == State.ENGAGED, statuses[-1].detail
+        assert statuses[-1].kiss_point_detected
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        # the graph first, the hub last: the nodes leave 0 V on the bus
+        codes = stop_nodes(procs[:0:-1]) + stop_nodes(procs[:1])
+    tails = output_tails(procs[:0:-1]) + output_tails(procs[:1])
+    assert codes == [0] * len(procs), tails
+    hub_log = tails[-1]
+    assert hub_log.count('opened can0') >= 2 and 'stopped (' in hub_log, hub_log

@@ -1,0 +1,537 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The CAN bus across processes: python-can's socketcand client and its traps, 'virtual' alone.
+
+Each trap of the socketcand client has a test: the 10 s busy loop on a refused
+connect, plain OSError from send, a closed connection read as silence, a TCP
+read that splits a frame, an unanswered handshake, a frame glued to the last
+< ok >. Then the nodes on it: the bridge and the emulator lose the hub and
+reconnect with back-off (made-up time), and 'virtual' in a process of its own
+says why nothing arrives.
+"""
+
+import logging
+from pathlib import Path
+import socket
+import threading
+import time
+import uuid
+
+import can
+from can.interfaces.socketcand import socketcand as python_can_socketcand
+from clutch_actuator.can import bus as can_bus
+from clutch_actuator.can.bus import (
+    BusConnectionLost, open_bus, SocketcandBus, SPLIT_READS, VIRTUAL_ONLY_IN_PROCESS,
+    virtual_peers)
+from clutch_actuator.can.emulator import AmplifierEmulator
+from clutch_actuator.can.hub import BackgroundHub
+from clutch_actuator.core.errors import ParameterError
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+WAIT = 10.0
+DT = 1e-3
+
+
+def free_port():
+    """Return a TCP port nothing listens on (bound and closed at once)."""
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+class FakeServer:
+    """
+    A one-thread socketcand server that plays a script per connection.
+
+    :param script: ``callable(conn, index)`` run for the index-th accepted connection
+    """
+
+    def __init__(self, script):
+        """Listen on a free loopback port and serve in a thread."""
+        self.sock = socket.socket()
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind(('127.0.0.1', 0))
+        self.sock.listen(8)
+        self.port = self.sock.getsockname()[1]
+        self.script = script
+        self.accepted = 0
+        self.conns = []
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            self.conns.append(conn)
+            index = self.accepted
+            self.accepted += 1
+            try:
+                self.script(conn, index)
+            except OSError:
+                pass
+
+    def close(self):
+        """Stop accepting, close every connection, end the thread."""
+        for sock in [self.sock] + self.conns:
+            try:
+                sock.shutdown(socket.SHUT_RDWR)     # wakes a thread blocked on it
+            except OSError:
+                pass
+        self.thread.join(timeout=WAIT)
+        assert not self.thread.is_alive()
+        for sock in [self.sock] + self.conns:
+            sock.close()
+
+
+def read_element(conn):
+    """Read one ``< ... >`` from ``conn`` (byte by byte: the script stays in step)."""
+    out = b''
+    while not out.endswith(b'>'):
+        byte = conn.recv(1)
+        if not byte:
+            raise OSError('closed')
+        out += byte
+    return out.decode().strip()
+
+
+def handshake(conn, extra=b''):
+    """
+    Play socketcand's side of the handshake; ``extra`` glued to the last < ok >.
+
+    Raises OSError on the port check's connection (closed before it opens a channel).
+    Without ``extra``, waits a moment so that the next write is read on its own.
+    """
+    conn.sendall(b'< hi >')
+    assert read_element(conn).startswith('< open ')
+    conn.sendall(b'< ok >')
+    assert read_element(conn) == '< rawmode >'
+    conn.sendall(b'< ok >' + extra)
+    if not extra:
+        time.sleep(0.2)
+
+
+def recv_one(bus, wait=WAIT):
+    """Receive one frame within ``wait`` (fail otherwise)."""
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        msg = bus.recv(timeout=0.05)
+        if msg is not None:
+            return msg
+    raise AssertionError('no frame arrived')
+
+
+# --- the socketcand client's traps ---------------------------------------------------
+
+def test_a_refused_port_fails_at_once_naming_host_port_and_the_hub(monkeypatch):
+    def busy_loop(*args):
+        raise AssertionError("python-can's 10 s connect loop was entered")
+    monkeypatch.setattr(python_can_socketcand, 'connect_to_server', busy_loop)
+    port = free_port()
+    with pytest.raises(ParameterError) as err:
+        open_bus('socketcand', 'can0', 500000, '127.0.0.1', port)
+    text = str(err.value)
+    assert err.value.name == 'can.port' and f'127.0.0.1:{port}' in text
+    assert 'ros2 run clutch_actuator can_hub' in text and 'refused' in text.lower()
+
+
+def test_a_server_that_never_greets_fails_within_the_handshake_timeout(monkeypatch):
+    monkeypatch.setattr(can_bus, 'HANDSHAKE_TIMEOUT', 0.2)
+    silent = socket.socket()
+    silent.bind(('127.0.0.1', 0))
+    silent.listen(8)        # the kernel accepts; nobody says < hi >
+    try:
+        with pytest.raises(ParameterError) as err:
+            open_bus('socketcand', 'can0', 500000, '127.0.0.1', silent.getsockname()[1])
+        assert 'no answer' in str(err.value) and err.value.name == 'can.channel'
+    finally:
+        silent.close()
+    assert socket.getdefaulttimeout() is None       # the process default is restored
+
+
+def test_an_unknown_channel_names_what_the_hub_serves():
+    with BackgroundHub(channels=('can0',)) as hub:
+        with pytest.raises(ParameterError) as err:
+            open_bus('socketcand', 'vcan9', 500000, hub.host, hub.port)
+    assert err.value.name == 'can.channel' and 'this hub serves can0' in str(err.value)
+
+
+def test_a_frame_glued_to_the_last_ok_is_retried():
+    handshakes = []
+
+    def script(conn, index):
+        handshakes.append(index)
+        glued = len(handshakes) == 1
+        try:
+            handshake(conn, b'< frame 123 1.000000 01 >' if glued else b'')
+        except OSError:
+            handshakes.pop()        # the port check
+            return
+        if not glued:
+            conn.sendall(b'< frame 124 1.000000 02 >')
+    server = FakeServer(script)
+    try:
+        bus = open_bus('socketcand', 'can0', 500000, '127.0.0.1', server.port)
+        try:
+            assert recv_one(bus).arbitration_id == 0x124
+        finally:
+            bus.shutdown()
+        assert len(handshakes) == 2 and server.accepted == 4    # and two port checks
+    finally:
+        server.close()
+
+
+def test_send_on_a_closed_connection_raises_can_operation_error_from_the_os_error():
+    def script(conn, index):
+        if index == 0:
+            return          # the port check
+        handshake(conn)
+        conn.close()
+    server = FakeServer(script)
+    try:
+        bus = SocketcandBus('can0', '127.0.0.1', server.port)
+        try:
+            with pytest.raises(BusConnectionLost) as err:
+                for _ in range(100):
+                    bus.send(can.Message(arbitration_id=1, data=b'\x00',
+                                         is_extended_id=False))
+                    time.sleep(0.01)
+            assert isinstance(err.value, can.CanOperationError)
+            assert isinstance(err.value.__cause__, (BrokenPipeError, ConnectionResetError))
+            assert f'127.0.0.1:{server.port}' in str(err.value)
+        finally:
+            bus.shutdown()
+    finally:
+        server.close()
+
+
+def test_a_closed_connection_is_not_read_as_silence():
+    def script(conn, index):
+        if index:
+            handshake(conn)
+            conn.sendall(b'< frame 010 1.000000 AA >')
+            conn.close()
+    server = FakeServer(script)
+    try:
+        bus = SocketcandBus('can0', '127.0.0.1', server.port)
+        try:
+            assert recv_one(bus).arbitration_id == 0x010
+            with pytest.raises(BusConnectionLost, match='closed the connection'):
+                deadline = time.monotonic() + WAIT
+                while time.monotonic() < deadline:
+                    bus.recv(timeout=0.0)
+        finally:
+            bus.shutdown()
+    finally:
+        server.close()
+
+
+def test_a_line_python_can_cannot_parse_is_a_lost_connection():
+    # socketcand answers a bad command with '< error unknown command >' even in rawmode;
+    # python-can's client keeps it in its buffer and fails every receive after it.
+    def script(conn, index):
+        if index:
+            handshake(conn)
+            conn.sendall(b'< error unknown command >')
+    server = FakeServer(script)
+    try:
+        bus = SocketcandBus('can0', '127.0.0.1', server.port)
+        try:
+            with pytest.raises(BusConnectionLost, match='receive failed'):
+                deadline = time.monotonic() + WAIT
+                while time.monotonic() < deadline:
+                    bus.recv(timeout=0.05)
+        finally:
+            bus.shutdown()
+    finally:
+        server.close()
+
+
+def test_a_tcp_read_that_splits_a_frame_loses_nothing_and_is_counted_not_printed(caplog):
+    step = threading.Event()
+
+    def script(conn, index):
+        if index:
+            handshake(conn)
+            conn.sendall(b'< frame 1ABCDEF0 5.000001 0102')
+            step.wait(WAIT)
+            conn.sendall(b'03 >< frame 7FF 5.000002  >')
+    server = FakeServer(script)
+    before = SPLIT_READS.count
+    try:
+        bus = SocketcandBus('can0', '127.0.0.1', server.port)
+        try:
+            with caplog.at_level(logging.DEBUG, logger='can.interfaces.socketcand.socketcand'):
+                deadline = time.monotonic() + WAIT
+                while SPLIT_READS.count == before and time.monotonic() < deadline:
+                    assert bus.recv(timeout=0.05) is None
+                step.set()
+                first, second = recv_one(bus), recv_one(bus)
+        finally:
+            bus.shutdown()
+    finally:
+        server.close()
+    assert (first.arbitration_id, first.is_extended_id, bytes(first.data), first.timestamp) \
+        == (0x1ABCDEF0, True, b'\x01\x02\x03', 5.000001)
+    assert (second.arbitration_id, bytes(second.data)) == (0x7FF, b'')
+    assert SPLIT_READS.count > before
+    assert not [r for r in caplog.records if 'incomplete' in r.getMessage()]
+
+
+def test_virtual_peers_counts_the_other_buses_of_the_process():
+    channel = f'peers-{uuid.uuid4()}'
+    first = can.Bus(interface='virtual', channel=channel)
+    try:
+        assert virtual_peers(first) == 0
+        second = can.Bus(interface='virtual', channel=channel)
+        assert virtual_peers(first) == 1
+        second.shutdown()
+        assert virtual_peers(first) == 0
+    finally:
+        first.shutdown()
+
+
+def test_the_socketcand_overlay_holds_only_declared_parameters():
+    from clutch_actuator.core.config import check_entries, effective_entries, \
+        ros_argument_entries
+    from clutch_actuator.nodes.cli import node_specs, package_parameter_names
+    config = ROOT / 'config'
+    entries = ros_argument_entries(['--ros-args', '--params-file',
+                                    str(config / 'clutch_actuator.yaml'), '--params-file',
+                                    str(config / 'socketcand.yaml')])
+    for node in ('can_bridge', 'amplifier_emulator'):
+        declared = {spec.name for spec in node_specs(node)}
+        assert check_entries(entries, f'/clutch/{node}', declared,
+                             package_parameter_names) == []
+        effective = effective_entries(entries, f'/clutch/{node}')
+        assert effective['can.interface'].value == 'socketcand'
+        assert effective['can.channel'].value == 'can0'
+
+
+# --- the nodes on it -------------------------------------------------------------
+
+def bridge_on(context, **params):
+    """Create a can_bridge (no autostart) with ``params`` as overrides."""
+    from clutch_actuator.nodes.can_bridge import CanBridgeNode
+    from rclpy.parameter import Parameter
+    own = params.pop('own_process', False)
+    overrides = [Parameter('autostart', value=False)]
+    overrides += [Parameter(name, value=value) for name, value in params.items()]
+    return CanBridgeNode(context=context, parameter_overrides=overrides, own_process=own)
+
+
+def run_until(condition, step, wait=WAIT):
+    """Call ``step()`` until ``condition()`` (fail after ``wait`` s of wall time)."""
+    deadline = time.monotonic() + wait
+    while not condition():
+        assert time.monotonic() < deadline, 'condition not reached'
+        step()
+        time.sleep(0.001)
+
+
+@pytest.mark.ros
+def test_the_bridge_loses_the_hub_reopens_with_backoff_and_runs_again(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    hub = BackgroundHub()
+    port = hub.port
+    node = device = None
+    try:
+        node = bridge_on(ros_context, **{'can.interface': 'socketcand', 'can.channel': 'can0',
+                                         'can.port': port, 'restart_policy': 'reopen',
+                                         'restart_backoff': 0.05, 'receive_timeout': 0.5})
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        joints = []
+        node.pub_js.publish = joints.append
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        device = open_bus('socketcand', 'can0', 0, '127.0.0.1', port)
+        emu = AmplifierEmulator(node.params, node.protocol)
+        AmplifierEmulator(node.params, node.protocol).step(0.0, DT)    # compiles the plant
+
+        def sample():
+            clock['t'] += DT
+            emu.run_on_bus(device, clock['t'], DT)
+            node.poll()
+        run_until(lambda: len(joints) >= 5, sample)
+        assert not node.fault
+
+        hub.stop()                      # the hub goes away
+        run_until(lambda: node.bus is None, lambda: node.poll())
+        assert 'socketcand' in node.fault and f'127.0.0.1:{port}' in node.fault
+        assert node.stats['connection_lost'] == 1 and node.restart_at == \
+            pytest.approx(clock['t'] + 0.05)
+        clock['t'] += 0.06
+        node.poll()                     # hub still down: the back-off doubles
+        assert node.bus is None and node.backoff == pytest.approx(0.1)
+        assert node.restart_at == pytest.approx(clock['t'] + 0.1)
+
+        hub = BackgroundHub(port=port)  # back on the same port
+        device.shutdown()
+        device = open_bus('socketcand', 'can0', 0, '127.0.0.1', port)
+        clock['t'] += 0.1
+        node.poll()
+        assert node.bus is not None and node.stats['restarts'] == 1
+        assert node.fault               # latched until deactivate / activate
+        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        published = len(joints)
+        run_until(lambda: len(joints) >= published + 5, sample)
+        assert not node.fault
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if device is not None:
+            device.shutdown()
+        hub.stop()
+
+
+@pytest.mark.ros
+def test_a_lost_connection_with_restart_policy_none_closes_the_bus(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node = None
+    with BackgroundHub() as hub:
+        node = bridge_on(ros_context, **{'can.interface': 'socketcand', 'can.channel': 'can0',
+                                         'can.port': hub.port})
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    try:
+        run_until(lambda: node.bus is None, lambda: node.poll())
+        assert 'socketcand' in node.fault and node.restart_at is None
+        assert node.stats['bus_off'] == 1
+        level, message, values = node._diagnose()
+        assert message.startswith('FAULT') and values['bus'] == 'closed'
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.ros
+def test_the_emulator_reconnects_with_backoff(ros_context):
+    from clutch_actuator.nodes.amplifier_emulator import AmplifierEmulatorNode
+    from clutch_actuator.nodes.common import DiagnosticsPublisher
+    from rclpy.parameter import Parameter
+    hub = BackgroundHub()
+    port = hub.port
+    node = None
+    try:
+        bridge_side = open_bus('socketcand', 'can0', 0, '127.0.0.1', port)
+        node = AmplifierEmulatorNode(context=ros_context, parameter_overrides=[
+            Parameter('can.interface', value='socketcand'),
+            Parameter('can.channel', value='can0'), Parameter('can.port', value=port),
+            Parameter('restart_backoff', value=0.05)])
+        clock = {'t': 100.0}
+        node._now = lambda: clock['t']
+        node._tick()
+        assert recv_one(bridge_side) is not None
+        bridge_side.shutdown()
+        hub.stop()
+        run_until(lambda: node.bus is None, node._tick)
+        assert node.reopen_at == pytest.approx(clock['t'] + 0.05)
+        sample = node.sample
+        node._tick()                    # no bus: the device runs on, its frames go nowhere
+        assert node.sample == sample + 1 and node.bus_stats['samples_unsent'] == 1
+        clock['t'] += 0.06
+        node._tick()                    # hub still down: the next try twice as late
+        assert node.bus is None and node.reopen_at == pytest.approx(clock['t'] + 0.1)
+        level, message, _ = node._diagnose()
+        assert level == DiagnosticsPublisher.WARN and 'reopening' in message
+        hub = BackgroundHub(port=port)
+        bridge_side = open_bus('socketcand', 'can0', 0, '127.0.0.1', port)
+        clock['t'] += 0.1
+        node._tick()
+        assert node.bus is not None and node.bus_stats['reconnects'] == 1
+        assert recv_one(bridge_side) is not None
+        bridge_side.shutdown()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        hub.stop()
+
+
+class Recorder:
+    """Stands in for a node's logger: keeps the warnings."""
+
+    def __init__(self):
+        """Start empty."""
+        self.warnings = []
+
+    def warning(self, text, **kwargs):
+        """Keep a warning."""
+        self.warnings.append(text)
+
+    def __getattr__(self, name):
+        """Accept every other level."""
+        return lambda *args, **kwargs: None
+
+
+@pytest.mark.ros
+def test_a_bridge_alone_on_virtual_says_why_and_names_socketcand(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node = bridge_on(ros_context, own_process=True, **{'can.channel': f'alone-{uuid.uuid4()}'})
+    try:
+        logger = Recorder()
+        node.get_logger = lambda: logger
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert any(VIRTUAL_ONLY_IN_PROCESS in w for w in logger.warnings), logger.warnings
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        while not node.fault and clock['t'] < 5.0:
+            clock['t'] += DT
+            node.poll()
+        assert node.fault.startswith('no valid encoder frame')
+        assert "'virtual' reaches only buses in the same process" in node.fault
+        assert "can.interface 'socketcand'" in node.fault and 'can_hub' in node.fault
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.ros
+def test_a_bridge_with_its_device_in_the_process_gets_no_such_hint(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    channel = f'pair-{uuid.uuid4()}'
+    device = can.Bus(interface='virtual', channel=channel)
+    node = bridge_on(ros_context, **{'can.channel': channel})
+    try:
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        while not node.fault and clock['t'] < 5.0:     # the device stays silent
+            clock['t'] += DT
+            node.poll()
+        assert node.fault.startswith('no valid encoder frame')
+        assert 'virtual' not in node.fault
+    finally:
+        node.destroy_node()
+        device.shutdown()
+
+
+@pytest.mark.ros
+def test_an_emulator_alone_on_virtual_says_why(ros_context, monkeypatch):
+    from clutch_actuator.nodes import amplifier_emulator
+    from rclpy.parameter import Parameter
+    logger = Recorder()
+    monkeypatch.setattr(amplifier_emulator.AmplifierEmulatorNode, 'get_logger',
+                        lambda self: logger)
+    node = amplifier_emulator.AmplifierEmulatorNode(
+        context=ros_context, own_process=True,
+        parameter_overrides=[Parameter('can.channel', value=f'alone-{uuid.uuid4()}')])
+    try:
+        assert any(VIRTUAL_ONLY_IN_PROCESS in w for w in logger.warnings), logger.warnings
+        clock = {'t': node.started_at}
+        node._now = lambda: clock['t']
+        node._tick()
+        assert node._diagnose()[1] == 'real time'
+        clock['t'] += amplifier_emulator.NO_PEER_TIMEOUT
+        node._tick()
+        level, message, _ = node._diagnose()
+        assert message.startswith('no bridge; ') and VIRTUAL_ONLY_IN_PROCESS in message
+    finally:
+        node.destroy_node()
