@@ -33,9 +33,10 @@ at a time, in any TCP segmentation:
 
 A client that stops reading does not stall the others: at most
 ``--max-queue`` bytes wait for it in the hub (besides :data:`SEND_BUFFER` in
-the kernel), frames beyond are dropped and counted (shown when it disconnects). Frames for a client that has just switched to
-rawmode wait :data:`RAW_SETTLE` seconds, so that its ``< ok >`` reaches it in
-a read of its own (python-can's constructor compares that read with ``< ok >``).
+the kernel), frames beyond are dropped and counted (shown when it
+disconnects). Frames for a client that has just switched to rawmode wait
+:data:`RAW_SETTLE` seconds, so that its ``< ok >`` reaches it in a read of its
+own (python-can's constructor compares that read with ``< ok >``).
 
 The hub listens on a loopback address only (it has no authentication), unless
 ``--allow-remote``. It prints one line per client that opens a channel and one
