@@ -67,6 +67,8 @@ SEND_BUFFER = 64 * 1024
 (autotuned it grows to megabytes, seconds of stale frames for a slow client)."""
 RAW_SETTLE = 0.05
 """Frames for a client wait this long [s] after its rawmode < ok > (then all are sent)."""
+WRITE_CHUNK = 8192
+"""Frames for one client are written together, at the end of each read or at this size."""
 ERROR_CLASS = 0x008
 """Error class of a refusal sent to a rawmode client (SocketCAN's CAN_ERR_PROT)."""
 SFF_MASK = 0x7FF
@@ -198,6 +200,9 @@ class _Client(asyncio.Protocol):
         self.channel = None
         self.buffer = b''
         self.held = None            # frames waiting for RAW_SETTLE, or None
+        self.held_size = 0
+        self.pending = []           # frames of the current read, written at its end
+        self.pending_size = 0
         self.counts = Counter()
 
     # --- asyncio.Protocol ----------------------------------------------------
@@ -225,6 +230,7 @@ class _Client(asyncio.Protocol):
                 self.handle(text.split())
             except ElementError as err:
                 self.refuse(str(err))
+        self.hub.flush()
 
     def connection_lost(self, exc):
         self.hub.clients.discard(self)
@@ -260,6 +266,7 @@ class _Client(asyncio.Protocol):
             if self.state != 'raw':
                 self.state = 'raw'
                 self.held = []
+                self.held_size = 0
                 self.hub.loop.call_later(RAW_SETTLE, self.release)
         elif command == 'bcmmode' and len(tokens) == 1:
             self.state = 'bcm'
@@ -289,26 +296,41 @@ class _Client(asyncio.Protocol):
     def frame(self, element, size):
         """Queue one frame for this client, or drop it (counted) if too much waits."""
         if self.held is not None:
-            if sum(len(e) for e in self.held) + size > self.hub.max_queue:
+            if self.held_size + size > self.hub.max_queue:
                 self.counts['dropped'] += 1
                 self.hub.stats['dropped'] += 1
             else:
                 self.held.append(element)
+                self.held_size += size
             return
         transport = self.transport
         if transport is None or transport.is_closing():
             return
-        if transport.get_write_buffer_size() + size > self.hub.max_queue:
+        if self.pending_size + size > self.hub.write_chunk:
+            self.write_pending()
+        if transport.get_write_buffer_size() + self.pending_size + size > self.hub.max_queue:
             self.counts['dropped'] += 1
             self.hub.stats['dropped'] += 1
             return
-        transport.write(element)
+        if not self.pending:
+            self.hub.dirty.append(self)
+        self.pending.append(element)
+        self.pending_size += size
         self.counts['received'] += 1
+
+    def write_pending(self):
+        """Write the frames queued by :meth:`frame` in one go."""
+        if not self.pending:
+            return
+        pending, self.pending, self.pending_size = self.pending, [], 0
+        if pending and self.transport is not None and not self.transport.is_closing():
+            self.transport.write(b''.join(pending))
 
     def release(self):
         held, self.held = self.held, None
         for element in held or ():
             self.frame(element, len(element))
+        self.hub.flush()
 
 
 class Hub:
@@ -327,7 +349,9 @@ class Hub:
             raise ValueError('a hub serves at least one channel')
         self.log = log or (lambda line: None)
         self.max_queue = int(max_queue)
+        self.write_chunk = min(WRITE_CHUNK, self.max_queue // 2)
         self.clients = set()
+        self.dirty = []             # clients with frames to write at the end of this read
         self.stats = Counter()
         self.server = None
         self.loop = None
@@ -349,6 +373,12 @@ class Hub:
             if client is not sender and client.state == 'raw' and \
                     client.channel == sender.channel:
                 client.frame(element, len(element))
+
+    def flush(self):
+        """Write every client's queued frames (one write per client and read)."""
+        dirty, self.dirty = self.dirty, []
+        for client in dirty:
+            client.write_pending()
 
     async def close(self):
         """Stop listening and close every connection."""
