@@ -41,23 +41,20 @@ def overlay(path, port):
     return path
 
 
-@pytest.mark.timeout(240)
-def test_hub_emulator_and_bridge_as_processes_reach_engaged_in_lockstep(ros_context, tmp_path):
-    hub, port = start_hub()
-    params = overlay(tmp_path / 'socketcand.yaml', port)
-    procs = [hub]
-    node = executor = None
+def launch_to_engaged(context, procs):
+    """
+    Send LAUNCH to the graph in ``procs``; return (kiss, engaged) in simulated s after APPROACH.
+
+    Fails if a process exits or the supervisor does not reach ENGAGED.
+    """
+    node = rclpy.create_node('process_test', namespace='/clutch', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    statuses = []
+    node.create_subscription(EngagementStatus, 'engagement_status', statuses.append,
+                             STATUS_QOS)
+    pub = node.create_publisher(EngagementCommand, 'engagement_command', COMMAND_QOS)
     try:
-        procs.append(start_node('amplifier_emulator', overlays=[params]))
-        procs.append(start_node('bringup', args=['--backend', 'can', '--can-transport',
-                                                 'socketcand'], overlays=[params]))
-        node = rclpy.create_node('process_test', namespace='/clutch', context=ros_context)
-        executor = SingleThreadedExecutor(context=ros_context)
-        executor.add_node(node)
-        statuses = []
-        node.create_subscription(EngagementStatus, 'engagement_status', statuses.append,
-                                 STATUS_QOS)
-        pub = node.create_publisher(EngagementCommand, 'engagement_command', COMMAND_QOS)
         deadline = time.monotonic() + 90.0
         while time.monotonic() < deadline and not (statuses and
                                                    pub.get_subscription_count() > 0):
@@ -72,18 +69,46 @@ def test_hub_emulator_and_bridge_as_processes_reach_engaged_in_lockstep(ros_cont
                                                    statuses[-1].state == State.ENGAGED):
             executor.spin_once(timeout_sec=0.05)
             assert all(p.poll() is None for p in procs), 'a process exited early'
-        states = [s.state for s in statuses]
-        assert State.APPROACH in states and State.SLIPPING in states
-        assert statuses[-1].state == State.ENGAGED, statuses[-1].detail
-        assert statuses[-1].kiss_point_detected
     finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
+        executor.shutdown()
+        node.destroy_node()
+    states = [s.state for s in statuses]
+    assert State.APPROACH in states and State.SLIPPING in states
+    assert statuses[-1].state == State.ENGAGED, statuses[-1].detail
+    assert statuses[-1].kiss_point_detected
+
+    def stamp(status):
+        return status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
+    approach = stamp(next(s for s in statuses if s.state == State.APPROACH))
+    kiss = stamp(next(s for s in statuses if s.kiss_point_detected))
+    return kiss - approach, stamp(statuses[-1]) - approach
+
+
+@pytest.mark.timeout(300)
+def test_hub_emulator_and_bridge_as_processes_engage_as_plant_sim_does(ros_context, tmp_path):
+    sim = [start_node(exe) for exe in ('plant_sim', 'controller', 'supervisor')]
+    try:
+        sim_times = launch_to_engaged(ros_context, sim)
+    finally:
+        codes = stop_nodes(sim)
+    assert codes == [0, 0, 0], output_tails(sim)
+
+    hub, port = start_hub()
+    params = overlay(tmp_path / 'socketcand.yaml', port)
+    procs = [hub]
+    try:
+        procs.append(start_node('amplifier_emulator', overlays=[params]))
+        procs.append(start_node('bringup', args=['--backend', 'can', '--can-transport',
+                                                 'socketcand'], overlays=[params]))
+        can_times = launch_to_engaged(ros_context, procs)
+    finally:
         # the graph first, the hub last: the nodes leave 0 V on the bus
         codes = stop_nodes(procs[:0:-1]) + stop_nodes(procs[:1])
     tails = output_tails(procs[:0:-1]) + output_tails(procs[:1])
     assert codes == [0] * len(procs), tails
     hub_log = tails[-1]
     assert hub_log.count('opened can0') >= 2 and 'stopped (' in hub_log, hub_log
+    # kiss point and ENGAGED after APPROACH, within 5 % of plant_sim's (simulated time)
+    print(f'after APPROACH [s]: kiss, ENGAGED: plant_sim {sim_times}, over can_hub {can_times}')
+    for name, on_sim, on_can in zip(('kiss', 'engaged'), sim_times, can_times):
+        assert abs(on_can - on_sim) <= 0.05 * on_sim, (name, on_sim, on_can)
