@@ -59,7 +59,8 @@ VIRTUAL_ONLY_IN_PROCESS = (
     "can.interface 'virtual' reaches only buses in the same process: a device or "
     'bridge started as another process never meets it; across processes use '
     "can.interface 'socketcand' with a can_hub (`ros2 run clutch_actuator can_hub`) "
-    "and the same can.channel (e.g. 'can0') on both sides")
+    'and the same can.channel on both sides (the overlay config/socketcand.yaml sets '
+    "both nodes to the hub's can0)")
 
 # (name, default, description, unit, range) of the socketcand parameters, for the
 # ParamSpecs of both nodes (they matter only for can.interface 'socketcand').

@@ -477,8 +477,9 @@ def build_parser():
         prog='can_hub', formatter_class=argparse.RawDescriptionHelpFormatter,
         description=' '.join(__doc__.strip().split('\n\n')[0].split()).replace('``', ''),
         epilog='Clients: python-can\'s interface "socketcand", e.g. can_bridge and\n'
-               'amplifier_emulator with -p can.interface:=socketcand -p can.channel:=can0\n'
-               '(can.host 127.0.0.1 and can.port 29536 are their defaults).\n'
+               'amplifier_emulator with the overlay config/socketcand.yaml after the params\n'
+               'file (can.interface socketcand, can.channel can0, can.host 127.0.0.1,\n'
+               'can.port 29536), or bringup --backend can --can-transport socketcand.\n'
                'ROS arguments: none (no --ros-args). Params file: none read.')
     parser.add_argument('--host', default=DEFAULT_HOST,
                         help=f'listen address (default {DEFAULT_HOST}; a non-loopback address '

@@ -14,8 +14,9 @@ in-process bus (with ``socketcan`` / ``can0`` the bridge alone talks to the rig)
 ``--can-transport socketcand`` runs the bridge alone on a socketcand server's
 ``can0`` (``can.host`` / ``can.port``, by default the local ``can_hub``), the
 device in its own process: ``ros2 run clutch_actuator can_hub``, then
-``ros2 run clutch_actuator amplifier_emulator --ros-args --params-file FILE -p
-can.interface:=socketcand -p can.channel:=can0``, then this.
+``ros2 run clutch_actuator amplifier_emulator --ros-args -r __ns:=/clutch
+--params-file config/clutch_actuator.yaml --params-file config/socketcand.yaml``
+(the overlay switches the emulator to the hub's can0), then this.
 ``--can-transport virtual`` forces the in-process pair.
 """
 
