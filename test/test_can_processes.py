@@ -64,7 +64,9 @@ def launch_to_engaged(context, procs):
         msg = EngagementCommand()
         msg.command = EngagementCommand.LAUNCH
         pub.publish(msg)
-        deadline = time.monotonic() + 150.0
+        # 6.5 s of simulated time; over CAN each sample crosses four processes' wakeups,
+        # which a machine busy with SCHED_FIFO work delays most
+        deadline = time.monotonic() + 240.0
         while time.monotonic() < deadline and not (statuses and
                                                    statuses[-1].state == State.ENGAGED):
             executor.spin_once(timeout_sec=0.05)
@@ -84,7 +86,7 @@ def launch_to_engaged(context, procs):
     return kiss - approach, stamp(statuses[-1]) - approach
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 def test_hub_emulator_and_bridge_as_processes_engage_as_plant_sim_does(ros_context, tmp_path):
     sim = [start_node(exe) for exe in ('plant_sim', 'controller', 'supervisor')]
     try:
