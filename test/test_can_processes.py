@@ -86,6 +86,7 @@ def launch_to_engaged(context, procs):
     return kiss - approach, stamp(statuses[-1]) - approach
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_hub_emulator_and_bridge_as_processes_engage_as_plant_sim_does(ros_context, tmp_path):
     sim = [start_node(exe) for exe in ('plant_sim', 'controller', 'supervisor')]
