@@ -535,3 +535,26 @@ def test_an_emulator_alone_on_virtual_says_why(ros_context, monkeypatch):
         assert message.startswith('no bridge; ') and VIRTUAL_ONLY_IN_PROCESS in message
     finally:
         node.destroy_node()
+
+
+@pytest.mark.ros
+def test_bringup_can_transport_socketcand_starts_the_bridge_alone_on_the_hubs_can0(ros_context):
+    from clutch_actuator.nodes.bringup import build_graph
+    from rclpy.parameter import Parameter
+    nodes = []
+    with BackgroundHub() as hub:
+        try:
+            nodes = build_graph(ros_context, backend='can', can_transport='socketcand',
+                                parameter_overrides={'can_bridge': [
+                                    Parameter('can.port', value=hub.port)]})
+            names = [node.get_name() for node in nodes]
+            assert names == ['can_bridge', 'controller', 'supervisor']
+            bridge = nodes[0]
+            assert (bridge.cfg['can.interface'], bridge.cfg['can.channel']) == \
+                ('socketcand', 'can0')
+            assert bridge.lifecycle == 'active' and bridge.bus is not None
+        finally:
+            for node in nodes:
+                node.destroy_node()
+    with pytest.raises(ValueError, match='can_transport'):
+        build_graph(ros_context, backend='can', can_transport='udp')
