@@ -29,11 +29,12 @@ from pathlib import Path
 import sys
 
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.graph import bag_topics
 import numpy as np
 
-#: The graph's topics, by the last component of their names.
-GRAPH_TOPICS = ('joint_states', 'drivetrain_state', 'actuator_state', 'controller_state',
-                'engagement_status', 'engagement_command', 'position_target', 'motor_voltage')
+#: The graph's topics, by the last component of their names: what ``recorder`` records
+#: in the graph's namespace (:func:`clutch_actuator.graph.bag_topics`).
+GRAPH_TOPICS = bag_topics()
 
 #: Topics of one message per sample (a repeated stamp is the same sample sent again).
 SAMPLE_TOPICS = ('joint_states', 'drivetrain_state', 'actuator_state', 'controller_state',

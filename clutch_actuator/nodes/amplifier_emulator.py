@@ -24,6 +24,7 @@ Fault switches, settable at run time (``ros2 param set``): ``fault.drop_probabil
 from dataclasses import fields as dataclass_fields
 
 import can
+from clutch_actuator import graph
 from clutch_actuator.can.emulator import (
     AmplifierEmulator, COMMAND, EmulatorFaults, ENCODER, FAULT_FIELDS, STATUS, TX_FRAMES)
 from clutch_actuator.can.protocol import Receiver, Sender, wrap_count
@@ -126,7 +127,9 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         self.sent_at = None
         if self.lockstep:
             self.gate = Receiver(self.protocol, COMMAND)
-            self.pub_clock = self.create_publisher(ClockMsg, '/clock', 10)
+            clock = graph.topic('clock')
+            self.pub_clock = self.create_publisher(ClockMsg, clock.name,
+                                                   graph.qos_profile(clock.qos))
             self._send(self._initial_frames())
             self._publish_clock()
             self.create_timer(values['can.poll_period'], self._poll, clock=self.wall)

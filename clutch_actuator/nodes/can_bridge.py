@@ -50,6 +50,7 @@ from pathlib import Path
 import time
 
 import can
+from clutch_actuator import graph
 from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Protocol, Sender, SENSOR_FRAMES,
     STATUS)
@@ -68,8 +69,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 import yaml
 
-TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
-          'drivetrain_state': 'drivetrain_state', 'controller_state': 'controller_state'}
+TOPICS = graph.node_topics('can_bridge')
 
 RECEIVED = DEVICE_FRAMES
 

@@ -5,7 +5,8 @@ What the thin rclpy node adapters share.
 
 * QoS profiles for the graph's topics (:data:`CONTROL_QOS`, :data:`STATUS_QOS`,
   :data:`COMMAND_QOS`, :data:`DIAGNOSTICS_QOS`) and for subscribers that keep
-  every control-rate sample (:data:`MONITOR_QOS`).
+  every control-rate sample (:data:`MONITOR_QOS`), built from the graph's table
+  (:mod:`clutch_actuator.graph`).
 * Parameters (:mod:`clutch_actuator.nodes.parameters`, re-exported here):
   :class:`ParamSpec`, :func:`declare_params`, :func:`declare_node_params`,
   :func:`model_param_specs`, :func:`model_params_from_values`,
@@ -34,6 +35,7 @@ from builtin_interfaces.msg import Time
 from clutch_actuator.core.errors import ClutchActuatorError, ConfigError
 from clutch_actuator.core.timebase import (  # noqa: F401 (re-exported)
     ns_to_pair, pair_to_ns, pair_to_sec, sec_to_ns, sec_to_ns_checked)
+from clutch_actuator.graph import qos_profile
 from clutch_actuator.nodes.parameters import (  # noqa: F401 (re-exported)
     declare_node_params, declare_params, model_param_specs, model_params_from_values,
     ParamSpec, unknown_parameter_overrides)
@@ -46,44 +48,19 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 
 # -- QoS ----------------------------------------------------------------------
 
-# 1 kHz sensor and command topics (joint states, voltages, position targets):
-# only the newest sample matters, and reliable delivery could block the
-# control tick on a slow reader; losses are counted through `sequence`.
-CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
-                         history=HistoryPolicy.KEEP_LAST, depth=1,
-                         durability=DurabilityPolicy.VOLATILE)
-
-# Subscribers that keep every sample of a control-rate topic (recorder,
-# scenario driver, test probes): best effort to match the publishers, and deep
-# enough that a busy executor drops nothing.
-MONITOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
-                         history=HistoryPolicy.KEEP_LAST, depth=1000,
-                         durability=DurabilityPolicy.VOLATILE)
-
-# Supervisor status: published on change and at a low rate; every transition
-# should arrive, and TRANSIENT_LOCAL hands the latest one at once to a late
-# subscriber such as the `engage` command-line tool.
-STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                        history=HistoryPolicy.KEEP_LAST, depth=10,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-# Engagement commands: rare and each one matters, so reliable; VOLATILE so a
-# supervisor that restarts never replays an old LAUNCH.
-COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST, depth=10,
-                         durability=DurabilityPolicy.VOLATILE)
-
-# /diagnostics at about 1 Hz, reliable as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                             history=HistoryPolicy.KEEP_LAST, depth=10,
-                             durability=DurabilityPolicy.VOLATILE)
+# The profiles, what each is for and which topic uses which, are the graph's
+# table (clutch_actuator.graph); these are its rclpy objects, under their old names.
+CONTROL_QOS = qos_profile('CONTROL')
+MONITOR_QOS = qos_profile('MONITOR')
+STATUS_QOS = qos_profile('STATUS')
+COMMAND_QOS = qos_profile('COMMAND')
+DIAGNOSTICS_QOS = qos_profile('DIAGNOSTICS')
 
 # -- Diagnostics --------------------------------------------------------------
 

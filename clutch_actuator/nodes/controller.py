@@ -34,6 +34,7 @@ import bisect
 from dataclasses import fields
 import math
 
+from clutch_actuator import graph
 from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
 from clutch_actuator.core.trajectory import hermite5
@@ -57,8 +58,7 @@ def _stamp(target):
     return target[0]
 
 
-TOPICS = {'joint_states': 'joint_states', 'position_target': 'position_target',
-          'motor_voltage': 'motor_voltage', 'controller_state': 'controller_state'}
+TOPICS = graph.node_topics('controller')
 
 GAIN_DOC = {
     'k_p': 'K_P of the sliding surface (30)', 'k_i': 'K_I of the sliding surface (30)',
@@ -146,8 +146,8 @@ class ControllerNode(GuardedNode, Node):
             self.timer = self.create_timer(self.tick_period, self._tick)
         # Two controllers (or any other writer) on motor_voltage, two plants on
         # joint_states or two supervisors on position_target: drive 0 V meanwhile.
-        self.watch_single_writers([topics['motor_voltage'], topics['position_target'],
-                                   topics['joint_states']])
+        self.watch_single_writers([topics[key] for key in
+                                   graph.checked_topics('controller', self.lockstep)])
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: sliding-mode '
                                                       'controller')
         self.diagnostics.set_callback(self._diagnose)

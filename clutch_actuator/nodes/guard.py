@@ -26,9 +26,11 @@ applied) and calls this base, which logs the reason at ERROR and announces it
 on ``safe_state`` (clutch_actuator_interfaces/SafeState) for the supervisor.
 
 :meth:`GuardedNode.watch_single_writers` checks, twice a second, that topics
-which must have one writer (``motor_voltage``, ``joint_states``,
-``engagement_status``, ``position_target``) have at most one publisher: a
-second one is an ERROR in the log and on ``/diagnostics``, and
+which must have one writer (:data:`SINGLE_WRITER_TOPICS`, from the graph's
+table: ``joint_states``, ``motor_voltage``, ``position_target``,
+``controller_state`` in lockstep, ``engagement_status``; which node watches
+which is :func:`clutch_actuator.graph.checked_topics`) have at most one
+publisher: a second one is an ERROR in the log and on ``/diagnostics``, and
 :attr:`GuardedNode.writer_conflicts` names it, so that the controller and the
 actuator side refuse to drive the motor while another commander is present.
 """
@@ -36,22 +38,18 @@ actuator side refuse to drive the motor while another commander is present.
 import time
 import traceback
 
+from clutch_actuator import graph
 from clutch_actuator.nodes.parameters import ParamSpec
 from clutch_actuator_interfaces.msg import SafeState
 from rclpy.clock import Clock, ClockType
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# Every safe-state entry should reach the supervisor; VOLATILE so that a
-# supervisor started later does not latch on an old one.
-SAFE_STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                            history=HistoryPolicy.KEEP_LAST, depth=10,
-                            durability=DurabilityPolicy.VOLATILE)
+# Why these settings: the graph's table (clutch_actuator.graph.QOS).
+SAFE_STATE_QOS = graph.qos_profile('SAFE_STATE')
 
-SAFE_STATE_TOPIC = 'safe_state'
+SAFE_STATE_TOPIC = graph.topic('safe_state').name
 
 # Topics of the graph that must have exactly one writer.
-SINGLE_WRITER_TOPICS = ('motor_voltage', 'joint_states', 'engagement_status',
-                        'position_target')
+SINGLE_WRITER_TOPICS = graph.single_writer_topics()
 
 GUARD_SPECS = [
     ParamSpec('handle_exceptions', True, 'catch an exception escaping any callback of this '

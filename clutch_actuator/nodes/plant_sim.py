@@ -25,6 +25,7 @@ applied is the one it reports, the value the controller also puts on
 import math
 import time
 
+from clutch_actuator import graph
 from clutch_actuator.core.plant import ClutchPlant
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
@@ -39,9 +40,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
-          'drivetrain_state': 'drivetrain_state', 'actuator_state': 'actuator_state',
-          'controller_state': 'controller_state', 'clock': '/clock'}
+TOPICS = graph.node_topics('plant_sim')
 
 NODE_SPECS = [
     ParamSpec('lockstep', False, 'publish /clock and advance one sample per controller '
@@ -101,7 +100,8 @@ class PlantSimNode(GuardedNode, Node):
         self.pub_dt = self.create_publisher(JointState, topics['drivetrain_state'], qos)
         self.pub_truth = self.create_publisher(ActuatorState, topics['actuator_state'], qos)
         if self.lockstep:
-            self.pub_clock = self.create_publisher(ClockMsg, topics['clock'], 10)
+            self.pub_clock = self.create_publisher(ClockMsg, topics['clock'],
+                                                   graph.qos_profile('CLOCK'))
             self.create_subscription(ControllerState, topics['controller_state'],
                                      self._on_answer, qos)
             self.create_timer(values['lockstep_resend_period'], self._resend,

@@ -10,20 +10,21 @@ rebuilds a readable bag from the bag of a recorder that was killed (see
 :func:`clutch_actuator.recording.bag.recover`).
 
 * **Topics**: the ``topics`` parameter (or the constructor's ``topics``), by
-  default everything the graph publishes in its namespace (``joint_states``,
+  default the recorded topics of the graph's table
+  (:func:`clutch_actuator.graph.recorded_topics`): ``joint_states``,
   ``drivetrain_state``, ``actuator_state``, ``motor_voltage``,
-  ``position_target``, ``controller_state``, ``engagement_command``,
-  ``engagement_status``) plus ``/diagnostics``, ``/parameter_events`` and
-  ``/clock``. Relative names resolve in the node's namespace. A topic appears
-  in the bag with its first message (so ``/clock`` only when something
-  publishes it); a topic outside the graph gets its type from the ROS graph
-  once a publisher shows up.
-* **QoS**: best effort with a deep history (1000) for the control-rate topics and
-  ``/clock``; reliable and transient local for ``engagement_status`` (the
-  current status arrives at once); reliable for ``engagement_command``,
-  ``/diagnostics`` and ``/parameter_events``; for other topics reliable or
-  transient local only when every publisher offers it. The publishers' offered
-  QoS is stored with each topic.
+  ``position_target``, ``controller_state``, ``engagement_command`` and
+  ``engagement_status`` in the node's namespace, plus ``/diagnostics``,
+  ``/parameter_events`` and ``/clock``. Relative names resolve in the node's
+  namespace. A topic appears in the bag with its first message (so ``/clock``
+  only when something publishes it); a topic outside the graph gets its type
+  from the ROS graph once a publisher shows up.
+* **QoS**, also the table's: best effort with a deep history (1000) for the
+  control-rate topics and ``/clock``; reliable and transient local for
+  ``engagement_status`` (the current status arrives at once); reliable for
+  ``engagement_command``, ``/diagnostics`` and ``/parameter_events``; for other
+  topics reliable or transient local only when every publisher offers it. The
+  publishers' offered QoS is stored with each topic.
 * **Messages** are taken serialized (raw subscriptions) and written as they are.
 * **Timestamps** are receive times on the node clock: system time, or with
   ``use_sim_time`` (``-p use_sim_time:=true``, e.g. for lockstep runs) the
@@ -46,9 +47,10 @@ import struct
 import sys
 import time
 
+from clutch_actuator import graph
 from clutch_actuator.nodes.cli import HelpParser, node_epilog, non_ros_args
 from clutch_actuator.nodes.common import (declare_node_params, DiagnosticsPublisher, ERROR,
-                                          MONITOR_QOS, OK, ParamSpec, run_nodes, WARN)
+                                          OK, ParamSpec, run_nodes, WARN)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator.recording.bag import (BagWriter, DEFAULT_CHUNK_SIZE,
                                            DEFAULT_MAX_CHUNK_DURATION, ensure_type,
@@ -64,37 +66,15 @@ from rosbags.rosbag2 import WriterError
 DEFAULT_NAMESPACE = '/clutch'
 DEFAULT_OUT_ROOT = Path('out') / 'bags'
 
-# What the graph publishes, by relative name, and the topics outside the namespace.
-GRAPH_TOPICS = {
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'drivetrain_state': 'sensor_msgs/msg/JointState',
-    'actuator_state': 'clutch_actuator_interfaces/msg/ActuatorState',
-    'motor_voltage': 'std_msgs/msg/Float64',
-    'position_target': 'clutch_actuator_interfaces/msg/PositionTarget',
-    'controller_state': 'clutch_actuator_interfaces/msg/ControllerState',
-    'engagement_command': 'clutch_actuator_interfaces/msg/EngagementCommand',
-    'engagement_status': 'clutch_actuator_interfaces/msg/EngagementStatus',
-}
-GLOBAL_TOPICS = {
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-}
+# What the graph publishes, by relative name, and the topics outside the namespace,
+# with their types and the QoS the recorder subscribes with: the graph's table.
+GRAPH_TOPICS = {t.name: t.msgtype for t in graph.recorded_topics() if not t.is_global}
+GLOBAL_TOPICS = {t.name: t.msgtype for t in graph.recorded_topics() if t.is_global}
 DEFAULT_TOPICS = list(GRAPH_TOPICS) + list(GLOBAL_TOPICS)
+QOS_BY_TOPIC = {t.name: graph.qos_profile(t.recorded) for t in graph.recorded_topics()}
 
-CONTROL_TOPICS = frozenset({'joint_states', 'drivetrain_state', 'actuator_state',
-                            'motor_voltage', 'position_target', 'controller_state', '/clock'})
-DEPTH = 1000
-
-_BEST_EFFORT = MONITOR_QOS
-_RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                       depth=DEPTH, durability=DurabilityPolicy.VOLATILE)
-_LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                      depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-_COMMAND = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                      depth=100, durability=DurabilityPolicy.VOLATILE)
-QOS_BY_TOPIC = {'engagement_status': _LATCHED, 'engagement_command': _COMMAND,
-                '/diagnostics': _RELIABLE, '/parameter_events': _RELIABLE}
+# Depth of the QoS adapted to the publishers of a topic outside the table.
+DEPTH = graph.QOS['RECORD_RELIABLE'].depth
 
 # How often: idle chunks are written, unknown topic types are looked up.
 FLUSH_PERIOD = 0.25
@@ -334,8 +314,6 @@ class RecorderNode(GuardedNode, Node):
         key = self._graph_key(full)
         if key in QOS_BY_TOPIC:
             return QOS_BY_TOPIC[key]
-        if key in CONTROL_TOPICS:
-            return _BEST_EFFORT
         return self._adapted_qos(full)
 
     def _adapted_qos(self, full):

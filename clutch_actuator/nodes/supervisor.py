@@ -26,6 +26,7 @@ import collections
 from dataclasses import fields
 import math
 
+from clutch_actuator import graph
 from clutch_actuator.core.supervisor import (
     Fault, Measurement, State, Supervisor, SupervisorConfig)
 from clutch_actuator.core.watchdog import SilenceMonitor, watchdog_timing
@@ -34,17 +35,14 @@ from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, sec_to_ns, sec_to_stamp, set_stamp,
     stamp_to_sec, STATUS_QOS)
-from clutch_actuator.nodes.guard import (
-    GUARD_SPECS, GuardedNode, SAFE_STATE_QOS, SAFE_STATE_TOPIC)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode, SAFE_STATE_QOS
 from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import (
     EngagementCommand, EngagementStatus, PositionTarget, SafeState)
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-TOPICS = {'engagement_command': 'engagement_command', 'joint_states': 'joint_states',
-          'drivetrain_state': 'drivetrain_state', 'position_target': 'position_target',
-          'engagement_status': 'engagement_status', 'safe_state': SAFE_STATE_TOPIC}
+TOPICS = graph.node_topics('supervisor')
 
 WATCHDOG_PERIOD = 0.01      # real time: longest period of the sensor watchdog [s]
 
@@ -163,8 +161,8 @@ class SupervisorNode(GuardedNode, Node):
                                  SAFE_STATE_QOS)
         if not self.lockstep:
             self.create_timer(self.watchdog_period, self._watchdog)
-        self.watch_single_writers([topics['engagement_status'], topics['position_target'],
-                                   topics['joint_states']])
+        self.watch_single_writers([topics[key] for key in
+                                   graph.checked_topics('supervisor', self.lockstep)])
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: engagement '
                                                       'supervisor')
         self.diagnostics.set_callback(self._diagnose)
