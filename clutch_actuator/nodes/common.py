@@ -35,7 +35,7 @@ from builtin_interfaces.msg import Time
 from clutch_actuator.core.errors import ClutchActuatorError, ConfigError
 from clutch_actuator.core.timebase import (  # noqa: F401 (re-exported)
     ns_to_pair, pair_to_ns, pair_to_sec, sec_to_ns, sec_to_ns_checked)
-from clutch_actuator.graph import qos_profile
+from clutch_actuator.graph import qos_profile, topic
 from clutch_actuator.nodes.parameters import (  # noqa: F401 (re-exported)
     declare_node_params, declare_params, model_param_specs, model_params_from_values,
     ParamSpec, unknown_parameter_overrides)
@@ -108,7 +108,7 @@ class DiagnosticsPublisher:
         self.hardware_id = hardware_id
         self.period = float(period)
         self._callback = callback
-        self._publisher = node.create_publisher(DiagnosticArray, '/diagnostics',
+        self._publisher = node.create_publisher(DiagnosticArray, topic('diagnostics').name,
                                                 DIAGNOSTICS_QOS)
         self._timer = node.create_timer(self.period, self.publish,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
