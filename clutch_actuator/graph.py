@@ -185,7 +185,7 @@ class Topic:
         return _has(self.checked_by, node, lockstep)
 
 
-# Message types, by the last component of the name they go by in the table.
+# Shorthands for the type strings.
 _JOINT_STATE = 'sensor_msgs/msg/JointState'
 _IFACE = 'clutch_actuator_interfaces/msg/'
 
@@ -215,6 +215,8 @@ TABLE = (
     Topic('motor_voltage', 'motor_voltage', 'std_msgs/msg/Float64', 'CONTROL',
           writers=('controller', 'identification_driver'),
           readers=('plant_sim (real time)', 'can_bridge (real time)'),
+          # plant_sim also in lockstep, where it reads controller_state: a second
+          # controller is refused in both modes.
           checked_by=('plant_sim', 'can_bridge (real time)', 'controller'),
           recorded='MONITOR',
           description='armature voltage command [V], within ±12 V; one per update (in '
