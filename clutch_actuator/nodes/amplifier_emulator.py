@@ -36,6 +36,7 @@ from collections import Counter
 from dataclasses import fields as dataclass_fields
 
 import can
+from clutch_actuator import graph
 from clutch_actuator.can.bus import (
     BusConnectionLost, is_connection_lost, load_protocol, open_configured_bus,
     SOCKETCAND_PARAMETERS, VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
@@ -161,7 +162,9 @@ class AmplifierEmulatorNode(GuardedNode, Node):
                 f'{values["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
         if self.lockstep:
             self.gate = Receiver(self.protocol, COMMAND)
-            self.pub_clock = self.create_publisher(ClockMsg, '/clock', 10)
+            clock = graph.topic('clock')
+            self.pub_clock = self.create_publisher(ClockMsg, clock.name,
+                                                   graph.qos_profile(clock.qos))
             self._send(self._initial_frames())
             self._publish_clock()
             self.create_timer(values['can.poll_period'], self._poll, clock=self.wall)

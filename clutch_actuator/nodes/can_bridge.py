@@ -57,6 +57,7 @@ import math
 import time
 
 import can
+from clutch_actuator import graph
 from clutch_actuator.can.bus import (
     is_connection_lost, load_protocol, open_configured_bus, SOCKETCAND_PARAMETERS,
     VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
@@ -76,8 +77,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-TOPICS = {'motor_voltage': 'motor_voltage', 'joint_states': 'joint_states',
-          'drivetrain_state': 'drivetrain_state', 'controller_state': 'controller_state'}
+TOPICS = graph.node_topics('can_bridge')
 
 RECEIVED = DEVICE_FRAMES
 
