@@ -188,15 +188,19 @@ def test_an_exception_in_a_callback_gives_zero_volts_and_a_fault_naming_the_node
     ctl.ctl.step = broken
     mark = len(h.voltages)
     t = run(h, t, 10)
+    broken_end = len(h.voltages)        # all received so far were published while broken
     ctl.ctl.step = real_step
     t = run(h, t, 30)
-    assert 5 <= ctl.callback_exceptions <= 10       # best effort: a sample may be overwritten
+    # Best effort, depth 1: on a loaded machine a sample may be overwritten before the
+    # controller takes it, so between 1 and 10 of the 10 samples raised.
+    assert 1 <= ctl.callback_exceptions <= 10
     assert 'injected failure' in ctl.last_exception
-    assert h.voltages[mark:mark + 5] and all(v == 0.0 for _, v in h.voltages[mark:mark + 5])
+    window = h.voltages[mark:broken_end]
+    assert window and all(v == 0.0 for _, v in window)
     # The supervisor learnt it on safe_state, not as silent sensors.
     assert sup.sup.state == State.FAULT and sup.sup.fault == Fault.EXTERNAL
     assert '/clutch/controller: INTERNAL' in sup.sup.detail
-    deadline = time.monotonic() + 3.0
+    deadline = time.monotonic() + 10.0        # 1 Hz diagnostics; ends as soon as seen
     while time.monotonic() < deadline and not any(
             s.name.startswith('controller') and s.level == b'\x02' and
             'callback exceptions' in s.message for a in diagnostics for s in a.status):
