@@ -358,6 +358,12 @@ class ControllerNode(GuardedNode, Node):
         v.data = 0.0
         state.voltage = 0.0
         self.pub_v.publish(v)
+        # The last controller_state says so too: the timers stop before the final
+        # flush, so no later update would publish one (a bag would end on the drive).
+        set_stamp(state.header.stamp, self._clock_now()[1])
+        state.sequence = self.sequence
+        self.sequence += 1
+        self.pub_state.publish(state)
 
 
 def main(args=None):
