@@ -54,10 +54,23 @@ decoded value is always finite and within [minimum, maximum].
 field 'voltage'); :data:`DEFAULT_MAPPING` ties them to the DBC's message and
 signal names. Another amplifier is another DBC and another mapping (from
 YAML), not code.
+
+**Speed**: cantools stays the definition of every frame, but calling it per
+frame (validation, bitstruct packing, dict building) and crccheck's bitwise
+CRC loop cost most of a lockstep sample's time. :class:`FrameCodec` is built
+once per message from the cantools message: bit positions, widths and
+signedness from its signals, the physical-to-raw conversion is the signal's
+own cantools conversion object; the checksum uses a 256-entry table built
+from crccheck's own :class:`Crc8SaeJ1850`. Messages it cannot lay out
+(see :class:`FrameCodec`) go through cantools for every frame, and so does
+any value the fast path is not certain about (out of range, not a number):
+errors and results are cantools' own. ``Protocol(fast=False)`` uses cantools
+for everything; ``test/test_can_protocol.py`` holds both to identical
+bytes, values and errors for every message of the DBC.
 """
 
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from pathlib import Path
 
@@ -184,6 +197,43 @@ def default_dbc_path():
         raise ProtocolError(str(err)) from None
 
 
+def _crc8_table(crc):
+    """
+    Return (table, initial register, final XOR) of a non-reflected CRC-8 class of crccheck.
+
+    Derived from the class itself: ``table[b]`` is the register after the byte
+    ``b`` from register 0; the register starts at ``calc(b'') ^ xor`` and the
+    result is ``register ^ xor``. None if the table does not reproduce the
+    class on its check value and on a spread of payloads (then crccheck is
+    used for every frame).
+
+    :param crc: crccheck CRC class, e.g. :class:`Crc8SaeJ1850`
+    """
+    xor = crc.calc(b'', initvalue=0)
+    table = tuple(crc.calc(bytes((b,)), initvalue=0) ^ xor for b in range(256))
+    init = crc.calc(b'') ^ xor
+    samples = [b'123456789', bytes(range(256)), bytes(range(255, -1, -3)), b'\x00' * 9,
+               b'\xff' * 9] + [bytes((b, (b * 37) & 0xFF, (b * 101) & 0xFF)) for b in range(256)]
+    for data in samples:
+        reg = init
+        for byte in data:
+            reg = table[reg ^ byte]
+        if reg ^ xor != crc.calc(data):
+            return None
+    return table, init, xor
+
+
+_CRC8 = _crc8_table(Crc8SaeJ1850)
+
+
+def _crc_register(reg, data):
+    """Return the CRC-8 register after ``data`` from ``reg`` (the table of :data:`_CRC8`)."""
+    table = _CRC8[0]
+    for byte in data:
+        reg = table[reg ^ byte]
+    return reg
+
+
 def checksum(frame_id, data, checksum_byte=7):
     """
     Return the CRC-8 SAE J1850 of a frame (see the module docstring).
@@ -194,7 +244,9 @@ def checksum(frame_id, data, checksum_byte=7):
     """
     covered = bytes((frame_id & 0xFF, (frame_id >> 8) & 0xFF))
     covered += bytes(data[:checksum_byte]) + bytes(data[checksum_byte + 1:])
-    return Crc8SaeJ1850.calc(covered)
+    if _CRC8 is None:
+        return Crc8SaeJ1850.calc(covered)
+    return _crc_register(_CRC8[1], covered) ^ _CRC8[2]
 
 
 def wrap_count(count, bits=32):
@@ -232,6 +284,209 @@ class _Spec:
     checksum: object  # _Field or None
     checksum_byte: object  # int or None
     raw_fields: tuple  # every signal of the message, mapped or not, for the range check
+    codec: object = None  # FrameCodec, or None: cantools for every frame
+
+
+class FrameCodec:
+    """
+    The fixed layout of one mapped message, precomputed from its cantools message.
+
+    What :meth:`Protocol.encode` and :meth:`Protocol.decode` do through
+    cantools, done with integer shifts and masks on the payload read as one
+    little-endian integer: per signal its start bit, width, sign, the DBC
+    range (with cantools' tolerance of 1e-6 steps) and, to turn a physical
+    value into a raw one, the signal's own cantools conversion
+    (``numeric_scaled_to_raw``); the unmapped signals' constant bits; the
+    checksum as a CRC-8 table from crccheck (:func:`checksum`), started from
+    the register after the identifier bytes.
+
+    Supported layouts: a plain message (not a container, not multiplexed) whose
+    signals are all little-endian (Intel) integers, none of them past the
+    payload, the checksum (if any) one whole byte, and the unmapped signals
+    encodable at their default. :meth:`build` returns None for any other
+    message (a big-endian / Motorola signal, a float signal, multiplexing),
+    and :class:`Protocol` then uses cantools for every frame of it.
+
+    :meth:`encode` returns None where it is not certain to give cantools'
+    result (a missing or unknown field, a value that is not a finite number,
+    outside the DBC range or beyond the signal's bits); the caller then goes
+    through cantools, which raises its own error.
+    """
+
+    def __init__(self, spec, encoders, constant, alive, decoders, values, crc_init):
+        self.frame_id = spec.frame_id
+        self.length = spec.length
+        self.checksum_byte = spec.checksum_byte
+        self._encoders = encoders
+        self._n_fields = len(encoders)
+        self._constant = constant
+        self._alive = alive
+        self._decoders = decoders
+        self._values = values
+        self._crc_init = crc_init
+
+    @staticmethod
+    def _layout(signal, length):
+        """Return (shift, mask, raw lo, raw hi) of a signal, or None if unsupported."""
+        if signal.byte_order != 'little_endian' or signal.conversion.is_float or \
+                signal.length < 1 or signal.start + signal.length > 8 * length:
+            return None
+        if signal.is_signed:
+            lo, hi = -(1 << (signal.length - 1)), (1 << (signal.length - 1)) - 1
+        else:
+            lo, hi = 0, (1 << signal.length) - 1
+        return signal.start, (1 << signal.length) - 1, lo, hi
+
+    @staticmethod
+    def _tolerance(signal):
+        """Return the physical (lo, hi) cantools accepts with ``strict=True`` (inf: no limit)."""
+        tol = abs(signal.conversion.scale) * 1e-6
+        lo = signal.minimum - tol if signal.minimum is not None else -math.inf
+        hi = signal.maximum + tol if signal.maximum is not None else math.inf
+        return lo, hi
+
+    @classmethod
+    def build(cls, spec):
+        """
+        Return the codec of a compiled message, or None if its layout is not supported.
+
+        :param spec: the message as :class:`Protocol` compiled it
+        """
+        message = spec.message
+        if _CRC8 is None or message.is_container or message.is_multiplexed():
+            return None
+        signals = {s.name: s for s in message.signals}
+        layouts = {}
+        for signal in message.signals:
+            layout = cls._layout(signal, spec.length)
+            if layout is None:
+                return None
+            layouts[signal.name] = layout
+        encoders = []
+        for item in spec.fields:
+            signal = signals[item.signal]
+            shift, mask, lo, hi = layouts[item.signal]
+            to_raw = signal.conversion.numeric_scaled_to_raw
+            encoders.append((item.name, item.kind == 'float', to_raw, *cls._tolerance(signal),
+                             lo, hi, shift, mask))
+        roles = [item.signal for item in spec.fields]
+        roles += [item.signal for item in (spec.alive, spec.checksum) if item is not None]
+        if len(set(roles)) != len(roles):
+            return None     # one signal in two roles: cantools' path decides which wins
+        constant = 0
+        for item in spec.raw_fields:
+            if item.signal in roles:
+                continue
+            # Protocol.encode sends a signal the mapping leaves out at its minimum (or 0).
+            signal = signals[item.signal]
+            value = item.minimum if item.raw_min > 0 or item.raw_max < 0 else 0
+            shift, mask, lo, hi = layouts[item.signal]
+            low, high = cls._tolerance(signal)
+            raw = signal.conversion.numeric_scaled_to_raw(value)
+            if not (low <= value <= high and lo <= raw <= hi):
+                return None
+            constant |= (raw & mask) << shift
+        alive = None
+        if spec.alive is not None:
+            alive = (layouts[spec.alive.signal][0], 1 << spec.alive.bits)
+        decoders = []
+        for item in spec.raw_fields:
+            shift, mask, lo, hi = layouts[item.signal]
+            sign = 1 << (signals[item.signal].length - 1) if lo < 0 else 0
+            decoders.append((item.signal, shift, mask, sign, mask + 1, item.raw_min,
+                             item.raw_max))
+        index = {item.signal: k for k, item in enumerate(spec.raw_fields)}
+        values = tuple((item.name, index[item.signal], item.kind, item.scale, item.offset)
+                       for item in spec.fields)
+        if spec.alive is not None:
+            values += (('alive', index[spec.alive.signal], 'alive', 1, 0),)
+        crc_init = _crc_register(_CRC8[1], bytes((spec.frame_id & 0xFF,
+                                                  (spec.frame_id >> 8) & 0xFF)))
+        return cls(spec, tuple(encoders), constant, alive, tuple(decoders), values, crc_init)
+
+    def crc(self, data):
+        """
+        Return the checksum of a payload of this message (as :func:`checksum`).
+
+        :param data: the payload (bytes); its checksum byte is left out
+        """
+        cb = self.checksum_byte
+        reg = _crc_register(self._crc_init, data[:cb])
+        return _crc_register(reg, data[cb + 1:]) ^ _CRC8[2]
+
+    def encode(self, values, alive):
+        """
+        Return the payload as :meth:`Protocol.encode` would, or None (then ask cantools).
+
+        :param values: field -> physical value
+        :param alive: alive counter value
+        """
+        try:
+            if len(values) != self._n_fields:
+                return None
+            word = self._constant
+            for name, is_float, to_raw, low, high, lo, hi, shift, mask in self._encoders:
+                value = float(values[name])
+                if not math.isfinite(value):
+                    return None
+                if not is_float:
+                    value = int(round(value))
+                if not low <= value <= high:
+                    return None
+                raw = to_raw(value)
+                if not lo <= raw <= hi:
+                    return None
+                word |= (raw & mask) << shift
+        except (KeyError, TypeError, ValueError, OverflowError):
+            return None
+        if self._alive is not None:
+            shift, modulo = self._alive
+            word |= (int(alive) % modulo) << shift
+        data = word.to_bytes(self.length, 'little')
+        if self.checksum_byte is None:
+            return data
+        data = bytearray(data)
+        data[self.checksum_byte] = self.crc(data)
+        return bytes(data)
+
+    def decode(self, spec, data, timestamp):
+        """
+        Return :class:`Decoded` of a payload of the right length, as :meth:`Protocol.decode`.
+
+        :param spec: the compiled message
+        :param data: the payload (bytes, ``length`` long)
+        :param timestamp: the message's timestamp [s]
+        :raises FrameError: 'checksum' or 'range', with cantools' path's detail
+        """
+        cb = self.checksum_byte
+        if cb is not None:
+            expected = self.crc(data)
+            if data[cb] != expected:
+                raise FrameError('checksum', f'{spec.name}: 0x{data[cb]:02X}, '
+                                 f'expected 0x{expected:02X}')
+        word = int.from_bytes(data, 'little')
+        raws = []
+        for signal, shift, mask, sign, full, raw_min, raw_max in self._decoders:
+            value = (word >> shift) & mask
+            if value & sign:
+                value -= full
+            if not raw_min <= value <= raw_max:
+                raise FrameError('range', f'{spec.name}.{signal}: raw {value}, expected '
+                                 f'{raw_min} to {raw_max}')
+            raws.append(value)
+        out = {}
+        alive = None
+        for name, index, kind, scale, offset in self._values:
+            value = raws[index]
+            if kind == 'bool':
+                out[name] = bool(value)
+            elif kind == 'int':
+                out[name] = int(value)
+            elif kind == 'float':
+                out[name] = value * scale + offset
+            else:
+                alive = int(value)
+        return Decoded(spec.name, out, alive, float(timestamp))
 
 
 def _raw_limits(signal):
@@ -272,11 +527,14 @@ class Protocol:
     :param dbc_path: DBC file; None for ``config/clutch_actuator.dbc``
     :param mapping: logical name -> {'message', 'signals', 'alive_counter',
         'checksum'} as :data:`DEFAULT_MAPPING` (the default); a subset is fine
+    :param fast: encode and decode through each message's :class:`FrameCodec`
+        where its layout allows (False: through cantools for every frame, the
+        reference the fast path is tested against); same bytes, values and errors
     :raises ProtocolError: the file does not load strictly, or the mapping names a
         message or signal the DBC lacks, or a checksum signal is not one whole byte
     """
 
-    def __init__(self, dbc_path=None, mapping=None):
+    def __init__(self, dbc_path=None, mapping=None, fast=True):
         path = Path(dbc_path) if dbc_path is not None else default_dbc_path()
         try:
             self.database = cantools.database.load_file(str(path), strict=True)
@@ -284,6 +542,7 @@ class Protocol:
             detail = str(err).splitlines()[0] if str(err) else type(err).__name__
             raise ProtocolError(f'cannot load DBC {path}: {detail}') from err
         self.path = path
+        self.fast = bool(fast)
         mapping = DEFAULT_MAPPING if mapping is None else mapping
         if not isinstance(mapping, dict) or not mapping:
             raise ProtocolError(f'CAN mapping: expected a non-empty mapping, got {mapping!r}')
@@ -337,8 +596,19 @@ class Protocol:
                 raise ProtocolError(f'{where}: checksum {sig.name!r} must be one whole byte')
             check_byte = sig.start // 8
         raw_fields = tuple(_field(s.name, s) for s in message.signals)
-        return _Spec(name, message, message.frame_id, message.length, fields, alive, check,
+        spec = _Spec(name, message, message.frame_id, message.length, fields, alive, check,
                      check_byte, raw_fields)
+        if self.fast:
+            spec = replace(spec, codec=FrameCodec.build(spec))
+        return spec
+
+    def fast_path(self, name):
+        """
+        Tell whether a logical message is encoded and decoded by its :class:`FrameCodec`.
+
+        :param name: logical message name
+        """
+        return self._spec(name).codec is not None
 
     # ---- description -------------------------------------------------------
 
@@ -473,6 +743,10 @@ class Protocol:
         :raises ProtocolError: a missing, unknown, non-finite or out-of-range value
         """
         spec = self._spec(name)
+        if spec.codec is not None:
+            data = spec.codec.encode(values, alive)
+            if data is not None:
+                return data
         missing = [f.name for f in spec.fields if f.name not in values]
         unknown = set(values) - {f.name for f in spec.fields}
         if missing or unknown:
@@ -545,6 +819,8 @@ class Protocol:
         if msg.dlc != spec.length or len(data) != spec.length:
             raise FrameError('dlc', f'{spec.name}: dlc {msg.dlc}, {len(data)} data bytes, '
                              f'expected {spec.length}')
+        if spec.codec is not None:
+            return spec.codec.decode(spec, data, msg.timestamp)
         if spec.checksum_byte is not None:
             expected = checksum(spec.frame_id, data, spec.checksum_byte)
             if data[spec.checksum_byte] != expected:
