@@ -173,6 +173,10 @@ class AmplifierEmulator:
         self._count_bits = self.protocol.bits(ENCODER, 'count')
         self._tx_names = tuple(name for name in TX_FRAMES if self.protocol.has(name))
         self._senders = {name: Sender(self.protocol, name) for name in self._tx_names}
+        # Per frame: its fields with their DBC limits (Protocol.clamp's, looked up once).
+        self._tx_fields = {name: tuple((key, *self.protocol.limits(name, key))
+                                       for key in self.protocol.fields(name))
+                           for name in self._tx_names}
         self._rx = Receiver(self.protocol, COMMAND)
         self._rx_other = Counter()
         self._inbox = deque()
@@ -323,10 +327,15 @@ class AmplifierEmulator:
         out = []
         for name in self._tx_names:
             fields_ = {}
-            for key in self.protocol.fields(name):
-                value = values[name].get(key, 0)
-                fields_[key] = self.protocol.clamp(name, key, value)
-                self._stats['sensor_saturations'] += fields_[key] != value
+            saturations = 0
+            given = values[name]
+            for key, lo, hi in self._tx_fields[name]:
+                value = given.get(key, 0)
+                clamped = float(value)     # as Protocol.clamp: NaN gives 0, then the limits
+                clamped = min(max(0.0 if clamped != clamped else clamped, lo), hi)
+                fields_[key] = clamped
+                saturations += clamped != value
+            self._stats['sensor_saturations'] += saturations
             message = self._senders[name].message(fields_)
             if self._faults.corrupt_checksum and self._faults.applies_to(name):
                 message = corrupted(message)

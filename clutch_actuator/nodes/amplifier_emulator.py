@@ -22,6 +22,7 @@ Fault switches, settable at run time (``ros2 param set``): ``fault.drop_probabil
 """
 
 from dataclasses import fields as dataclass_fields
+import time
 
 import can
 from clutch_actuator.can.emulator import (
@@ -32,7 +33,7 @@ from clutch_actuator.nodes.can_bridge import load_protocol, open_bus
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     declare_node_params, DiagnosticsPublisher, model_param_specs, model_params_from_values,
-    ParamSpec, sec_to_stamp)
+    ParamSpec, sec_to_ns, set_stamp)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -127,6 +128,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         if self.lockstep:
             self.gate = Receiver(self.protocol, COMMAND)
             self.pub_clock = self.create_publisher(ClockMsg, '/clock', 10)
+            self.clock_msg = ClockMsg()
             self._send(self._initial_frames())
             self._publish_clock()
             self.create_timer(values['can.poll_period'], self._poll, clock=self.wall)
@@ -189,12 +191,15 @@ class AmplifierEmulatorNode(GuardedNode, Node):
             except (can.CanError, OSError):
                 self.tx_errors += 1
         self.last_frames = list(frames)
-        self.sent_at = self.wall.now().nanoseconds * 1e-9
+        self.sent_at = time.monotonic()    # the timers' steady clock, without an rclpy Time
 
     def _publish_clock(self):
-        msg = ClockMsg()
-        msg.clock = sec_to_stamp(self.sample * self.dt)
-        self.pub_clock.publish(msg)
+        # As plant_sim: only nodes with use_sim_time (and recorders) listen; one kept
+        # message, its stamp rewritten (sec_to_stamp's rounding).
+        if not self.pub_clock.get_subscription_count():
+            return
+        set_stamp(self.clock_msg.clock, sec_to_ns(self.sample * self.dt))
+        self.pub_clock.publish(self.clock_msg)
 
     # --- stepping -----------------------------------------------------------
 
@@ -202,7 +207,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         """Real time: one sample on the bus."""
         if self.bus is None:
             return
-        now = self.wall.now().nanoseconds * 1e-9
+        now = time.monotonic()
         self.emulator.run_on_bus(self.bus, now, self.dt)
         self.sample += 1
 
@@ -225,7 +230,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
             self.sample += 1
             self._send(frames)
             self._publish_clock()
-        now = self.wall.now().nanoseconds * 1e-9
+        now = time.monotonic()
         if self.sent_at is not None and now - self.sent_at >= \
                 self.cfg['lockstep_resend_period']:
             self._send(self.last_frames)

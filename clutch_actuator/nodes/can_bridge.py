@@ -58,7 +58,7 @@ from clutch_actuator.core.watchdog import SilenceMonitor, WATCHDOG_TICKS_AHEAD
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
-    model_params_from_values, ParamSpec, sec_to_stamp, stamp_to_sec)
+    model_params_from_values, ParamSpec, sec_to_ns, set_stamp, stamp_to_sec)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import ControllerState
@@ -219,7 +219,9 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         self.supply = self.params.motor.supply_voltage
         self.lockstep = bool(values['lockstep'])
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.time_source = lambda: self.wall.now().nanoseconds * 1e-9
+        # The timer's steady clock (STEADY_TIME is CLOCK_MONOTONIC, as time.monotonic),
+        # read without building an rclpy Time per call.
+        self.time_source = time.monotonic
         self.lifecycle = 'unconfigured'
         self.bus = self.protocol = self.inbox = self.sender = None
         self.config_error = ''
@@ -270,6 +272,7 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         self.waiting = None          # lockstep: stamp of the sample awaiting its answer
         self.published_at = None
         self.last_js = None
+        self.js_msgs = None          # (joint_states, drivetrain_state), built at the first sample
         self.status = None
         self.sensors = {}
         self.seen = set()
@@ -549,30 +552,42 @@ class CanBridgeNode(GuardedNode, LifecycleNode):
         else:
             stamp_s = self.get_clock().now().nanoseconds * 1e-9
         self.samples += 1
-        stamp = sec_to_stamp(stamp_s)
-        frame = self.cfg['frame_id']
+        ns = sec_to_ns(stamp_s)     # sec_to_stamp's rounding, into the kept messages
+        if self.js_msgs is None:
+            self.js_msgs = self._make_messages(self.cfg['frame_id'])
+        js, dts = self.js_msgs
         current = float(self.status['current']) if self.status else 0.0
         if any(n in self.sensors for n in SENSOR_FRAMES):
-            dts = JointState()
-            dts.header.stamp, dts.header.frame_id = stamp, frame
-            dts.name = list(SENSOR_FRAMES)
-            dts.velocity = [float(self.sensors.get(n, {}).get('speed', 0.0))
-                            for n in SENSOR_FRAMES]
-            dts.effort = [float(self.sensors.get(n, {}).get('torque', 0.0))
-                          for n in SENSOR_FRAMES]
+            set_stamp(dts.header.stamp, ns)
+            v, e = dts.velocity, dts.effort
+            for k, name in enumerate(SENSOR_FRAMES):
+                values = self.sensors.get(name, {})
+                v[k] = float(values.get('speed', 0.0))
+                e[k] = float(values.get('torque', 0.0))
             self.pub_dt.publish(dts)
         else:
             dts = None
-        js = JointState()
-        js.header.stamp, js.header.frame_id = stamp, frame
-        js.name = ['motor']
-        js.position = [float(self.position)]
-        js.velocity = [float(self.velocity)]
-        js.effort = [float(self.kt * current)]
+        set_stamp(js.header.stamp, ns)
+        js.position[0] = float(self.position)
+        js.velocity[0] = float(self.velocity)
+        js.effort[0] = float(self.kt * current)
         self.pub_js.publish(js)
         self.last_js = (dts, js)
         self.waiting = stamp_s
         self.published_at = now
+
+    @staticmethod
+    def _make_messages(frame_id):
+        """Build joint_states and drivetrain_state once; each sample rewrites their values."""
+        js = JointState()
+        js.header.frame_id = frame_id
+        js.name = ['motor']
+        js.position, js.velocity, js.effort = [0.0], [0.0], [0.0]
+        dts = JointState()
+        dts.header.frame_id = frame_id
+        dts.name = list(SENSOR_FRAMES)
+        dts.velocity, dts.effort = [0.0] * len(SENSOR_FRAMES), [0.0] * len(SENSOR_FRAMES)
+        return js, dts
 
     def _publish_again(self, now):
         dts, js = self.last_js
