@@ -8,10 +8,13 @@ Run: ``.venv/bin/python bench/bench_can.py [--duration S]`` after
 
 1. Real time, each backend in turn (``build_graph(backend=...)`` in one
    EventsExecutor with a probe node): joint_states rate. For 'can' also the
-   latency from an Encoder frame to the next AmplifierCommand frame, read by a
-   monitor bus on the same virtual channel (p50 / p99): bridge receive poll,
-   joint_states, controller, motor_voltage, command frame.
-2. The ``launch`` scenario in lockstep on both backends: wall time.
+   rates of the Encoder and AmplifierCommand frames and the latency from an
+   Encoder frame to the next AmplifierCommand frame, read by a monitor bus on
+   the same virtual channel (p50 / p99): bridge receive poll, joint_states,
+   controller, motor_voltage, command frame.
+2. The ``launch`` scenario in lockstep on both backends, ``--runs`` times each,
+   alternating: wall time, real-time factor (median), the KPIs, and the ratio
+   of the CAN rate to the plant_sim rate of the same run (the issue asks >= 0.5).
 """
 
 import argparse
@@ -39,7 +42,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 
 def real_time(backend, duration):
-    """Run the graph in real time; return (joint_states rate, latencies in s)."""
+    """Run the graph in real time; return (joint_states rate, latencies in s, frame rates)."""
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
                context=context)
@@ -49,6 +52,7 @@ def real_time(backend, duration):
     monitor = can.Bus(interface='virtual', channel=channel) if backend == 'can' else None
     nodes, executor, count = [], None, [0]
     latencies = []
+    frames = {'encoder': 0, 'command': 0}
     try:
         nodes = build_graph(context, parameter_overrides=overrides, backend=backend)
         probe = rclpy.create_node('bench_probe', namespace=DEFAULT_NAMESPACE, context=context)
@@ -71,10 +75,13 @@ def real_time(backend, duration):
                 if msg is None:
                     break
                 if msg.arbitration_id == ids[0]:
+                    frames['encoder'] += 1
                     encoder_at = msg.timestamp
-                elif msg.arbitration_id == ids[1] and encoder_at is not None:
-                    latencies.append(msg.timestamp - encoder_at)
-                    encoder_at = None
+                elif msg.arbitration_id == ids[1]:
+                    frames['command'] += 1
+                    if encoder_at is not None:
+                        latencies.append(msg.timestamp - encoder_at)
+                        encoder_at = None
     finally:
         if executor is not None:
             executor.shutdown()
@@ -83,28 +90,41 @@ def real_time(backend, duration):
         if monitor is not None:
             monitor.shutdown()
         rclpy.try_shutdown(context=context)
-    return count[0] / duration, np.array(latencies)
+    rates = {k: v / duration for k, v in frames.items()}
+    return count[0] / duration, np.array(latencies), rates
 
 
 def main():
     """Print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=5.0, help='real-time phase [s]')
+    parser.add_argument('--runs', type=int, default=1,
+                        help='lockstep scenario runs per backend (median reported)')
+    parser.add_argument('--skip-real-time', action='store_true', help='lockstep phase only')
     opts = parser.parse_args()
-    print('real time (target 1000 Hz):')
-    for backend in ('sim', 'can'):
-        rate, lat = real_time(backend, opts.duration)
-        line = f'  {backend:4s} joint_states {rate:7.1f} Hz'
-        if lat.size:
-            line += (f'; encoder -> command frame p50 {1e3 * np.percentile(lat, 50):.3f} ms, '
-                     f'p99 {1e3 * np.percentile(lat, 99):.3f} ms ({lat.size} samples)')
-        print(line)
-    print('lockstep launch scenario (10 s simulated):')
-    for backend in ('sim', 'can'):
-        metrics, _, _ = run_scenario('launch', backend=backend)
-        print(f'  {backend:4s} wall {metrics["wall_time_s"]:.1f} s, real-time factor '
-              f'{metrics["real_time_factor"]:.2f}, kiss {metrics["kiss_time_s"]} s, '
-              f'sync {metrics["sync_time_s"]} s, {metrics["final_state"]}')
+    if not opts.skip_real_time:
+        print('real time (target 1000 Hz):', flush=True)
+        for backend in ('sim', 'can'):
+            rate, lat, frames = real_time(backend, opts.duration)
+            line = f'  {backend:4s} joint_states {rate:7.1f} Hz'
+            if lat.size:
+                line += (f'; encoder frames {frames["encoder"]:.1f} Hz, command frames '
+                         f'{frames["command"]:.1f} Hz; encoder -> command frame '
+                         f'p50 {1e3 * np.percentile(lat, 50):.3f} ms, '
+                         f'p99 {1e3 * np.percentile(lat, 99):.3f} ms ({lat.size} samples)')
+            print(line, flush=True)
+    print('lockstep launch scenario (10 s simulated):', flush=True)
+    factors = {'sim': [], 'can': []}
+    for run in range(opts.runs):
+        for backend in ('sim', 'can'):
+            metrics, _, _ = run_scenario('launch', backend=backend)
+            factors[backend].append(metrics['real_time_factor'])
+            print(f'  {backend:4s} wall {metrics["wall_time_s"]:.2f} s, real-time factor '
+                  f'{metrics["real_time_factor"]:.2f}, kiss {metrics["kiss_time_s"]} s, '
+                  f'sync {metrics["sync_time_s"]} s, {metrics["final_state"]}', flush=True)
+    sim, over_can = np.median(factors['sim']), np.median(factors['can'])
+    print(f'  median of {opts.runs}: sim {sim:.2f}x, can {over_can:.2f}x real time; '
+          f'can / sim = {over_can / sim:.2f} (target >= 0.5)')
 
 
 if __name__ == '__main__':
