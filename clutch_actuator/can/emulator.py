@@ -330,11 +330,12 @@ class AmplifierEmulator:
             saturations = 0
             given = values[name]
             for key, lo, hi in self._tx_fields[name]:
-                value = given.get(key, 0)
-                clamped = float(value)     # as Protocol.clamp: NaN gives 0, then the limits
-                clamped = min(max(0.0 if clamped != clamped else clamped, lo), hi)
+                # As Protocol.clamp: NaN gives 0, then the limits. Compared as floats
+                # (the values are floats, numpy floats, bools and counts below 2**53).
+                number = float(given.get(key, 0))
+                clamped = min(max(0.0 if number != number else number, lo), hi)
                 fields_[key] = clamped
-                saturations += clamped != value
+                saturations += clamped != number
             self._stats['sensor_saturations'] += saturations
             message = self._senders[name].message(fields_)
             if self._faults.corrupt_checksum and self._faults.applies_to(name):
