@@ -176,6 +176,16 @@ class ScenarioDriver(Node):
         return out
 
 
+LOCKSTEP_CAN_POLL_PERIOD = 1e-4
+"""``can.poll_period`` [s] of ``can_bridge`` and ``amplifier_emulator`` in a lockstep run.
+
+Each lockstep sample over CAN waits for one receive poll of each node (the
+emulator's for the command frame, the bridge's for the device's frames): at
+the default 0.5 ms the polls alone would hold the run below 2x real time. The
+parameter's lower end; a poll that finds nothing costs a few microseconds.
+"""
+
+
 def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None, bag=None,
                  backend='sim'):
     """
@@ -208,10 +218,11 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
         import uuid
         channel = Parameter('can.channel', value=f'scenario-{uuid.uuid4().hex}')
         virtual = Parameter('can.interface', value='virtual')
+        poll = Parameter('can.poll_period', value=LOCKSTEP_CAN_POLL_PERIOD)
         overrides['amplifier_emulator'] = [p for p in overrides.pop('plant_sim')
                                            if p.name != 'lockstep_min_subscribers'] + \
-            [channel, virtual]
-        overrides['can_bridge'] = [Parameter('lockstep', value=True), channel, virtual,
+            [channel, virtual, poll]
+        overrides['can_bridge'] = [Parameter('lockstep', value=True), channel, virtual, poll,
                                    Parameter('lockstep_min_subscribers', value=listeners)]
     nodes, executor = [], None
     try:
