@@ -367,6 +367,10 @@ class FrameCodec:
             signal = signals[item.signal]
             shift, mask, lo, hi = layouts[item.signal]
             to_raw = signal.conversion.numeric_scaled_to_raw
+            if item.kind != 'float' and all(to_raw(v) == v and type(to_raw(v)) is int
+                                            for v in {lo, hi, 0, 1, -1, item.raw_min,
+                                                      item.raw_max}):
+                to_raw = None   # scale 1, offset 0: cantools' raw value is the integer itself
             encoders.append((item.name, item.kind == 'float', to_raw, *cls._tolerance(signal),
                              lo, hi, shift, mask))
         roles = [item.signal for item in spec.fields]
@@ -410,9 +414,14 @@ class FrameCodec:
 
         :param data: the payload (bytes); its checksum byte is left out
         """
+        table, _, xor = _CRC8
         cb = self.checksum_byte
-        reg = _crc_register(self._crc_init, data[:cb])
-        return _crc_register(reg, data[cb + 1:]) ^ _CRC8[2]
+        reg = self._crc_init
+        for byte in data[:cb]:
+            reg = table[reg ^ byte]
+        for byte in data[cb + 1:]:
+            reg = table[reg ^ byte]
+        return reg ^ xor
 
     def encode(self, values, alive):
         """
@@ -426,14 +435,11 @@ class FrameCodec:
                 return None
             word = self._constant
             for name, is_float, to_raw, low, high, lo, hi, shift, mask in self._encoders:
-                value = float(values[name])
-                if not math.isfinite(value):
-                    return None
-                if not is_float:
-                    value = int(round(value))
+                # NaN and infinities fail the range check (float) or int() (integral)
+                value = float(values[name]) if is_float else int(round(float(values[name])))
                 if not low <= value <= high:
                     return None
-                raw = to_raw(value)
+                raw = value if to_raw is None else to_raw(value)
                 if not lo <= raw <= hi:
                     return None
                 word |= (raw & mask) << shift
@@ -783,14 +789,22 @@ class Protocol:
         """
         Return a python-can message (standard id) carrying a logical message.
 
+        The payload is kept as immutable ``bytes`` (``Message`` would hold a
+        bytearray copy): python-can's virtual bus deep-copies a sent message for
+        each receiver, and a bytearray goes through ``copy``'s generic reduce
+        path, half the cost of a send. Each receiver still gets a bytearray
+        (``Message`` converts it); bytes read, index and compare as the bytearray.
+
         :param name: logical message name
         :param values: field -> physical value
         :param alive: alive counter value
         :param timestamp: message timestamp [s]
         """
         data = self.encode(name, values, alive)
-        return can.Message(arbitration_id=self._spec(name).frame_id, data=data,
-                           is_extended_id=False, dlc=len(data), timestamp=timestamp)
+        msg = can.Message(arbitration_id=self._spec(name).frame_id, is_extended_id=False,
+                          dlc=len(data), timestamp=timestamp)
+        msg.data = data
+        return msg
 
     # ---- decoding ------------------------------------------------------------
 
