@@ -325,20 +325,22 @@ class AmplifierEmulator:
             'inertia_disk': {'speed': sensed.disk_speed},
         }
         out = []
+        stats, senders, tx_fields = self._stats, self._senders, self._tx_fields
+        corrupt = self._faults.corrupt_checksum
         for name in self._tx_names:
             fields_ = {}
             saturations = 0
             given = values[name]
-            for key, lo, hi in self._tx_fields[name]:
+            for key, lo, hi in tx_fields[name]:
                 # As Protocol.clamp: NaN gives 0, then the limits. Compared as floats
                 # (the values are floats, numpy floats, bools and counts below 2**53).
                 number = float(given.get(key, 0))
                 clamped = min(max(0.0 if number != number else number, lo), hi)
                 fields_[key] = clamped
                 saturations += clamped != number
-            self._stats['sensor_saturations'] += saturations
-            message = self._senders[name].message(fields_)
-            if self._faults.corrupt_checksum and self._faults.applies_to(name):
+            stats['sensor_saturations'] += saturations
+            message = senders[name].message(fields_)
+            if corrupt and self._faults.applies_to(name):
                 message = corrupted(message)
             out.append((name, message))
         return out

@@ -800,7 +800,10 @@ class Protocol:
         :param alive: alive counter value
         :param timestamp: message timestamp [s]
         """
-        data = self.encode(name, values, alive)
+        spec = self._specs.get(name)
+        data = spec.codec.encode(values, alive) if spec is not None and spec.codec else None
+        if data is None:
+            data = self.encode(name, values, alive)     # cantools, or its error
         msg = can.Message(arbitration_id=self._spec(name).frame_id, is_extended_id=False,
                           dlc=len(data), timestamp=timestamp)
         msg.data = data
