@@ -42,7 +42,8 @@ def every_message_mapping(dbc=DBC):
 
 
 # The default mapping, every message with every signal, and subsets that leave
-# signals out (sent at their default) or have no alive counter / checksum.
+# signals out (sent at their default), have no alive counter / checksum, or list
+# the fields in another order than the DBC.
 MAPPINGS = {
     'default': DEFAULT_MAPPING,
     'every_message': every_message_mapping(),
@@ -52,6 +53,14 @@ MAPPINGS = {
         'shaft_bare': {'message': 'InputShaft', 'signals': {'torque': 'Torque'}},
         'encoder_no_counter': {'message': 'Encoder', 'signals': {'count': 'EncoderCount'},
                                'checksum': 'Checksum'},
+    },
+    'reordered': {
+        'status': {'message': 'AmplifierStatus',
+                   'signals': {'on': 'Enabled', 'v': 'SupplyVoltage', 'oc': 'FaultOverCurrent',
+                               'i': 'MeasuredCurrent'},
+                   'alive_counter': 'AliveCounter', 'checksum': 'Checksum'},
+        'shaft': {'message': 'OutputShaft', 'signals': {'torque': 'Torque', 'speed': 'Speed'},
+                  'alive_counter': 'AliveCounter', 'checksum': 'Checksum'},
     },
 }
 
@@ -92,9 +101,10 @@ def crccheck_of(frame_id, data, checksum_byte=7):
 
 
 def decoded_tuple(decoded):
-    """Return everything a Decoded holds, with the value types."""
-    return (decoded.name, decoded.values, [type(v) for v in decoded.values.values()],
-            decoded.alive, decoded.timestamp)
+    """Return everything a Decoded holds, with the value types and the field order."""
+    return (decoded.name, list(decoded.values.items()),
+            [type(v) for v in decoded.values.values()], type(decoded.alive), decoded.alive,
+            decoded.timestamp)
 
 
 def test_checksum_table_equals_crccheck():

@@ -347,6 +347,12 @@ class AmplifierEmulator:
 
     def _transmit(self, produced):
         f, st = self._faults, self._stats
+        if not (self._pending or f.drop_every or f.drop_probability > 0.0 or f.delay_samples):
+            # No frame fault that drops or delays: every frame is due now (as below).
+            due = [message for _, message in produced]
+            produced = ()
+        else:
+            due = None
         for name, message in produced:
             if f.applies_to(name) and self._drop(f):
                 st['tx_dropped'] += 1
@@ -355,8 +361,9 @@ class AmplifierEmulator:
             if delay:
                 st['tx_delayed'] += 1
             self._pending.append((self._sample + delay, message))
-        due = [m for release, m in self._pending if release <= self._sample]
-        self._pending = deque((r, m) for r, m in self._pending if r > self._sample)
+        if due is None:
+            due = [m for release, m in self._pending if release <= self._sample]
+            self._pending = deque((r, m) for r, m in self._pending if r > self._sample)
         self._sample += 1
         for _ in range(f.error_frames):
             due.append(error_frame())

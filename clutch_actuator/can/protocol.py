@@ -287,6 +287,11 @@ class _Spec:
     codec: object = None  # FrameCodec, or None: cantools for every frame
 
 
+# What FrameCodec.decode does with a signal's raw value.
+_CHECK_ONLY, _BOOL, _INT, _FLOAT, _ALIVE = range(5)
+_KINDS = {'bool': _BOOL, 'int': _INT, 'float': _FLOAT}
+
+
 class FrameCodec:
     """
     The fixed layout of one mapped message, precomputed from its cantools message.
@@ -393,20 +398,26 @@ class FrameCodec:
         alive = None
         if spec.alive is not None:
             alive = (layouts[spec.alive.signal][0], 1 << spec.alive.bits)
+        # Decoding, in the DBC's signal order (the range check's): every signal that is
+        # read (a field, the alive counter) or whose DBC range is narrower than its bits.
+        roles = {item.signal: (item.name, _KINDS[item.kind], item.scale, item.offset)
+                 for item in spec.fields}
+        if spec.alive is not None:
+            roles[spec.alive.signal] = (None, _ALIVE, 1, 0)
         decoders = []
         for item in spec.raw_fields:
             shift, mask, lo, hi = layouts[item.signal]
+            check = item.raw_min > lo or item.raw_max < hi
+            if not check and item.signal not in roles:
+                continue
+            name, kind, scale, offset = roles.get(item.signal, (None, _CHECK_ONLY, 1, 0))
             sign = 1 << (signals[item.signal].length - 1) if lo < 0 else 0
-            decoders.append((item.signal, shift, mask, sign, mask + 1, item.raw_min,
-                             item.raw_max))
-        index = {item.signal: k for k, item in enumerate(spec.raw_fields)}
-        values = tuple((item.name, index[item.signal], item.kind, item.scale, item.offset)
-                       for item in spec.fields)
-        if spec.alive is not None:
-            values += (('alive', index[spec.alive.signal], 'alive', 1, 0),)
+            decoders.append((item.signal, shift, mask, sign, mask + 1, check, item.raw_min,
+                             item.raw_max, name, kind, scale, offset))
+        names = tuple(item.name for item in spec.fields)
         crc_init = _crc_register(_CRC8[1], bytes((spec.frame_id & 0xFF,
                                                   (spec.frame_id >> 8) & 0xFF)))
-        return cls(spec, tuple(encoders), constant, alive, tuple(decoders), values, crc_init)
+        return cls(spec, tuple(encoders), constant, alive, tuple(decoders), names, crc_init)
 
     def crc(self, data):
         """
@@ -466,32 +477,35 @@ class FrameCodec:
         """
         cb = self.checksum_byte
         if cb is not None:
-            expected = self.crc(data)
+            table, _, xor = _CRC8
+            reg = self._crc_init
+            for byte in data[:cb]:
+                reg = table[reg ^ byte]
+            for byte in data[cb + 1:]:
+                reg = table[reg ^ byte]
+            expected = reg ^ xor
             if data[cb] != expected:
                 raise FrameError('checksum', f'{spec.name}: 0x{data[cb]:02X}, '
                                  f'expected 0x{expected:02X}')
         word = int.from_bytes(data, 'little')
-        raws = []
-        for signal, shift, mask, sign, full, raw_min, raw_max in self._decoders:
+        out = dict.fromkeys(self._values)       # the fields in mapping order
+        alive = None
+        for signal, shift, mask, sign, full, check, raw_min, raw_max, name, kind, scale, \
+                offset in self._decoders:
             value = (word >> shift) & mask
             if value & sign:
                 value -= full
-            if not raw_min <= value <= raw_max:
+            if check and not raw_min <= value <= raw_max:
                 raise FrameError('range', f'{spec.name}.{signal}: raw {value}, expected '
                                  f'{raw_min} to {raw_max}')
-            raws.append(value)
-        out = {}
-        alive = None
-        for name, index, kind, scale, offset in self._values:
-            value = raws[index]
-            if kind == 'bool':
-                out[name] = bool(value)
-            elif kind == 'int':
-                out[name] = int(value)
-            elif kind == 'float':
+            if kind == _FLOAT:
                 out[name] = value * scale + offset
-            else:
-                alive = int(value)
+            elif kind == _BOOL:
+                out[name] = bool(value)
+            elif kind == _INT:
+                out[name] = value
+            elif kind == _ALIVE:
+                alive = value
         return Decoded(spec.name, out, alive, float(timestamp))
 
 
