@@ -174,6 +174,10 @@ class AmplifierEmulator:
         self._count_bits = self.protocol.bits(ENCODER, 'count')
         self._tx_names = tuple(name for name in TX_FRAMES if self.protocol.has(name))
         self._senders = {name: Sender(self.protocol, name) for name in self._tx_names}
+        # Per frame: its fields with their DBC limits (Protocol.clamp's, looked up once).
+        self._tx_fields = {name: tuple((key, *self.protocol.limits(name, key))
+                                       for key in self.protocol.fields(name))
+                           for name in self._tx_names}
         self._rx = Receiver(self.protocol, COMMAND)
         self._rx_other = Counter()
         self._inbox = deque()
@@ -322,20 +326,34 @@ class AmplifierEmulator:
             'inertia_disk': {'speed': sensed.disk_speed},
         }
         out = []
+        stats, senders, tx_fields = self._stats, self._senders, self._tx_fields
+        corrupt = self._faults.corrupt_checksum
         for name in self._tx_names:
             fields_ = {}
-            for key in self.protocol.fields(name):
-                value = values[name].get(key, 0)
-                fields_[key] = self.protocol.clamp(name, key, value)
-                self._stats['sensor_saturations'] += fields_[key] != value
-            message = self._senders[name].message(fields_)
-            if self._faults.corrupt_checksum and self._faults.applies_to(name):
+            saturations = 0
+            given = values[name]
+            for key, lo, hi in tx_fields[name]:
+                # As Protocol.clamp: NaN gives 0, then the limits. Compared as floats
+                # (the values are floats, numpy floats, bools and counts below 2**53).
+                number = float(given.get(key, 0))
+                clamped = min(max(0.0 if number != number else number, lo), hi)
+                fields_[key] = clamped
+                saturations += clamped != number
+            stats['sensor_saturations'] += saturations
+            message = senders[name].message(fields_)
+            if corrupt and self._faults.applies_to(name):
                 message = corrupted(message)
             out.append((name, message))
         return out
 
     def _transmit(self, produced):
         f, st = self._faults, self._stats
+        if not (self._pending or f.drop_every or f.drop_probability > 0.0 or f.delay_samples):
+            # No frame fault that drops or delays: every frame is due now (as below).
+            due = [message for _, message in produced]
+            produced = ()
+        else:
+            due = None
         for name, message in produced:
             if f.applies_to(name) and self._drop(f):
                 st['tx_dropped'] += 1
@@ -344,8 +362,9 @@ class AmplifierEmulator:
             if delay:
                 st['tx_delayed'] += 1
             self._pending.append((self._sample + delay, message))
-        due = [m for release, m in self._pending if release <= self._sample]
-        self._pending = deque((r, m) for r, m in self._pending if r > self._sample)
+        if due is None:
+            due = [m for release, m in self._pending if release <= self._sample]
+            self._pending = deque((r, m) for r, m in self._pending if r > self._sample)
         self._sample += 1
         for _ in range(f.error_frames):
             due.append(error_frame())

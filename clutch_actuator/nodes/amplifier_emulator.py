@@ -34,6 +34,7 @@ Fault switches, settable at run time (``ros2 param set``): ``fault.drop_probabil
 
 from collections import Counter
 from dataclasses import fields as dataclass_fields
+import time
 
 import can
 from clutch_actuator import graph
@@ -47,7 +48,7 @@ from clutch_actuator.core.errors import ClutchActuatorError, ParameterError
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     declare_node_params, DiagnosticsPublisher, model_param_specs, model_params_from_values,
-    ParamSpec, sec_to_stamp)
+    ParamSpec, sec_to_ns, set_stamp)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -165,6 +166,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
             clock = graph.topic('clock')
             self.pub_clock = self.create_publisher(ClockMsg, clock.name,
                                                    graph.qos_profile(clock.qos))
+            self.clock_msg = ClockMsg()
             self._send(self._initial_frames())
             self._publish_clock()
             self.create_timer(values['can.poll_period'], self._poll, clock=self.wall)
@@ -221,7 +223,8 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         return out
 
     def _now(self):
-        return self.wall.now().nanoseconds * 1e-9
+        # The timers' steady clock (CLOCK_MONOTONIC), without an rclpy Time per call.
+        return time.monotonic()
 
     def _send(self, frames):
         for message in frames:
@@ -286,9 +289,12 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         return text
 
     def _publish_clock(self):
-        msg = ClockMsg()
-        msg.clock = sec_to_stamp(self.sample * self.dt)
-        self.pub_clock.publish(msg)
+        # As plant_sim: only nodes with use_sim_time (and recorders) listen; one kept
+        # message, its stamp rewritten (sec_to_stamp's rounding).
+        if not self.pub_clock.get_subscription_count():
+            return
+        set_stamp(self.clock_msg.clock, sec_to_ns(self.sample * self.dt))
+        self.pub_clock.publish(self.clock_msg)
 
     # --- stepping -----------------------------------------------------------
 
