@@ -42,6 +42,45 @@ GRAPH_NODES = ('plant_sim', 'controller', 'supervisor', 'can_bridge', 'amplifier
                'recorder')
 
 
+def actuator_nodes(context, backend='sim', namespace=DEFAULT_NAMESPACE,
+                   parameter_overrides=None, can_transport=None, **node_kwargs):
+    """
+    Create the actuator side of the graph: what publishes ``joint_states``.
+
+    :param context: initialised rclpy Context
+    :param backend: 'sim' (``plant_sim``) or 'can' (``can_bridge``, plus
+        ``amplifier_emulator`` when the bridge's ``can.interface`` is 'virtual')
+    :param namespace: namespace of the nodes
+    :param parameter_overrides: dict node name -> list of rclpy Parameters
+    :param can_transport: None (the params decide), or a key of :data:`CAN_TRANSPORTS`
+    :param node_kwargs: passed to every node (for example ``cli_args``)
+    :return: list of nodes, the actuator first
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f'backend {backend!r}: expected one of {", ".join(BACKENDS)}')
+    if can_transport is not None and can_transport not in CAN_TRANSPORTS:
+        raise ValueError(f'can_transport {can_transport!r}: expected one of '
+                         f'{", ".join(CAN_TRANSPORTS)}')
+    overrides = parameter_overrides or {}
+    if backend == 'sim':
+        return [PlantSimNode(context=context, namespace=namespace,
+                             parameter_overrides=overrides.get('plant_sim', []), **node_kwargs)]
+    from clutch_actuator.nodes.amplifier_emulator import AmplifierEmulatorNode
+    from clutch_actuator.nodes.can_bridge import CanBridgeNode
+    from rclpy.parameter import Parameter
+    transport = [Parameter(name, value=value)
+                 for name, value in CAN_TRANSPORTS.get(can_transport, {}).items()]
+    bridge = CanBridgeNode(context=context, namespace=namespace,
+                           parameter_overrides=overrides.get('can_bridge', []) + transport,
+                           **node_kwargs)
+    nodes = [bridge]
+    if bridge.cfg['can.interface'] == 'virtual':
+        nodes.append(AmplifierEmulatorNode(
+            context=context, namespace=namespace,
+            parameter_overrides=overrides.get('amplifier_emulator', []), **node_kwargs))
+    return nodes
+
+
 def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
                 with_supervisor=True, backend='sim', can_transport=None):
     """
@@ -52,32 +91,11 @@ def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
     :param parameter_overrides: dict node name -> list of rclpy Parameters
     :param with_supervisor: include the supervisor (scenarios that publish targets
         themselves leave it out)
-    :param backend: 'sim' (``plant_sim``) or 'can' (``can_bridge``, plus
-        ``amplifier_emulator`` when the bridge's ``can.interface`` is 'virtual')
+    :param backend: 'sim' or 'can', see :func:`actuator_nodes`
     :param can_transport: None (the params decide), or a key of :data:`CAN_TRANSPORTS`
     """
-    if backend not in BACKENDS:
-        raise ValueError(f'backend {backend!r}: expected one of {", ".join(BACKENDS)}')
-    if can_transport is not None and can_transport not in CAN_TRANSPORTS:
-        raise ValueError(f'can_transport {can_transport!r}: expected one of '
-                         f'{", ".join(CAN_TRANSPORTS)}')
     overrides = parameter_overrides or {}
-    if backend == 'can':
-        from clutch_actuator.nodes.amplifier_emulator import AmplifierEmulatorNode
-        from clutch_actuator.nodes.can_bridge import CanBridgeNode
-        from rclpy.parameter import Parameter
-        transport = [Parameter(name, value=value)
-                     for name, value in CAN_TRANSPORTS.get(can_transport, {}).items()]
-        bridge = CanBridgeNode(context=context, namespace=namespace,
-                               parameter_overrides=overrides.get('can_bridge', []) + transport)
-        nodes = [bridge]
-        if bridge.cfg['can.interface'] == 'virtual':
-            nodes.append(AmplifierEmulatorNode(
-                context=context, namespace=namespace,
-                parameter_overrides=overrides.get('amplifier_emulator', [])))
-    else:
-        nodes = [PlantSimNode(context=context, namespace=namespace,
-                              parameter_overrides=overrides.get('plant_sim', []))]
+    nodes = actuator_nodes(context, backend, namespace, overrides, can_transport)
     nodes.append(ControllerNode(context=context, namespace=namespace,
                                 parameter_overrides=overrides.get('controller', [])))
     if with_supervisor:
