@@ -179,10 +179,12 @@ class ScenarioDriver(Node):
 LOCKSTEP_CAN_POLL_PERIOD = 1e-4
 """``can.poll_period`` [s] of ``can_bridge`` and ``amplifier_emulator`` in a lockstep run.
 
-Each lockstep sample over CAN waits for one receive poll of each node (the
+Each lockstep sample over CAN waits for a receive poll of each node (the
 emulator's for the command frame, the bridge's for the device's frames): at
-the default 0.5 ms the polls alone would hold the run below 2x real time. The
-parameter's lower end; a poll that finds nothing costs a few microseconds.
+the default 0.5 ms the polls alone would hold the run below 2x real time. At
+the parameter's lower end the wait is short; the timers cannot fire more than
+once per turn of the executor's queue, so a sample costs two polls of each
+node (one finds nothing, about 20 us each here) whatever the period.
 """
 
 

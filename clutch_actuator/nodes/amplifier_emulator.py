@@ -22,7 +22,8 @@ current sample again.
 Time: real time by default (a steady timer at the sample period calls
 ``run_on_bus``). With ``lockstep`` the device sends the frames of sample 0 at
 start, then steps exactly once per accepted command frame and sends the frames
-of the new sample, and publishes ``/clock`` with the sample time ``n * dt``.
+of the new sample, and publishes ``/clock`` with the sample time ``n * dt``
+(while someone listens, as ``plant_sim``).
 Frames of the current sample are sent again after ``lockstep_resend_period``
 without an answer (the bridge drops a copy it already has as 'repeated').
 
