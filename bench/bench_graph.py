@@ -317,12 +317,12 @@ def phase_graph(duration, warmup, domain_id, listen=True):
         if not _spin_until(executor, ready, 60.0):
             raise RuntimeError('the graph did not come up within 60 s')
         _spin_until(executor, lambda: False, warmup)
-        steps0, timeouts0 = plant.steps, plant.timeouts
+        steps0, timeouts0 = plant.backend.steps, plant.stats['command_timeouts']
         stats0 = dict(controller.stats)
         record = _measure(executor, probe, duration, 0.0, ready)
         result = _analyse(probe, record)
-        result['plant_steps'] = plant.steps - steps0
-        result['plant_timeouts'] = plant.timeouts - timeouts0
+        result['plant_steps'] = plant.backend.steps - steps0
+        result['plant_timeouts'] = plant.stats['command_timeouts'] - timeouts0
         result['ctl_stats'] = {k: controller.stats[k] - stats0[k]
                                for k in ('updates', 'overruns', 'faults')}
         result['ctl_stats']['max_period'] = controller.stats['max_period']
@@ -396,11 +396,11 @@ def phase_cross(kind, duration, warmup, domain_id):
         pid = find_process(proc.pid, needle) or proc.pid
         cpu = ProcessCpu(proc.pid)
         _spin_until(executor, lambda: False, warmup)
-        steps0, timeouts0 = plant.steps, plant.timeouts
+        steps0, timeouts0 = plant.backend.steps, plant.stats['command_timeouts']
         record = _measure(executor, probe, duration, 0.0, ready, extra_cpu=cpu)
         result = _analyse(probe, record)
-        result['plant_steps'] = plant.steps - steps0
-        result['plant_timeouts'] = plant.timeouts - timeouts0
+        result['plant_steps'] = plant.backend.steps - steps0
+        result['plant_timeouts'] = plant.stats['command_timeouts'] - timeouts0
         result['child'] = {'command': ' '.join(shlex.quote(c) for c in command),
                            'started_pid': proc.pid, 'pid': pid,
                            'cmdline': process_command(pid), 'startup_s': startup}

@@ -278,8 +278,9 @@ TABLE = (
           description="the nodes' log messages (rcl)"),
     Topic('transition_event', '~/transition_event', 'lifecycle_msgs/msg/TransitionEvent',
           'LIFECYCLE',
-          writers=('can_bridge',), readers=(), created_by='rclpy.lifecycle',
-          description="lifecycle transitions of the bridge (`ros2 lifecycle`'s events)"),
+          writers=('plant_sim', 'can_bridge'), readers=(), created_by='rclpy.lifecycle',
+          description="lifecycle transitions of the actuator node (`ros2 lifecycle`'s "
+                      'events)'),
 )
 
 _BY_KEY = {t.key: t for t in TABLE}

@@ -154,8 +154,12 @@
 
 /**/plant_sim:
   ros__parameters:
-    # a motor_voltage command older than this is replaced by 0 V (amplifier watchdog) [s, 0.0001 to 10.0]
+    # configure and activate at start (false: wait for lifecycle transitions) [-, read-only]
+    autostart: true
+    # a motor_voltage older than this counts as 0 V (the controller went silent; an amplifier command watchdog) [s, 0.0001 to 10.0]
     command_timeout: 0.02
+    # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
+    receive_timeout: 0.02
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
@@ -272,6 +276,25 @@
   ros__parameters:
     # configure and activate at start (false: wait for lifecycle transitions) [-, read-only]
     autostart: true
+    # a motor_voltage older than this counts as 0 V (the controller went silent; an amplifier command watchdog) [s, 0.0001 to 10.0]
+    command_timeout: 0.02
+    # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
+    receive_timeout: 0.02
+    # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
+    lockstep_resend_period: 0.05
+    # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
+    lockstep_min_subscribers: 0
+    # frame_id of the published headers [-, read-only]
+    frame_id: ''
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true
+    realtime:
+      # SCHED_FIFO priority given at start to every thread of the process (threads created later inherit it); 0: leave the scheduling as it is (e.g. set by chrt) [-, 0 to 99, read-only]
+      priority: 0
+      # lock all present and future memory of the process in RAM at start (mlockall MCL_CURRENT | MCL_FUTURE), so no page fault stalls the control path [-, read-only]
+      lock_memory: false
+      # CPUs every thread of the process may run on, in the form of taskset -c and isolcpus, e.g. '2', '2-3' or '0,2'; a string: quote a single CPU on the command line; '': leave the affinity as it is [-, read-only]
+      cpu_affinity: ''
     can:
       # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), ... [-, read-only]
       interface: 'virtual'
@@ -289,31 +312,12 @@
       poll_period: 0.0005
     # DBC database ('': the packaged config/clutch_actuator.dbc) [-, read-only]
     dbc_file: ''
-    # no valid encoder frame for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
-    receive_timeout: 0.02
     # the command frame is repeated at least this often while enabled [s, 0.001 to 1.0, read-only]
     keepalive_period: 0.01
-    # a motor_voltage older than this is repeated as 0 V by the keep-alive (the controller went silent) [s, 0.001 to 10.0]
-    command_timeout: 0.02
     # on bus-off or a lost bus: 'none' (stay faulted) or 'reopen' (reopen the bus after restart_backoff) [-]
     restart_policy: 'none'
     # first wait before reopening the bus (doubled on each failure) [s, 0.01 to 60.0]
     restart_backoff: 0.5
-    # lockstep: wall time after which an unanswered sample is published again [s, 0.001 to 10.0, read-only]
-    lockstep_resend_period: 0.05
-    # lockstep: stay at the first sample until joint_states has this many subscribers [-, 0 to 100, read-only]
-    lockstep_min_subscribers: 0
-    # frame_id of the published headers [-, read-only]
-    frame_id: ''
-    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
-    handle_exceptions: true
-    realtime:
-      # SCHED_FIFO priority given at start to every thread of the process (threads created later inherit it); 0: leave the scheduling as it is (e.g. set by chrt) [-, 0 to 99, read-only]
-      priority: 0
-      # lock all present and future memory of the process in RAM at start (mlockall MCL_CURRENT | MCL_FUTURE), so no page fault stalls the control path [-, read-only]
-      lock_memory: false
-      # CPUs every thread of the process may run on, in the form of taskset -c and isolcpus, e.g. '2', '2-3' or '0,2'; a string: quote a single CPU on the command line; '': leave the affinity as it is [-, read-only]
-      cpu_affinity: ''
 
 /**/amplifier_emulator:
   ros__parameters:

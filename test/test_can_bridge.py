@@ -77,13 +77,13 @@ def test_deactivate_sends_zero_volt_disable_frame(ros_context):
         msg = Float64()
         msg.data = 4.0
         node._on_voltage(msg)
-        sent = commands(node.protocol, drain(monitor))
+        sent = commands(node.backend.protocol, drain(monitor))
         assert sent[-1]['enable'] and sent[-1]['voltage'] == pytest.approx(4.0)
         assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
-        last = commands(node.protocol, drain(monitor))[-1]
+        last = commands(node.backend.protocol, drain(monitor))[-1]
         assert last['voltage'] == 0.0 and not last['enable']
         assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
-        assert node.bus is None
+        assert node.backend.bus is None
     finally:
         if node is not None:
             node.destroy_node()
@@ -100,7 +100,7 @@ def test_receive_timeout_gives_zero_volt_and_fault(ros_context):
         node = bridge_node(ros_context, channel, receive_timeout=timeout)
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']
-        emu = AmplifierEmulator(node.params, node.protocol if node.protocol else Protocol())
+        emu = AmplifierEmulator(node.params, node.backend.protocol if node.backend.protocol else Protocol())
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         silenced_at = None
@@ -115,7 +115,7 @@ def test_receive_timeout_gives_zero_volt_and_fault(ros_context):
                 break
         assert node.fault and 'encoder' in node.fault
         assert clock['t'] - silenced_at <= 2 * timeout
-        last = commands(node.protocol, drain(monitor))[-1]
+        last = commands(node.backend.protocol, drain(monitor))[-1]
         assert last['voltage'] == 0.0 and not last['enable']
         # Latched: frames again do not clear it, deactivate / activate does.
         emu.set_faults(silent=False)
@@ -178,7 +178,7 @@ def test_random_and_malformed_frames_never_crash(ros_context):
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         rng = random.Random(6)
         bad = Float64()
-        for k, frame in enumerate(malformed_frames(node.protocol, rng, 10000)):
+        for k, frame in enumerate(malformed_frames(node.backend.protocol, rng, 10000)):
             injector.send(frame, timeout=0.1)
             if k % 10 == 0:
                 clock['t'] += DT
@@ -186,14 +186,14 @@ def test_random_and_malformed_frames_never_crash(ros_context):
                 node._on_voltage(bad)
                 node.poll()
         node.poll()
-        assert node.stats['handler_errors'] == 0
-        assert sum(node.inbox.total_drops().values()) > 1000
-        lo, hi = node.protocol.limits(COMMAND, 'voltage')
-        sent = commands(node.protocol, drain(monitor))
+        assert node.backend.stats['handler_errors'] == 0
+        assert sum(node.backend.inbox.total_drops().values()) > 1000
+        lo, hi = node.backend.protocol.limits(COMMAND, 'voltage')
+        sent = commands(node.backend.protocol, drain(monitor))
         assert sent
         for cmd in sent:
             assert math.isfinite(cmd['voltage']) and lo <= cmd['voltage'] <= hi
-            assert abs(cmd['voltage']) <= node.supply
+            assert abs(cmd['voltage']) <= node.params.motor.supply_voltage
         assert node.stats['invalid_commands'] > 0
     finally:
         if node is not None:
@@ -214,7 +214,7 @@ def test_bad_parameters_fail_configure(ros_context, params, name):
         node = bridge_node(ros_context, f'bridge-bad-{uuid.uuid4()}', **params)
         assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
         assert name in node.config_error
-        assert node.bus is None
+        assert node.backend.bus is None
     finally:
         if node is not None:
             node.destroy_node()
@@ -232,7 +232,7 @@ class Rig:
         self.node.time_source = lambda: self.t
         assert self.node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert self.node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        self.emu = AmplifierEmulator(self.node.params, self.node.protocol)
+        self.emu = AmplifierEmulator(self.node.params, self.node.backend.protocol)
         self.joints = []
         self.node.pub_js.publish = self.joints.append
 
@@ -266,7 +266,7 @@ def test_corrupt_checksums_are_dropped_and_time_out(rig):
     assert len(rig.joints) == 10 and not rig.node.fault
     rig.emu.set_faults(corrupt_checksum=True)
     rig.run(40)
-    assert rig.node.inbox.total_drops()['checksum'] >= 5 * 20
+    assert rig.node.backend.inbox.total_drops()['checksum'] >= 5 * 20
     assert len(rig.joints) == 10
     assert 'encoder' in rig.node.fault
 
@@ -288,14 +288,14 @@ def test_error_frames_counted_and_bus_off_reopens(rig):
     """Error frames are counted; bus-off latches FAULT, reopens after the backoff."""
     rig.emu.set_faults(error_frames=2)
     rig.run(5)
-    assert rig.node.stats['error_frames'] == 10 and not rig.node.fault
+    assert rig.node.backend.stats['error_frames'] == 10 and not rig.node.fault
     rig.emu.set_faults(error_frames=0)
     rig.device_bus.send(can.Message(arbitration_id=0x040, is_error_frame=True,
                                     is_extended_id=False, data=bytes(8)), timeout=0.1)
     rig.run(1)
-    assert 'bus-off' in rig.node.fault and rig.node.bus is None
+    assert 'bus-off' in rig.node.fault and rig.node.backend.bus is None
     rig.run(100)
-    assert rig.node.bus is not None and rig.node.stats['restarts'] == 1
+    assert rig.node.backend.bus is not None and rig.node.backend.stats['restarts'] == 1
     assert rig.node.fault          # latched until deactivate / activate
     level, message, values = rig.node._diagnose()
     assert message.startswith('FAULT') and values['bus_off'] == 1
@@ -311,7 +311,7 @@ def test_dropped_encoder_frames_are_counted_as_lost(rig):
     rig.emu.set_faults(drop_every=2, frames=('encoder',))
     rig.run(40)
     assert len(rig.joints) - published == 20
-    assert rig.node.inbox.receivers['encoder'].lost >= 19
+    assert rig.node.backend.inbox.receivers['encoder'].lost >= 19
     assert not rig.node.fault
     # The velocity over a gap is the count difference per sample, not per frame.
     last, before = rig.joints[-1], rig.joints[-2]
@@ -352,14 +352,14 @@ def test_keepalive_gives_zero_volts_once_the_controller_is_silent(ros_context):
     node = None
     try:
         node, clock = _active_bridge(ros_context, channel, command_timeout=0.02)
-        emu = AmplifierEmulator(node.params, node.protocol)
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
         node._on_voltage(Float64(data=5.0))
         sent = []
         for k in range(1, 60):
             clock['t'] = k * DT
             emu.run_on_bus(device_bus, clock['t'], DT)
             node.poll()
-            sent += [(clock['t'], c['voltage']) for c in commands(node.protocol, drain(monitor))]
+            sent += [(clock['t'], c['voltage']) for c in commands(node.backend.protocol, drain(monitor))]
         assert any(v == pytest.approx(5.0) for t, v in sent if t <= 0.02)
         late = [v for t, v in sent if t > 0.02 + node.cfg['keepalive_period']]
         assert late and all(v == 0.0 for v in late)
@@ -378,7 +378,7 @@ def test_the_bridges_own_stall_is_not_a_silent_device(ros_context):
     node = None
     try:
         node, clock = _active_bridge(ros_context, channel, receive_timeout=0.02)
-        emu = AmplifierEmulator(node.params, node.protocol)
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
         for k in range(1, 30):
             clock['t'] = k * DT
             emu.run_on_bus(device_bus, clock['t'], DT)

@@ -350,8 +350,8 @@ def test_the_bridge_loses_the_hub_reopens_with_backoff_and_runs_again(ros_contex
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         device = open_bus('socketcand', 'can0', 0, '127.0.0.1', port)
-        emu = AmplifierEmulator(node.params, node.protocol)
-        AmplifierEmulator(node.params, node.protocol).step(0.0, DT)    # compiles the plant
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
+        AmplifierEmulator(node.params, node.backend.protocol).step(0.0, DT)    # compiles the plant
 
         def sample():
             clock['t'] += DT
@@ -361,21 +361,21 @@ def test_the_bridge_loses_the_hub_reopens_with_backoff_and_runs_again(ros_contex
         assert not node.fault
 
         hub.stop()                      # the hub goes away
-        run_until(lambda: node.bus is None, lambda: node.poll())
+        run_until(lambda: node.backend.bus is None, lambda: node.poll())
         assert 'socketcand' in node.fault and f'127.0.0.1:{port}' in node.fault
-        assert node.stats['connection_lost'] == 1 and node.restart_at == \
+        assert node.backend.stats['connection_lost'] == 1 and node.backend.restart_at == \
             pytest.approx(clock['t'] + 0.05)
         clock['t'] += 0.06
         node.poll()                     # hub still down: the back-off doubles
-        assert node.bus is None and node.backoff == pytest.approx(0.1)
-        assert node.restart_at == pytest.approx(clock['t'] + 0.1)
+        assert node.backend.bus is None and node.backend.backoff == pytest.approx(0.1)
+        assert node.backend.restart_at == pytest.approx(clock['t'] + 0.1)
 
         hub = BackgroundHub(port=port)  # back on the same port
         device.shutdown()
         device = open_bus('socketcand', 'can0', 0, '127.0.0.1', port)
         clock['t'] += 0.1
         node.poll()
-        assert node.bus is not None and node.stats['restarts'] == 1
+        assert node.backend.bus is not None and node.backend.stats['restarts'] == 1
         assert node.fault               # latched until deactivate / activate
         assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
@@ -402,9 +402,9 @@ def test_a_lost_connection_with_restart_policy_none_closes_the_bus(ros_context):
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
     try:
-        run_until(lambda: node.bus is None, lambda: node.poll())
-        assert 'socketcand' in node.fault and node.restart_at is None
-        assert node.stats['bus_off'] == 1
+        run_until(lambda: node.backend.bus is None, lambda: node.poll())
+        assert 'socketcand' in node.fault and node.backend.restart_at is None
+        assert node.backend.stats['bus_off'] == 1
         level, message, values = node._diagnose()
         assert message.startswith('FAULT') and values['bus'] == 'closed'
     finally:
@@ -552,7 +552,7 @@ def test_bringup_can_transport_socketcand_starts_the_bridge_alone_on_the_hubs_ca
             bridge = nodes[0]
             assert (bridge.cfg['can.interface'], bridge.cfg['can.channel']) == \
                 ('socketcand', 'can0')
-            assert bridge.lifecycle == 'active' and bridge.bus is not None
+            assert bridge.lifecycle == 'active' and bridge.backend.bus is not None
         finally:
             for node in nodes:
                 node.destroy_node()

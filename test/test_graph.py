@@ -254,6 +254,12 @@ def test_controller_state_is_built_only_while_subscribed_in_real_time(harness):
     assert all(math.isfinite(s.voltage) for s in states)
 
 
+def step_once(plant, voltage):
+    """Step a lockstep plant_sim once with ``voltage``, as an answer would."""
+    plant.backend.write(voltage, True, plant.time_source(), new=True)
+    plant.poll()
+
+
 def test_ground_truth_and_clock_are_published_only_with_a_subscriber(ros_context):
     plant = PlantSimNode(context=ros_context, namespace='/clutch',
                          parameter_overrides=[Parameter('lockstep', value=True),
@@ -264,8 +270,8 @@ def test_ground_truth_and_clock_are_published_only_with_a_subscriber(ros_context
         executor.add_node(plant)
         executor.add_node(listener)
         for _ in range(5):
-            plant._advance(1.0)              # explicit steps: no controller needed
-        assert plant.sequence == 0
+            step_once(plant, 1.0)                 # explicit steps: no controller needed
+        assert plant.truth_sequence == 0
         got, clocks = [], []
         listener.create_subscription(ActuatorState, 'actuator_state', got.append, MONITOR_QOS)
         listener.create_subscription(Clock, '/clock', clocks.append, MONITOR_QOS)
@@ -275,8 +281,8 @@ def test_ground_truth_and_clock_are_published_only_with_a_subscriber(ros_context
             executor.spin_once(timeout_sec=0.01)
         sent = []
         for _ in range(5):
-            plant._advance(1.0)
-            sent.append((plant.steps, plant.plant.last.truth.motor_current))
+            step_once(plant, 1.0)
+            sent.append((plant.backend.steps, plant.plant.last.truth.motor_current))
             executor.spin_once(timeout_sec=0.01)
         deadline = time.monotonic() + 2.0
         while len(got) < 5 and time.monotonic() < deadline:

@@ -1,0 +1,85 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ``sim`` backend: :class:`~clutch_actuator.core.plant.ClutchPlant`, one step per sample.
+
+Real time: every :meth:`SimBackend.read` (the node calls it every sample
+period) steps the plant once with the voltage last written. Lockstep: the
+first read after activation gives the current sample again (the one the run
+starts from), and each new command written steps the plant once; reads
+without a new command give nothing. A disabled amplifier applies 0 V.
+"""
+
+from clutch_actuator.backends.base import ActuatorBackend, Reading
+from clutch_actuator.core.plant import ClutchPlant
+
+
+def reading_of(sample):
+    """Return the :class:`Reading` of a :class:`~clutch_actuator.core.plant.Sample`."""
+    s = sample.sensed
+    return Reading(s.motor_position, s.motor_velocity, s.motor_current,
+                   (s.input_speed, s.output_speed, s.disk_speed),
+                   (s.input_torque, s.output_torque, 0.0), sample.truth)
+
+
+class SimBackend(ActuatorBackend):
+    """The simulated actuator, clutch and rig (eqs 2-15 through ``ClutchPlant``)."""
+
+    DESCRIPTION = 'plant simulator'
+    HARDWARE_ID = 'simulated plant'
+    SILENCE = 'no step of the simulated plant'
+    HAS_TRUTH = True
+    PROVIDES_CLOCK = True
+
+    def __init__(self, params, cfg, lockstep=False):
+        """Create the plant (it keeps its state across deactivate / activate)."""
+        super().__init__(params, cfg, lockstep)
+        self.plant = ClutchPlant(params)
+        self.dt = params.sensors.sample_period
+        self.voltage = 0.0
+        self.steps = 0
+        self._pending = False
+        self._again = False
+
+    @property
+    def poll_period(self):
+        """Real time: one step per sample period; lockstep: steps follow the commands."""
+        return None if self.lockstep else self.dt
+
+    def activate(self, now):
+        """Start from the current sample (lockstep: it is given once more)."""
+        super().activate(now)
+        self.voltage = 0.0
+        self._pending = False
+        self._again = self.lockstep
+
+    def write(self, voltage, enable, now, new):
+        """Apply ``voltage`` from the next step on (0 V while disabled)."""
+        self.voltage = float(voltage) if enable else 0.0
+        if new and self.lockstep:
+            self._pending = True
+        return True
+
+    def read(self, now):
+        """Step the plant (real time, or a new command in lockstep); return its sample."""
+        if not self.active:
+            return []
+        if self.lockstep:
+            if self._again:
+                self._again = False
+                return [reading_of(self.plant.last)]
+            if not self._pending:
+                return []
+            self._pending = False
+        self.steps += 1
+        return [reading_of(self.plant.step(self.voltage, self.dt))]
+
+    def on_change(self, changes):
+        """The engine speed setpoint may change while running."""
+        if 'model.drivetrain.engine_speed' in changes:
+            self.plant.engine_speed_setpoint = float(changes['model.drivetrain.engine_speed'])
+
+    def diagnostics(self):
+        """Return the plant's step count, simulated time and engine speed setpoint."""
+        return '', {'steps': self.steps, 'sim_time_s': f'{self.plant.last.sensed.time:.3f}',
+                    'engine_speed_setpoint': self.plant.engine_speed_setpoint}

@@ -1,0 +1,493 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The actuator node: one node shape over interchangeable backends (``sim``, ``can``).
+
+:class:`ActuatorNode` is what ``plant_sim`` (backend ``sim``) and
+``can_bridge`` (backend ``can``) run; the backend
+(:mod:`clutch_actuator.backends`) only reads the sensors and writes the
+voltage. The node owns the rest, the same for every backend:
+
+* **Lifecycle** (rclpy ``LifecycleNode``): ``configure`` has the backend open
+  what it needs (FAILURE with the reason on a bad setting); ``activate`` starts
+  publishing; ``deactivate`` commands 0 V, disabled; ``cleanup`` and
+  ``shutdown`` also close the backend. With ``autostart`` (default) the node
+  configures and activates itself, so ``bringup`` needs no lifecycle manager;
+  ``ros2 run clutch_actuator lifecycle set /clutch/can_bridge deactivate``
+  (or ``ros2 lifecycle`` where ROS is installed) drives the transitions.
+* **Commands**: ``motor_voltage`` (std_msgs/Float64) in real time,
+  ``controller_state`` stamped with the sample it answers in lockstep. A
+  non-finite value or one outside the backend's range is replaced by 0 V and
+  counted; a command older than ``command_timeout`` counts as 0 V (as an
+  amplifier's command watchdog does); while a second commander or a second
+  actuator is present (``GuardedNode.watch_single_writers``) the node applies 0 V.
+* **Samples**: each completed reading is published on ``joint_states`` (joint
+  ``motor``: position, velocity, effort k_t i), ``drivetrain_state`` (when the
+  backend has the shaft sensors) and ``actuator_state`` (ground truth, from
+  ``sim`` only, built only while something subscribes). Each sample rewrites
+  one message per topic instead of building new ones.
+* **Time**: real time: the backend is read every ``poll_period`` on the steady
+  clock and the samples are stamped with the node's clock. Lockstep
+  (deterministic, simulated time): the ``n``-th sample is stamped ``n * dt``,
+  each answer goes to the backend at once, and the next sample is published
+  when the backend completes it (``sim``: at once; ``can``: once every frame
+  of the sample has arrived); ``sim`` also publishes ``/clock`` while it has a
+  subscriber. An unanswered sample is published again after
+  ``lockstep_resend_period``; with ``lockstep_min_subscribers`` the first
+  sample waits for that many ``joint_states`` subscribers.
+* **Watchdog** (real time): no sample for ``receive_timeout`` while active
+  (before the first one after activation: :data:`STARTUP_TIMEOUT` at least),
+  judged two polls ahead and only on timely polls (a stall of this process is
+  counted as its own, not blamed on the device): FAULT.
+* **Safe state**: a FAULT (the watchdog, a backend failure such as bus-off or a
+  lost connection, a callback exception) commands 0 V, disabled, announces
+  itself on ``safe_state`` (the supervisor latches FAULT EXTERNAL naming this
+  node) and stays latched until deactivate / activate.
+* **Diagnostics** on ``/diagnostics``: lifecycle, samples, voltage, fault,
+  counters, own stalls, and the backend's values.
+"""
+
+from collections import Counter
+import math
+import time
+
+from clutch_actuator import graph
+from clutch_actuator.backends import backend_class, BACKENDS
+from clutch_actuator.core.errors import ConfigError, ParameterError
+from clutch_actuator.core.watchdog import SilenceMonitor, WATCHDOG_TICKS_AHEAD
+from clutch_actuator.nodes.common import (
+    CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
+    model_params_from_values, ParamSpec, sec_to_ns, set_stamp, stamp_to_ns)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
+from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
+from clutch_actuator_interfaces.msg import ActuatorState, ControllerState
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+STARTUP_TIMEOUT = 1.0
+"""Longest wait [s] for the first sample after activation (then receive_timeout)."""
+
+NODE_SPECS = [
+    ParamSpec('lockstep', False, 'one sample per controller answer, samples stamped n * dt '
+              '(deterministic simulated time)', '-', None, read_only=True),
+    ParamSpec('autostart', True, 'configure and activate at start (false: wait for '
+              'lifecycle transitions)', '-', None, read_only=True),
+    ParamSpec('command_timeout', 0.02, 'a motor_voltage older than this counts as 0 V '
+              '(the controller went silent; an amplifier command watchdog)', 's',
+              (1e-4, 10.0)),
+    ParamSpec('receive_timeout', 0.02, 'real time: no sample for this long while active: '
+              '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
+    ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
+              'unanswered sample is published again (covers a lost message)', 's',
+              (1e-3, 10.0), read_only=True),
+    ParamSpec('lockstep_min_subscribers', 0, 'lockstep: stay at the first sample until '
+              'joint_states has this many subscribers (so a recorder misses nothing)', '-',
+              (0, 100), read_only=True, integer=True),
+    ParamSpec('frame_id', '', 'frame_id of the published headers', '-', None, read_only=True),
+] + GUARD_SPECS + REALTIME_SPECS
+
+TRUTH_FIELDS = ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
+                'plate_velocity', 'stroke', 'normal_force', 'link_torque',
+                'clutch_torque', 'slip_speed', 'slip_power', 'dissipated_energy')
+"""The ``ActuatorState`` fields copied from the backend's ground truth."""
+
+DRIVETRAIN_JOINTS = ('input_shaft', 'output_shaft', 'inertia_disk')
+
+
+def parameter_specs(backend):
+    """Return the ParamSpecs of the actuator on ``backend``: the model, the node's, the backend's."""
+    return model_param_specs() + NODE_SPECS + [
+        ParamSpec(**s) for s in backend_class(backend).SPECS]
+
+
+class ActuatorNode(GuardedNode, LifecycleNode):
+    """Lifecycle node between the graph's topics and one backend's read / write."""
+
+    #: The backend of the subclass (``plant_sim``: 'sim', ``can_bridge``: 'can').
+    BACKEND = 'sim'
+
+    def __init__(self, node_name=None, topics=None, qos=CONTROL_QOS, own_process=False,
+                 backend=None, **kwargs):
+        """
+        Create the node (configured and activated when ``autostart``).
+
+        :param node_name: ROS node name (default: the backend's, ``plant_sim`` or
+            ``can_bridge``)
+        :param topics: overrides of the topic names of :func:`graph.node_topics`
+        :param qos: QoS of the control-rate topics
+        :param own_process: the node is alone in its process (its executable)
+        :param backend: a key of :data:`~clutch_actuator.backends.BACKENDS` (default
+            :attr:`BACKEND`)
+        :param kwargs: passed to ``rclpy.lifecycle.LifecycleNode``
+        :raises ConfigError: ``autostart`` and configuring failed
+        """
+        self.kind = backend or self.BACKEND
+        role = BACKENDS[self.kind]      # the name in the graph's table
+        super().__init__(node_name or role, **kwargs)
+        backend_cls = backend_class(self.kind)
+        topics = {**graph.node_topics(role), **(topics or {})}
+        values = declare_node_params(self, parameter_specs(self.kind),
+                                     on_change=self._on_change)
+        self.init_guard(values['handle_exceptions'])
+        self.realtime = apply_realtime(values, self.get_logger())
+        self.cfg = values
+        self.params = model_params_from_values(values)
+        self.dt = self.params.sensors.sample_period
+        self.dt_ns = sec_to_ns(self.dt)
+        self.kt = self.params.motor.torque_constant
+        self.lockstep = bool(values['lockstep'])
+        self.own_process = bool(own_process)
+        # STEADY_TIME is CLOCK_MONOTONIC, as time.monotonic: read without building an
+        # rclpy Time per call; tests replace it with made-up time.
+        self.time_source = time.monotonic
+        self.backend = backend_cls(self.params, values, self.lockstep)
+        self.lifecycle = 'unconfigured'
+        self.config_error = ''
+        self.stats = Counter()
+        self.truth_sequence = 0
+        self._reset_run_state()
+
+        self.pub_js = self.create_publisher(JointState, topics['joint_states'], qos)
+        self.pub_dt = self.create_publisher(JointState, topics['drivetrain_state'], qos)
+        self.pub_truth = self.pub_clock = None
+        if backend_cls.HAS_TRUTH:
+            self.pub_truth = self.create_publisher(ActuatorState, topics['actuator_state'], qos)
+        if self.lockstep and backend_cls.PROVIDES_CLOCK:
+            self.pub_clock = self.create_publisher(ClockMsg, topics['clock'],
+                                                   graph.qos_profile('CLOCK'))
+        self._msgs = self._make_messages(values['frame_id'])
+        if self.lockstep:
+            self.create_subscription(ControllerState, topics['controller_state'],
+                                     self._on_answer, qos)
+        else:
+            self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        period = self.backend.poll_period
+        self.timer = self.create_timer(period, self.poll, clock=steady) if period else None
+        if self.lockstep:
+            self.create_timer(values['lockstep_resend_period'], self._resend, clock=steady)
+        # A second commander or a second actuator: 0 V meanwhile.
+        self.watch_single_writers([topics[k] for k in graph.checked_topics(role,
+                                                                           self.lockstep)])
+        self.diagnostics = DiagnosticsPublisher(
+            self, f'{self.get_name()}: {backend_cls.DESCRIPTION}',
+            hardware_id=backend_cls.HARDWARE_ID)
+        self.diagnostics.set_callback(self._diagnose)
+        if values['autostart']:
+            self.trigger_configure()
+            if self.lifecycle != 'inactive':
+                raise ConfigError(f'{self.get_name()}: {self.config_error}')
+            self.trigger_activate()
+
+    def _on_change(self, changes):
+        self.cfg.update(changes)
+        self.backend.on_change(changes)
+        return None
+
+    def _reset_run_state(self):
+        # Silence judged only by timely polls: after a stall of this process the
+        # samples queued meanwhile come first.
+        poll = self.backend.poll_period or self.dt
+        timeout = self.cfg['receive_timeout']
+        self.silence = SilenceMonitor(timeout, max(2.5 * poll, 0.25 * timeout))
+        self.active = False
+        self.fault = ''
+        self.voltage = 0.0
+        self.voltage_at = None       # steady time of the latest motor_voltage
+        self.activated_at = None
+        self.last_sample_at = None
+        self.samples = 0
+        self.waiting_ns = None       # lockstep: stamp of the sample awaiting its answer
+        self.published_at = None
+        self.has_drivetrain = False
+        self.silence_warned = False
+
+    # --- lifecycle ----------------------------------------------------------
+
+    def on_configure(self, state):
+        """Have the backend open what it needs; FAILURE with a clear log on bad input."""
+        try:
+            self.backend.configure()
+        except ParameterError as err:
+            self.config_error = ' '.join(str(err).split())
+            self.get_logger().error(f'configure failed: {self.config_error}')
+            return TransitionCallbackReturn.FAILURE
+        self.v_limits = self.backend.voltage_limits()
+        self._reset_run_state()
+        self.config_error = ''
+        self.lifecycle = 'inactive'
+        opened = getattr(self.backend, 'opened_text', None)
+        if opened is not None:
+            self.get_logger().info(opened())
+        if self.own_process and self.cfg.get('can.interface') == 'virtual':
+            from clutch_actuator.can.bus import VIRTUAL_ONLY_IN_PROCESS
+            self.get_logger().warning(
+                f'{self.get_name()} runs as its own process on virtual channel '
+                f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        """Enable the backend and start publishing (lockstep sim: the first sample)."""
+        now = self.time_source()
+        self._reset_run_state()
+        self.backend.activate(now)
+        self.active = True
+        self.activated_at = now
+        self.silence.restart(now)
+        self.lifecycle = 'active'
+        if self.lockstep:
+            self.poll(now)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state):
+        """Command 0 V with the amplifier disabled and stop publishing."""
+        self.active = False
+        self.backend.deactivate(self.time_source())
+        self.lifecycle = 'inactive'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state):
+        """0 V, disabled, and close the backend."""
+        self._close()
+        self.lifecycle = 'unconfigured'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state=None):
+        """Leave the actuator at 0 V, disabled, closed (also from ``run_nodes``)."""
+        self._close()
+        self.lifecycle = 'finalized'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        """Make safe after a failed transition."""
+        self._close()
+        self.lifecycle = 'unconfigured'
+        return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self):
+        """Leave the actuator at 0 V, close the backend, then destroy the node."""
+        self._close()
+        return super().destroy_node()
+
+    def _close(self):
+        self.active = False
+        self.backend.cleanup()
+
+    # --- commands -----------------------------------------------------------
+
+    def _valid_voltage(self, value):
+        lo, hi = self.v_limits
+        if isinstance(value, float) and math.isfinite(value) and lo <= value <= hi:
+            return value
+        self.stats['invalid_commands'] += 1
+        return 0.0
+
+    def _allowed(self, voltage):
+        """Return ``voltage``, or 0 V while a second commander or actuator is present."""
+        if self.writer_conflicts:
+            self.stats['refused_commands'] += 1
+            return 0.0
+        return voltage
+
+    def _on_voltage(self, msg):
+        voltage = self._allowed(self._valid_voltage(msg.data))
+        if self.active and not self.fault:
+            now = self.time_source()
+            self.voltage = voltage
+            self.voltage_at = now
+            self.backend.write(voltage, True, now, new=True)
+            self._check_backend()
+
+    def _on_answer(self, msg):
+        if not self.active or self.fault or self.waiting_ns is None:
+            return
+        if abs(stamp_to_ns(msg.header.stamp) - self.waiting_ns) * 4 > self.dt_ns:
+            return          # an answer to another sample (duplicate or late)
+        if self.samples == 1 and self.pub_js.get_subscription_count() < \
+                self.cfg['lockstep_min_subscribers']:
+            return          # not everyone is listening yet: sample 0 goes out again
+        self.voltage = self._allowed(self._valid_voltage(msg.voltage))
+        now = self.time_source()
+        if self.backend.write(self.voltage, True, now, new=True):
+            self.waiting_ns = None
+        self._check_backend()
+        self.poll(now)
+
+    def enter_safe_state(self, reason):
+        """
+        Latch FAULT: command 0 V, disabled, until deactivate / activate.
+
+        The supervisor learns of it on ``safe_state`` and latches FAULT EXTERNAL
+        naming this node.
+
+        :param reason: what happened, for the log and the diagnostics
+        """
+        if self.fault:
+            return
+        super().enter_safe_state(reason)
+        self.fault = reason
+        self.stats['faults'] += 1
+        self.voltage = 0.0
+        self.backend.write(0.0, False, self.time_source(), new=True)
+        self.get_logger().error(f'FAULT: {reason}; 0 V, amplifier disabled until '
+                                'deactivate / activate')
+
+    def _check_backend(self):
+        """Latch FAULT on a failure the backend reported."""
+        if self.backend.failure and not self.fault:
+            self.enter_safe_state(self.backend.failure)
+
+    # --- the poll -----------------------------------------------------------
+
+    def poll(self, now=None):
+        """
+        Read the backend, publish its samples; real time: watchdog and keep-alive.
+
+        :param now: steady time [s] (None: the node's :attr:`time_source`)
+        """
+        now = self.time_source() if now is None else now
+        if self.lifecycle == 'unconfigured' or self.lifecycle == 'finalized':
+            return
+        if self.active and not self.lockstep:
+            self._keepalive(now)
+        readings = self.backend.read(now)
+        self._check_backend()
+        if not self.active:
+            return
+        for reading in readings:
+            self._publish(reading, now)
+        if self.lockstep:
+            self._startup_hint(now)
+            return
+        limit = self.cfg['receive_timeout'] if self.last_sample_at is not None else \
+            max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
+        self.silence.timeout = limit
+        # Two polls ahead, as every watchdog of the graph (core.watchdog.watchdog_timing).
+        verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD
+                                     * (self.backend.poll_period or self.dt))
+        if not self.fault and verdict.silent:
+            self.stats['timeouts'] += 1
+            hint = self.backend.silence_hint()
+            self.enter_safe_state(f'{self.backend.SILENCE} for '
+                                  f'{verdict.age:.3f} s (receive_timeout '
+                                  f'{self.cfg["receive_timeout"]} s)'
+                                  + (f'; {hint}' if hint else ''))
+
+    def _keepalive(self, now):
+        """Give the backend the command in force (0 V once it is too old) every poll."""
+        if self.fault:
+            self.backend.write(0.0, False, now, new=False)
+            return
+        fresh = self.voltage_at is not None and \
+            now - self.voltage_at <= self.cfg['command_timeout']
+        if not fresh and self.voltage != 0.0:
+            self.stats['command_timeouts'] += 1
+            self.voltage = 0.0
+        self.backend.write(self.voltage, True, now, new=False)
+        self._check_backend()
+
+    def _startup_hint(self, now):
+        if self.silence_warned or self.samples or self.activated_at is None or \
+                now - self.activated_at < STARTUP_TIMEOUT:
+            return
+        hint = self.backend.silence_hint()
+        if hint:
+            self.silence_warned = True
+            self.get_logger().warning(f'no sample from the device in {STARTUP_TIMEOUT} s; '
+                                      f'{hint}')
+
+    # --- publishing ---------------------------------------------------------
+
+    @staticmethod
+    def _make_messages(frame_id):
+        """Build the published messages once; each sample only rewrites their values."""
+        js = JointState()
+        js.header.frame_id = frame_id
+        js.name = ['motor']
+        js.position, js.velocity, js.effort = [0.0], [0.0], [0.0]
+        dts = JointState()
+        dts.header.frame_id = frame_id
+        dts.name = list(DRIVETRAIN_JOINTS)
+        n = len(DRIVETRAIN_JOINTS)
+        dts.velocity, dts.effort = [0.0] * n, [0.0] * n
+        truth = ActuatorState()
+        truth.header.frame_id = frame_id
+        return js, dts, truth, ClockMsg()
+
+    def _publish(self, reading, now):
+        self.last_sample_at = now
+        self.silence.feed(now)
+        if self.lockstep:
+            ns = self.samples * self.dt_ns
+        else:
+            ns = self.get_clock().now().nanoseconds
+        self.samples += 1
+        js, dts, truth, clock = self._msgs
+        if self.pub_clock is not None and self.pub_clock.get_subscription_count():
+            # Only nodes with use_sim_time (and recorders) listen; the graph's nodes
+            # take the time from the stamps.
+            set_stamp(clock.clock, ns)
+            self.pub_clock.publish(clock)
+        tr = reading.truth
+        if tr is not None and self.pub_truth is not None and \
+                self.pub_truth.get_subscription_count():
+            set_stamp(truth.header.stamp, ns)
+            for name in TRUTH_FIELDS:
+                setattr(truth, name, float(getattr(tr, name)))
+            truth.phase = int(tr.phase)
+            truth.self_energizing = bool(tr.self_energizing)
+            truth.sequence = self.truth_sequence
+            self.truth_sequence += 1
+            self.pub_truth.publish(truth)
+        self.has_drivetrain = reading.speeds is not None
+        if self.has_drivetrain:
+            set_stamp(dts.header.stamp, ns)
+            v, e = dts.velocity, dts.effort
+            for k, (speed, torque) in enumerate(zip(reading.speeds, reading.torques)):
+                v[k], e[k] = speed, torque
+            self.pub_dt.publish(dts)
+        set_stamp(js.header.stamp, ns)
+        js.position[0] = reading.position
+        js.velocity[0] = reading.velocity
+        js.effort[0] = self.kt * reading.current
+        self.pub_js.publish(js)
+        self.waiting_ns = ns
+        self.published_at = now
+
+    def _resend(self):
+        """Lockstep: publish the current sample again if nobody answered it."""
+        now = self.time_source()
+        if not self.active or self.fault or self.waiting_ns is None or \
+                self.published_at is None or \
+                now - self.published_at < self.cfg['lockstep_resend_period']:
+            return
+        js, dts, _, _ = self._msgs
+        if self.has_drivetrain:
+            self.pub_dt.publish(dts)
+        self.pub_js.publish(js)
+        self.stats['lockstep_resends'] += 1
+        self.published_at = now
+
+    # --- diagnostics --------------------------------------------------------
+
+    def _diagnose(self):
+        warning, backend_values = self.backend.diagnostics()
+        values = {'lifecycle': self.lifecycle, 'backend': self.kind, 'samples': self.samples,
+                  'voltage_v': f'{self.voltage:.3f}', 'fault': self.fault or 'none',
+                  'own_stalls': self.silence.own_stalls,
+                  'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}'}
+        values.update(sorted(self.stats.items()))
+        values.update(backend_values)
+        values.update(self.realtime.diagnostic_values())
+        if self.fault:
+            return DiagnosticsPublisher.ERROR, f'FAULT: {self.fault}', values
+        if self.config_error:
+            return DiagnosticsPublisher.ERROR, f'configure failed: {self.config_error}', values
+        if self.lifecycle != 'active':
+            return DiagnosticsPublisher.WARN, self.lifecycle, values
+        if warning:
+            return DiagnosticsPublisher.WARN, warning, values
+        return DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time', values
