@@ -100,7 +100,7 @@ def test_receive_timeout_gives_zero_volt_and_fault(ros_context):
         node = bridge_node(ros_context, channel, receive_timeout=timeout)
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']
-        emu = AmplifierEmulator(node.params, node.backend.protocol if node.backend.protocol else Protocol())
+        emu = AmplifierEmulator(node.params, node.backend.protocol or Protocol())
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         silenced_at = None
@@ -359,7 +359,8 @@ def test_keepalive_gives_zero_volts_once_the_controller_is_silent(ros_context):
             clock['t'] = k * DT
             emu.run_on_bus(device_bus, clock['t'], DT)
             node.poll()
-            sent += [(clock['t'], c['voltage']) for c in commands(node.backend.protocol, drain(monitor))]
+            sent += [(clock['t'], c['voltage'])
+                     for c in commands(node.backend.protocol, drain(monitor))]
         assert any(v == pytest.approx(5.0) for t, v in sent if t <= 0.02)
         late = [v for t, v in sent if t > 0.02 + node.cfg['keepalive_period']]
         assert late and all(v == 0.0 for v in late)

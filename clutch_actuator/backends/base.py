@@ -26,11 +26,14 @@ class BackendError(ClutchActuatorError):
 def setting(name, default, description, unit='', range=None,  # noqa: A002 (ROS's term)
             read_only=False, integer=False, validator=None):
     """
-    Describe one parameter of a backend, ROS-free: the keyword arguments of the nodes'
-    ``ParamSpec`` (:mod:`clutch_actuator.nodes.parameters`), which documents them.
+    Describe one parameter of a backend, ROS-free.
+
+    The arguments are those of the nodes' ``ParamSpec``
+    (:mod:`clutch_actuator.nodes.parameters`), which documents them.
     """
-    return dict(name=name, default=default, description=description, unit=unit,
-                range=range, read_only=read_only, integer=integer, validator=validator)
+    return {'name': name, 'default': default, 'description': description, 'unit': unit,
+            'range': range, 'read_only': read_only, 'integer': integer,
+            'validator': validator}
 
 
 @dataclass(slots=True)
@@ -58,8 +61,9 @@ class Reading:
 
 class ActuatorBackend(ABC):
     """
-    What the actuator node drives. Subclasses set the class attributes and implement
-    :meth:`write` and :meth:`read`.
+    What the actuator node drives.
+
+    Subclasses set the class attributes and implement :meth:`write` and :meth:`read`.
 
     :param params: the model parameters (:class:`~clutch_actuator.core.params.ModelParams`)
     :param cfg: the node's parameter values (a dict, updated in place on changes)

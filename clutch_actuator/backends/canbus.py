@@ -59,27 +59,27 @@ def _policy(value):
 
 SPECS = [
     setting('can.interface', 'virtual', 'python-can interface: virtual (emulator in this '
-              'process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of '
-              'this machine), ...', '-', None, read_only=True),
+            'process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of '
+            'this machine), ...', '-', None, read_only=True),
     setting('can.channel', 'clutch', 'python-can channel (can0 on the rig and on a '
-              'socketcand server)', '-', None, read_only=True),
+            'socketcand server)', '-', None, read_only=True),
     setting('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
-              (10000, 1000000), read_only=True, integer=True),
+            (10000, 1000000), read_only=True, integer=True),
 ] + [setting(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
      for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
     setting('can.mapping_file', '', 'YAML file mapping logical names to DBC messages '
-              "and signals ('': the default mapping)", '-', None, read_only=True),
+            "and signals ('': the default mapping)", '-', None, read_only=True),
     setting('can.poll_period', 0.0005, 'period of the receive poll', 's', (1e-4, 0.1),
-              read_only=True),
+            read_only=True),
     setting('dbc_file', '', "DBC database ('': the packaged config/clutch_actuator.dbc)",
-              '-', None, read_only=True),
+            '-', None, read_only=True),
     setting('keepalive_period', 0.01, 'the command frame is repeated at least this often '
-              'while enabled', 's', (1e-3, 1.0), read_only=True),
+            'while enabled', 's', (1e-3, 1.0), read_only=True),
     setting('restart_policy', 'none', "on bus-off or a lost bus: 'none' (stay faulted) or "
-              "'reopen' (reopen the bus after restart_backoff)", '-', None,
-              validator=_policy),
+            "'reopen' (reopen the bus after restart_backoff)", '-', None,
+            validator=_policy),
     setting('restart_backoff', 0.5, 'first wait before reopening the bus (doubled on each '
-              'failure)', 's', (0.01, 60.0)),
+            'failure)', 's', (0.01, 60.0)),
 ]
 
 

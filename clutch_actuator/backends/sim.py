@@ -75,7 +75,7 @@ class SimBackend(ActuatorBackend):
         return [reading_of(self.plant.step(self.voltage, self.dt))]
 
     def on_change(self, changes):
-        """The engine speed setpoint may change while running."""
+        """Take a new engine speed setpoint while running."""
         if 'model.drivetrain.engine_speed' in changes:
             self.plant.engine_speed_setpoint = float(changes['model.drivetrain.engine_speed'])
 

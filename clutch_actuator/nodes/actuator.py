@@ -98,7 +98,7 @@ DRIVETRAIN_JOINTS = ('input_shaft', 'output_shaft', 'inertia_disk')
 
 
 def parameter_specs(backend):
-    """Return the ParamSpecs of the actuator on ``backend``: the model, the node's, the backend's."""
+    """Return the ParamSpecs of the actuator on ``backend``: model, node, backend."""
     return model_param_specs() + NODE_SPECS + [
         ParamSpec(**s) for s in backend_class(backend).SPECS]
 

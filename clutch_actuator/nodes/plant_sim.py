@@ -42,7 +42,7 @@ class PlantSimNode(actuator.ActuatorNode):
 
     @property
     def plant(self):
-        """The simulated plant (:class:`~clutch_actuator.core.plant.ClutchPlant`)."""
+        """Return the simulated plant (:class:`~clutch_actuator.core.plant.ClutchPlant`)."""
         return self.backend.plant
 
 
