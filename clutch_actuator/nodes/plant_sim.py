@@ -42,7 +42,7 @@ class PlantSimNode(actuator.ActuatorNode):
 
     @property
     def plant(self):
-        """Return the simulated plant (:class:`~clutch_actuator.core.plant.ClutchPlant`)."""
+        """Return the simulated ClutchPlant of the sim backend."""
         return self.backend.plant
 
 
