@@ -7,7 +7,8 @@ Real time: every :meth:`SimBackend.read` (the node calls it every sample
 period) steps the plant once with the voltage last written. Lockstep: the
 first read after activation gives the current sample again (the one the run
 starts from), and each new command written steps the plant once; reads
-without a new command give nothing. A disabled amplifier applies 0 V.
+without a new command give nothing. A disabled amplifier applies 0 V; the
+plant runs on at 0 V while the node is inactive (real time), as a rig does.
 """
 
 from clutch_actuator.backends.base import ActuatorBackend, Reading
@@ -62,8 +63,6 @@ class SimBackend(ActuatorBackend):
 
     def read(self, now):
         """Step the plant (real time, or a new command in lockstep); return its sample."""
-        if not self.active:
-            return []
         if self.lockstep:
             if self._again:
                 self._again = False
