@@ -110,7 +110,7 @@ class SimRig(Rig):
         return self.node.plant.last.truth.voltage
 
     def silence(self):
-        """A plant that stopped: the backend reads nothing any more."""
+        """Stop the plant: the backend reads nothing any more."""
         self.node.backend.read = lambda now: []
 
 
@@ -150,7 +150,7 @@ class CanRig(Rig):
         return self.emu.applied_voltage
 
     def silence(self):
-        """The device stops sending."""
+        """Make the device stop sending."""
         self.emu.set_faults(silent=True)
 
     def close(self):
