@@ -257,6 +257,8 @@ def _declared_parameters(target):
     from clutch_actuator.nodes.parameters import model_param_specs, ParamSpec
     module = __import__(target.split(':')[0], fromlist=['main'])
     names = {'use_sim_time'}
+    if hasattr(module, 'parameter_specs'):
+        names.update(s.name for s in module.parameter_specs())
     for value in vars(module).values():
         if isinstance(value, (list, tuple)) and value and \
                 all(isinstance(s, ParamSpec) for s in value):

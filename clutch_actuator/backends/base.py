@@ -93,7 +93,7 @@ class ActuatorBackend(ABC):
 
     @property
     def poll_period(self):
-        """Period [s] of :meth:`read` calls the backend needs (None: only after a write)."""
+        """Return the period [s] of the :meth:`read` calls needed (None: only after a write)."""
         return None
 
     def voltage_limits(self):

@@ -127,7 +127,7 @@ class CanBackend(ActuatorBackend):
 
     @property
     def poll_period(self):
-        """The receive poll's period [s] (``can.poll_period``)."""
+        """Return the receive poll's period [s] (``can.poll_period``)."""
         return self.cfg['can.poll_period']
 
     def voltage_limits(self):

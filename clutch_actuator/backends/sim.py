@@ -44,7 +44,7 @@ class SimBackend(ActuatorBackend):
 
     @property
     def poll_period(self):
-        """Real time: one step per sample period; lockstep: steps follow the commands."""
+        """Return the sample period in real time; None in lockstep (steps follow commands)."""
         return None if self.lockstep else self.dt
 
     def activate(self, now):
