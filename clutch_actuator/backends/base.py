@@ -49,6 +49,8 @@ class Reading:
     :param torques: input and output shaft torque sensors, 0 for the disk [N*m]
     :param truth: ground truth (:class:`~clutch_actuator.core.plant.Truth`), from a
         simulated backend only
+    :param at: steady time [s] the sample was due at, for a sample produced late
+        (caught up after a late poll); None: the time of the read
     """
 
     position: float
@@ -57,6 +59,7 @@ class Reading:
     speeds: tuple = None
     torques: tuple = None
     truth: object = None
+    at: float = None
 
 
 class ActuatorBackend(ABC):
@@ -146,6 +149,27 @@ class ActuatorBackend(ABC):
 
         :param now: steady time [s]
         """
+
+    def start_receiving(self, wake):
+        """
+        Real time: wake the node (``wake()``, from another thread) when data arrives.
+
+        The node then polls at once; its timer only keeps the watchdog and the
+        keep-alive going. A backend that cannot (the default) returns False and is
+        polled every :attr:`poll_period`.
+
+        :param wake: callable, thread-safe, that makes the node poll soon
+        :return: True if the backend now wakes the node
+        """
+        return False
+
+    def stop_receiving(self):
+        """Stop what :meth:`start_receiving` started (a bounded wait)."""
+
+    @property
+    def receiving(self):
+        """Return True while the backend wakes the node on arrival."""
+        return False
 
     def on_change(self, changes):
         """Take changed parameter values (the node's ``cfg`` holds them already)."""

@@ -3,8 +3,14 @@
 """
 The ``sim`` backend: :class:`~clutch_actuator.core.plant.ClutchPlant`, one step per sample.
 
-Real time: every :meth:`SimBackend.read` (the node calls it every sample
-period) steps the plant once with the voltage last written. Lockstep: the
+Real time: the plant keeps its own clock (:class:`~clutch_actuator.core.pacing.
+SampleClock`, anchored at activation): every :meth:`SimBackend.read` (the
+node calls it every sample period) steps the plant once per sample period
+due by then, with the voltage last written, so that a late timer callback
+catches up the samples it missed (at most :data:`~clutch_actuator.core.pacing.
+MAX_CATCH_UP`; beyond, an overrun skips them) and the plant makes one sample
+per sample period of wall time on average. A caught-up sample carries its
+due time (``Reading.at``). Lockstep: the
 first read after activation gives the current sample again (the one the run
 starts from), and each new command written steps the plant once; reads
 without a new command give nothing. A disabled amplifier applies 0 V; the
@@ -12,6 +18,7 @@ plant runs on at 0 V while the node is inactive (real time), as a rig does.
 """
 
 from clutch_actuator.backends.base import ActuatorBackend, Reading
+from clutch_actuator.core.pacing import SampleClock
 from clutch_actuator.core.plant import ClutchPlant
 
 
@@ -39,6 +46,7 @@ class SimBackend(ActuatorBackend):
         self.dt = params.sensors.sample_period
         self.voltage = 0.0
         self.steps = 0
+        self.clock = SampleClock(self.dt)
         self._pending = False
         self._again = False
 
@@ -53,6 +61,8 @@ class SimBackend(ActuatorBackend):
         self.voltage = 0.0
         self._pending = False
         self._again = self.lockstep
+        if not self.lockstep:
+            self.clock.start(now)
 
     def write(self, voltage, enable, now, new):
         """Apply ``voltage`` from the next step on (0 V while disabled)."""
@@ -62,7 +72,7 @@ class SimBackend(ActuatorBackend):
         return True
 
     def read(self, now):
-        """Step the plant (real time, or a new command in lockstep); return its sample."""
+        """Step the plant (real time: once per sample due; lockstep: a new command)."""
         if self.lockstep:
             if self._again:
                 self._again = False
@@ -70,8 +80,16 @@ class SimBackend(ActuatorBackend):
             if not self._pending:
                 return []
             self._pending = False
-        self.steps += 1
-        return [reading_of(self.plant.step(self.voltage, self.dt))]
+            self.steps += 1
+            return [reading_of(self.plant.step(self.voltage, self.dt))]
+        due = self.clock.due(now)
+        out = []
+        for at in due:
+            self.steps += 1
+            reading = reading_of(self.plant.step(self.voltage, self.dt))
+            reading.at = at
+            out.append(reading)
+        return out
 
     def on_change(self, changes):
         """Take a new engine speed setpoint while running."""
@@ -80,5 +98,8 @@ class SimBackend(ActuatorBackend):
 
     def diagnostics(self):
         """Return the plant's step count, simulated time and engine speed setpoint."""
-        return '', {'steps': self.steps, 'sim_time_s': f'{self.plant.last.sensed.time:.3f}',
-                    'engine_speed_setpoint': self.plant.engine_speed_setpoint}
+        values = {'steps': self.steps, 'sim_time_s': f'{self.plant.last.sensed.time:.3f}',
+                  'engine_speed_setpoint': self.plant.engine_speed_setpoint}
+        if not self.lockstep:
+            values.update(self.clock.diagnostic_values())
+        return '', values

@@ -19,8 +19,17 @@ Meanwhile the device runs on in real time (its command watchdog gives 0 V),
 and stands still in lockstep; after the reconnect it sends the frames of its
 current sample again.
 
-Time: real time by default (a steady timer at the sample period calls
-``run_on_bus``). With ``lockstep`` the device sends the frames of sample 0 at
+Time: real time by default. The device has its own clock
+(:class:`~clutch_actuator.core.pacing.SampleClock`): sample ``k`` is due
+``k`` sample periods after the first, and a steady timer at the sample period
+runs every sample due by then (``run_on_bus``, each with its due time), so a
+timer callback that comes late catches up the samples it missed (at most
+:data:`~clutch_actuator.core.pacing.MAX_CATCH_UP`; beyond, an overrun skips
+them and the clock starts again from then), and the device makes one sample
+per sample period of wall time on average. The diagnostics count the late
+callbacks, the samples caught up, the overruns and the samples skipped
+(``clock.*``). On socketcand the frames of a sample leave in one TCP write.
+With ``lockstep`` the device sends the frames of sample 0 at
 start, then steps exactly once per accepted command frame and sends the frames
 of the new sample, and publishes ``/clock`` with the sample time ``n * dt``
 (while someone listens, as ``plant_sim``).
@@ -46,6 +55,7 @@ from clutch_actuator.can.emulator import (
     AmplifierEmulator, COMMAND, EmulatorFaults, ENCODER, FAULT_FIELDS, STATUS, TX_FRAMES)
 from clutch_actuator.can.protocol import Receiver, Sender, wrap_count
 from clutch_actuator.core.errors import ClutchActuatorError, ParameterError
+from clutch_actuator.core.pacing import SampleClock
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     declare_node_params, DiagnosticsPublisher, model_param_specs, model_params_from_values,
@@ -158,6 +168,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         self.reopen_at = None        # steady time of the next reopen try (bus lost)
         self.reopen_failures = 0
         self.alone_warned = False
+        self.clock = SampleClock(self.dt)       # real time: started by the first callback
         if own_process and values['can.interface'] == 'virtual':
             self.get_logger().warning(
                 f'{self.get_name()} runs as its own process on virtual channel '
@@ -172,7 +183,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
             self._publish_clock()
             self.create_timer(values['can.poll_period'], self._poll, clock=self.wall)
         else:
-            self.create_timer(self.dt, self._tick, clock=self.wall)
+            self.create_timer(self.dt, self._on_timer, clock=self.wall)
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: CAN device emulator',
                                                 hardware_id='emulated amplifier')
         self.diagnostics.set_callback(self._diagnose)
@@ -299,9 +310,18 @@ class AmplifierEmulatorNode(GuardedNode, Node):
 
     # --- stepping -----------------------------------------------------------
 
-    def _tick(self):
-        """Real time: one sample on the bus (without a bus while it is lost)."""
-        now = self._now()
+    def _on_timer(self):
+        """Real time: run every sample due by now (catch-up after a late callback)."""
+        for due in self.clock.due(self._now()):
+            self._tick(due)
+
+    def _tick(self, now=None):
+        """
+        Real time: one sample on the bus (without a bus while it is lost).
+
+        :param now: the sample's time [s] (None: :meth:`_now`)
+        """
+        now = self._now() if now is None else now
         if self.bus is None and not self._maybe_reopen(now):
             if self.reopen_at is not None:
                 self.emulator.step(now, self.dt)     # the device runs on; frames go nowhere
@@ -358,6 +378,8 @@ class AmplifierEmulatorNode(GuardedNode, Node):
                   'interface': self.cfg['can.interface'], 'channel': self.cfg['can.channel'],
                   'bus': 'open' if self.bus is not None else 'lost',
                   **dict(sorted(self.bus_stats.items()))}
+        if not self.lockstep:
+            values.update(self.clock.diagnostic_values())
         level, message = DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time'
         alone = self._alone(self._now())
         if self.emulator.fault_bits:
