@@ -33,6 +33,7 @@ import threading
 import can
 from can.interfaces import virtual
 from can.interfaces.socketcand import SocketCanDaemonBus
+from can.interfaces.socketcand.socketcand import convert_can_message_to_ascii_message
 from clutch_actuator.can.protocol import COMMAND, ENCODER, Protocol
 from clutch_actuator.core.errors import ParameterError
 import yaml
@@ -205,6 +206,20 @@ class SocketcandBus(SocketCanDaemonBus):
         """Send one frame; :class:`BusConnectionLost` if the connection failed."""
         try:
             super().send(msg, timeout)
+        except OSError as err:
+            raise BusConnectionLost(f'socketcand {self.endpoint}: send failed '
+                                    f'({type(err).__name__}: {err})') from err
+
+    def send_many(self, messages):
+        """
+        Send frames in one TCP write (one segment, one wake-up of the server), in order.
+
+        :raises BusConnectionLost: the connection failed (some or none of them went out)
+        """
+        text = ''.join(convert_can_message_to_ascii_message(m) for m in messages)
+        try:
+            self._sock.sendall(text.encode('ascii'))
+            self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
         except OSError as err:
             raise BusConnectionLost(f'socketcand {self.endpoint}: send failed '
                                     f'({type(err).__name__}: {err})') from err

@@ -390,6 +390,9 @@ class AmplifierEmulator:
         """
         Read every waiting frame, step one sample and send the answer; never blocks.
 
+        A bus with ``send_many`` (:class:`~clutch_actuator.can.bus.SocketcandBus`)
+        gets the sample's frames in one call (one TCP write).
+
         :param bus: python-can bus (None: the one given to the constructor)
         :param t: time at the start of the sample [s]
         :param dt: sample period [s]
@@ -409,8 +412,20 @@ class AmplifierEmulator:
             if message is None:
                 break
             self._inbox.append(message)
+        frames = self.step(t, dt)
+        send_many = getattr(bus, 'send_many', None)
+        if send_many is not None and frames:
+            # socketcand: the sample's frames in one TCP write
+            try:
+                send_many(frames)
+            except (can.CanError, OSError) as err:
+                self._stats['tx_errors'] += len(frames)
+                if isinstance(err, BusConnectionLost):
+                    raise
+                return []
+            return frames
         sent = []
-        for message in self.step(t, dt):
+        for message in frames:
             try:
                 bus.send(message, timeout=0.0)
             except (can.CanError, OSError) as err:
