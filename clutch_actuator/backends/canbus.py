@@ -14,9 +14,15 @@ every ``keepalive_period`` (the node's periodic call) or as soon as it
 changes. A refused send (full transmit queue, OS error) is counted, never
 raised.
 
-Reading: every waiting frame is read (``bus.recv(timeout=0)``, no reader
-thread, at most :data:`MAX_RX_PER_POLL`); a bad frame is dropped and counted
-per reason (:class:`~clutch_actuator.can.protocol.Inbox`). Real time: each
+Reading: in real time with ``can.receive_thread`` (default), a
+:class:`~clutch_actuator.can.reader.FrameReader` thread waits in
+``bus.recv(timeout)`` and wakes the node at each frame
+(:meth:`CanBackend.start_receiving`); the node's executor then takes the
+queued frames and the backend decodes them, as it does polled ones. Without
+the thread (lockstep, made-up time, ``can.receive_thread`` false) every
+waiting frame is read at each poll (``bus.recv(timeout=0)``, at most
+:data:`MAX_RX_PER_POLL`). A bad frame is dropped and counted per reason
+(:class:`~clutch_actuator.can.protocol.Inbox`). Real time: each
 valid encoder frame completes a sample (position from the unwrapped count /
 resolution + offset, velocity by differencing counts over the samples the
 alive counter says passed, current from the latest status frame, the shaft
@@ -34,6 +40,7 @@ deactivate / activate.
 """
 
 from collections import Counter
+from itertools import chain
 import time
 
 import can
@@ -43,6 +50,7 @@ from clutch_actuator.can.bus import (
     VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
 from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Sender, SENSOR_FRAMES, STATUS)
+from clutch_actuator.can.reader import FrameReader
 from clutch_actuator.core.errors import ParameterError
 
 CAN_ERR_BUSOFF = 0x040
@@ -69,8 +77,12 @@ SPECS = [
      for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
     setting('can.mapping_file', '', 'YAML file mapping logical names to DBC messages '
             "and signals ('': the default mapping)", '-', None, read_only=True),
-    setting('can.poll_period', 0.0005, 'period of the receive poll', 's', (1e-4, 0.1),
-            read_only=True),
+    setting('can.poll_period', 0.0005, 'period of the receive poll (real time with '
+            'can.receive_thread: frames wake the node, the timer only keeps the watchdog and '
+            'the keep-alive going)', 's', (1e-4, 0.1), read_only=True),
+    setting('can.receive_thread', True, 'real time: a thread waits for frames (blocking '
+            'recv) and wakes the node at each arrival (false: the node polls the bus every '
+            'can.poll_period)', '-', None, read_only=True),
     setting('dbc_file', '', "DBC database ('': the packaged config/clutch_actuator.dbc)",
             '-', None, read_only=True),
     setting('keepalive_period', 0.01, 'the command frame is repeated at least this often '
@@ -99,6 +111,7 @@ class CanBackend(ActuatorBackend):
         self.resolution = sp.encoder_resolution
         self.encoder_offset = sp.encoder_offset
         self.bus = self.protocol = self.inbox = self.sender = None
+        self.reader = None
         self.v_limits = super().voltage_limits()
         self.sample_set = set()
         self._rate_base = ({}, None)
@@ -167,8 +180,38 @@ class CanBackend(ActuatorBackend):
         if not self.lockstep:
             self._send(0.0, True, now)
 
+    def start_receiving(self, wake):
+        """
+        Real time: start the reader thread, which calls ``wake()`` when frames wait.
+
+        :return: True if the thread runs (False: ``can.receive_thread`` is off or in lockstep)
+        """
+        if self.lockstep or not self.cfg.get('can.receive_thread', True):
+            return False
+        if self.reader is None:
+            self.reader = FrameReader(lambda: self.bus, wake, name='can_bridge_rx')
+        self.reader.wake = wake
+        self.reader.start()
+        return True
+
+    def stop_receiving(self):
+        """Stop the reader thread (bounded wait); the frames it queued are still read."""
+        if self.reader is not None:
+            self.reader.stop()
+
+    @property
+    def receiving(self):
+        """Return True while the reader thread runs."""
+        return self.reader is not None and self.reader.running
+
+    def deactivate(self, now):
+        """Stop the reader thread, then 0 V, disabled."""
+        self.stop_receiving()
+        super().deactivate(now)
+
     def cleanup(self):
-        """Send 0 V, disabled, if the bus is open, and close it."""
+        """Stop the reader thread, send 0 V, disabled, if the bus is open, and close it."""
+        self.stop_receiving()
         super().cleanup()
         self.enabled = False
         if self.bus is not None:
@@ -214,22 +257,26 @@ class CanBackend(ActuatorBackend):
     # --- reading ------------------------------------------------------------
 
     def read(self, now):
-        """Read every waiting frame; return the samples they completed."""
+        """Read every waiting frame (the reader's queue, or the bus); return the samples."""
         out = []
         if self.bus is None:
+            if self.reader is not None:
+                self.reader.take()          # what the closed bus gave meanwhile
             self._maybe_reopen(now)
             return out
-        for _ in range(MAX_RX_PER_POLL):
-            try:
-                message = self.bus.recv(timeout=0.0)
-            except (can.CanError, OSError) as err:
+        items = self.reader.take() if self.reader is not None else ()
+        if not self.receiving:
+            items = chain(items, self._poll_bus())
+        for bus, item in items:
+            if bus is not self.bus:
+                self.stats['rx_stale'] += 1     # queued from a bus closed since
+                continue
+            if isinstance(item, BaseException):
                 self.stats['rx_errors'] += 1
-                self._bus_failed(err)
-                break
-            if message is None:
-                break
+                self._bus_failed(item)
+                continue
             try:
-                reading = self._on_frame(message, now)
+                reading = self._on_frame(item, now)
             except Exception:  # a bad frame must never stop the bridge
                 self.stats['handler_errors'] += 1
                 continue
@@ -240,6 +287,21 @@ class CanBackend(ActuatorBackend):
         if self.bus_errors_in_row >= BUS_ERRORS_TO_RESTART:
             self._lost_bus(now, self.bus_error or f'{self.bus_errors_in_row} bus errors in a row')
         return out
+
+    def _poll_bus(self):
+        """Yield ``(bus, frame or exception)`` for every frame waiting on the bus now."""
+        bus = self.bus
+        for _ in range(MAX_RX_PER_POLL):
+            try:
+                message = bus.recv(timeout=0.0)
+            except (can.CanError, OSError) as err:
+                yield bus, err
+                return
+            if message is None:
+                return
+            yield bus, message
+            if self.bus is not bus:
+                return
 
     def _on_frame(self, message, now):
         self.stats['rx_frames'] += 1
@@ -381,6 +443,9 @@ class CanBackend(ActuatorBackend):
             values['lost_frames'] = sum(r.lost for r in self.inbox.receivers.values())
         if self.restart_at is not None:
             values['reopen_in_s'] = f'{self.backoff:.2f}'
+        values['receive_thread'] = 'running' if self.receiving else 'off'
+        if self.reader is not None:
+            values.update({f'reader.{k}': v for k, v in sorted(self.reader.stats.items())})
         hint = self.silence_hint() if self.stats['rx_frames'] == 0 else ''
         if hint:
             return f'no frame from the device; {hint}', values

@@ -27,7 +27,17 @@ voltage. The node owns the rest, the same for every backend:
   ``sim`` only, built only while something subscribes). Each sample rewrites
   one message per topic instead of building new ones.
 * **Time**: real time: the backend is read every ``poll_period`` on the steady
-  clock and the samples are stamped with the node's clock. Lockstep
+  clock and the samples are stamped with the node's clock (a sample the
+  backend dates, such as one the simulated plant caught up after a late
+  timer, with its own due time). A backend that can wake the node on arrival
+  (``can`` with ``can.receive_thread``: a reader thread, see
+  :meth:`~clutch_actuator.backends.base.ActuatorBackend.start_receiving`)
+  does so while active in real time on the steady clock: each arrival makes
+  the executor poll at once, and the timer slows to
+  ``receive_timeout / WAKE_CHECKS_PER_TIMEOUT`` (at least ``poll_period``),
+  enough for the watchdog and the keep-alive. On made-up time (a test sets
+  :attr:`ActuatorNode.time_source`) no thread runs: the test calls
+  :meth:`ActuatorNode.poll`. Lockstep
   (deterministic, simulated time): the ``n``-th sample is stamped ``n * dt``,
   each answer goes to the backend at once, and the next sample is published
   when the backend completes it (``sim``: at once; ``can``: once every frame
@@ -37,8 +47,11 @@ voltage. The node owns the rest, the same for every backend:
   sample waits for that many ``joint_states`` subscribers.
 * **Watchdog** (real time): no sample for ``receive_timeout`` while active
   (before the first one after activation: :data:`STARTUP_TIMEOUT` at least),
-  judged two polls ahead and only on timely polls (a stall of this process is
-  counted as its own, not blamed on the device): FAULT.
+  judged two timer periods ahead and only on timely polls (a stall of this
+  process is counted as its own, not blamed on the device): FAULT. A poll
+  takes every frame queued meanwhile (polled from the bus, or queued by the
+  reader thread) before it judges, so frames that arrived during a stall of
+  the node's own polls count as arrived.
 * **Safe state**: a FAULT (the watchdog, a backend failure such as bus-off or a
   lost connection, a callback exception) commands 0 V, disabled, announces
   itself on ``safe_state`` (the supervisor latches FAULT EXTERNAL naming this
@@ -54,7 +67,8 @@ import time
 from clutch_actuator import graph
 from clutch_actuator.backends import backend_class, BACKENDS
 from clutch_actuator.core.errors import ConfigError, ParameterError
-from clutch_actuator.core.watchdog import SilenceMonitor, WATCHDOG_TICKS_AHEAD
+from clutch_actuator.core.watchdog import CHECKS_PER_TIMEOUT, SilenceMonitor, \
+    WATCHDOG_TICKS_AHEAD
 from clutch_actuator.nodes.common import (
     CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, sec_to_ns, set_stamp, stamp_to_ns)
@@ -69,6 +83,10 @@ from std_msgs.msg import Float64
 
 STARTUP_TIMEOUT = 1.0
 """Longest wait [s] for the first sample after activation (then receive_timeout)."""
+WAKE_CHECKS_PER_TIMEOUT = 20
+"""Timer polls per ``receive_timeout`` while the backend wakes the node on arrival (1 ms at
+20 ms, half the polls of the 0.5 ms poll): the watchdog acts two periods ahead, at 90 % of
+the timeout."""
 
 NODE_SPECS = [
     ParamSpec('lockstep', False, 'one sample per controller answer, samples stamped n * dt '
@@ -167,6 +185,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = self.backend.poll_period
         self.timer = self.create_timer(period, self.poll, clock=steady) if period else None
+        self._on_wake = self.guarded(self.poll, 'poll on frame arrival')
         if self.lockstep:
             self.create_timer(values['lockstep_resend_period'], self._resend, clock=steady)
         # A second commander or a second actuator: 0 V meanwhile.
@@ -187,11 +206,30 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.backend.on_change(changes)
         return None
 
+    def _check_period(self):
+        """Return the period [s] of the timer's polls: the watchdog's check period."""
+        poll = self.backend.poll_period or self.dt
+        if self.backend.receiving:
+            return max(poll, self.cfg['receive_timeout'] / WAKE_CHECKS_PER_TIMEOUT)
+        return poll
+
+    def _apply_check_period(self):
+        """Set the timer and the watchdog's stall threshold to :meth:`_check_period`."""
+        period = self._check_period()
+        self.check_period = period
+        self.silence.stall_after = max(2.5 * period, self.cfg['receive_timeout']
+                                       / CHECKS_PER_TIMEOUT)
+        if self.timer is not None:
+            ns = sec_to_ns(period)
+            if self.timer.timer_period_ns != ns:
+                self.timer.timer_period_ns = ns
+
     def _reset_run_state(self):
         # Silence judged only by timely polls: after a stall of this process the
         # samples queued meanwhile come first.
         poll = self.backend.poll_period or self.dt
         timeout = self.cfg['receive_timeout']
+        self.check_period = poll
         self.silence = SilenceMonitor(timeout, max(2.5 * poll, 0.25 * timeout))
         self.active = False
         self.fault = ''
@@ -240,12 +278,17 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.lifecycle = 'active'
         if self.lockstep:
             self.poll(now)
+        elif self.time_source is time.monotonic:
+            # Real time on the steady clock: woken by arrivals where the backend can.
+            self.backend.start_receiving(self._wake)
+            self._apply_check_period()
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state):
         """Command 0 V with the amplifier disabled and stop publishing."""
         self.active = False
         self.backend.deactivate(self.time_source())
+        self._apply_check_period()
         self.lifecycle = 'inactive'
         return TransitionCallbackReturn.SUCCESS
 
@@ -275,6 +318,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
     def _close(self):
         self.active = False
         self.backend.cleanup()
+
+    def _wake(self):
+        """Have the executor poll soon (called by the backend's reader thread)."""
+        executor = self.executor
+        if executor is not None:
+            executor.create_task(self._on_wake)
 
     # --- commands -----------------------------------------------------------
 
@@ -357,17 +406,20 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self._check_backend()
         if not self.active:
             return
-        for reading in readings:
-            self._publish(reading, now)
+        if readings:
+            # Real time: one clock reading per poll; a dated sample is stamped back from it.
+            clock_ns = None if self.lockstep else self.get_clock().now().nanoseconds
+            for reading in readings:
+                self._publish(reading, now, clock_ns)
         if self.lockstep:
             self._startup_hint(now)
             return
         limit = self.cfg['receive_timeout'] if self.last_sample_at is not None else \
             max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
         self.silence.timeout = limit
-        # Two polls ahead, as every watchdog of the graph (core.watchdog.watchdog_timing).
-        verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD
-                                     * (self.backend.poll_period or self.dt))
+        # Two timer periods ahead, as every watchdog of the graph
+        # (core.watchdog.watchdog_timing).
+        verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD * self.check_period)
         if not self.fault and verdict.silent:
             self.stats['timeouts'] += 1
             hint = self.backend.silence_hint()
@@ -417,13 +469,15 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         truth.header.frame_id = frame_id
         return js, dts, truth, ClockMsg()
 
-    def _publish(self, reading, now):
+    def _publish(self, reading, now, clock_ns=None):
         self.last_sample_at = now
         self.silence.feed(now)
         if self.lockstep:
             ns = self.samples * self.dt_ns
         else:
-            ns = self.get_clock().now().nanoseconds
+            ns = clock_ns
+            if reading.at is not None and reading.at < now:
+                ns -= sec_to_ns(now - reading.at)   # a sample caught up: its due time
         self.samples += 1
         js, dts, truth, clock = self._msgs
         if self.pub_clock is not None and self.pub_clock.get_subscription_count():
@@ -431,6 +485,20 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             # take the time from the stamps.
             set_stamp(clock.clock, ns)
             self.pub_clock.publish(clock)
+        # joint_states first: the controller answers it (real time: the command
+        # frame leaves sooner).
+        set_stamp(js.header.stamp, ns)
+        js.position[0] = reading.position
+        js.velocity[0] = reading.velocity
+        js.effort[0] = self.kt * reading.current
+        self.pub_js.publish(js)
+        self.has_drivetrain = reading.speeds is not None
+        if self.has_drivetrain:
+            set_stamp(dts.header.stamp, ns)
+            v, e = dts.velocity, dts.effort
+            for k, (speed, torque) in enumerate(zip(reading.speeds, reading.torques)):
+                v[k], e[k] = speed, torque
+            self.pub_dt.publish(dts)
         tr = reading.truth
         if tr is not None and self.pub_truth is not None and \
                 self.pub_truth.get_subscription_count():
@@ -442,18 +510,6 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             truth.sequence = self.truth_sequence
             self.truth_sequence += 1
             self.pub_truth.publish(truth)
-        self.has_drivetrain = reading.speeds is not None
-        if self.has_drivetrain:
-            set_stamp(dts.header.stamp, ns)
-            v, e = dts.velocity, dts.effort
-            for k, (speed, torque) in enumerate(zip(reading.speeds, reading.torques)):
-                v[k], e[k] = speed, torque
-            self.pub_dt.publish(dts)
-        set_stamp(js.header.stamp, ns)
-        js.position[0] = reading.position
-        js.velocity[0] = reading.velocity
-        js.effort[0] = self.kt * reading.current
-        self.pub_js.publish(js)
         self.waiting_ns = ns
         self.published_at = now
 
@@ -478,6 +534,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         values = {'lifecycle': self.lifecycle, 'backend': self.kind, 'samples': self.samples,
                   'voltage_v': f'{self.voltage:.3f}', 'fault': self.fault or 'none',
                   'own_stalls': self.silence.own_stalls,
+                  'receiving_on_arrival': self.backend.receiving,
                   'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}'}
         values.update(sorted(self.stats.items()))
         values.update(backend_values)
