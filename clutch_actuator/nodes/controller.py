@@ -33,6 +33,7 @@ message arrival order; a repeated sample is answered again with the same output.
 import bisect
 from dataclasses import fields
 import math
+import time
 
 from clutch_actuator import graph
 from clutch_actuator.core.controller import (
@@ -129,6 +130,7 @@ class ControllerNode(GuardedNode, Node):
                       'max_period': 0.0}
         self.last_from_sample = False   # the previous update was clocked by a sample
         self.last_fault = ''
+        self.fault_logged_at = -math.inf    # steady time of the last '0 V: ...' warning
         self.last_update = None
         self.shut_down = False      # after on_shutdown: every update outputs 0 V
         self.pub_v = self.create_publisher(Float64, topics['motor_voltage'], qos)
@@ -289,7 +291,12 @@ class ControllerNode(GuardedNode, Node):
         if out.fault:
             self.stats['faults'] += 1
             if out.fault != self.last_fault and not self.shut_down:
-                self.get_logger().warning(f'0 V: {out.fault}', throttle_duration_sec=1.0)
+                # Throttled here, once a second: rclpy's own throttle resolves the
+                # caller's source file first, milliseconds on the control path.
+                wall = time.monotonic()
+                if wall - self.fault_logged_at >= 1.0:
+                    self.fault_logged_at = wall
+                    self.get_logger().warning(f'0 V: {out.fault}')
         self.last_fault = out.fault
         self._publish(out, now_ns)
 
