@@ -64,7 +64,7 @@ def real_time(backend, duration):
             executor.add_node(node)
         ids = None
         if monitor is not None:
-            protocol = nodes[0].protocol
+            protocol = nodes[0].backend.protocol
             ids = (protocol.frame_id('encoder'), protocol.frame_id('amplifier_command'))
         encoder_at = None
         end = time.monotonic() + duration
@@ -101,6 +101,7 @@ def main():
     parser.add_argument('--runs', type=int, default=1,
                         help='lockstep scenario runs per backend (median reported)')
     parser.add_argument('--skip-real-time', action='store_true', help='lockstep phase only')
+    parser.add_argument('--skip-lockstep', action='store_true', help='real-time phase only')
     opts = parser.parse_args()
     if not opts.skip_real_time:
         print('real time (target 1000 Hz):', flush=True)
@@ -113,6 +114,8 @@ def main():
                          f'p50 {1e3 * np.percentile(lat, 50):.3f} ms, '
                          f'p99 {1e3 * np.percentile(lat, 99):.3f} ms ({lat.size} samples)')
             print(line, flush=True)
+    if opts.skip_lockstep:
+        return
     print('lockstep launch scenario (10 s simulated):', flush=True)
     factors = {'sim': [], 'can': []}
     for run in range(opts.runs):

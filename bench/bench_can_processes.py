@@ -3,13 +3,18 @@
 """
 Real time over CAN across processes, beside its floor, in one run through one can_hub.
 
-Run: ``.venv/bin/python bench/bench_can_processes.py [--duration S] [--domain-id N]``
+Run: ``python bench/bench_can_processes.py [--rounds 2] [--duration 5] [--domain-id N]``
 after ``source scripts/env.sh``. Prints figures; asserts nothing.
 
 One hub process (``python -m clutch_actuator.can.hub``) carries both phases,
-one after the other; a monitor client on the hub (this process, a thread)
-records every frame with the hub's receive stamp, so each latency below is
-hub stamp to hub stamp, whatever the monitor's own delays.
+``--rounds`` times floor then graph, ``--duration`` seconds each (the load
+of a shared machine changes within a minute: alternating puts floor and graph
+under the same); each round is printed, then all rounds together. A monitor
+client on the hub (this process, a thread) records every frame with the
+hub's receive stamp, so each latency of the graph is hub stamp to hub stamp,
+whatever the monitor's own delays. The nodes' /diagnostics (the emulator's
+clock counters, the bridge's own stalls and reader, the controller's
+overruns) are read at the end of each graph phase.
 
 1. Floor: ``bench/bench_can_hub.py``'s bare socketcand ping-pong, a device
    process answering each ping at once with five frames (one emulator sample)
@@ -20,9 +25,15 @@ hub stamp to hub stamp, whatever the monitor's own delays.
 2. Graph: ``amplifier_emulator`` (its own process) and ``bringup --backend can
    --can-transport socketcand`` (can_bridge, controller and supervisor in one
    process), both on the hub's can0, in real time, idle (the controller holds
-   0 V; every sample is answered), from the source tree. After a warm-up:
-   encoder and command frame rates, encoder frame -> next command frame p50 /
-   p99 / max (hub to hub), the CPU of each process.
+   0 V; every sample is answered), from the source tree, the emulator
+   started first. After a warm-up: encoder and command frame rates, encoder
+   frame -> next command frame p50 / p99 / max (hub to hub; each encoder frame
+   paired with the first command frame after it, a burst of encoder frames
+   with the command after its last), the CPU of each process.
+   ``--receive-timeout S`` sets the bridge's (a loaded machine stalls the
+   processes for more than the default 20 ms: the bridge faults and sends
+   only its 100 Hz keep-alive); ``--graph-args`` / ``--emulator-args`` pass
+   ROS arguments to the two processes.
 
 Missed cycles of a stream of frames (floor: the pings, graph: the command
 frames; the device's own stream beside it): the sample periods in the gaps
@@ -34,6 +45,7 @@ at 1 kHz is one missed cycle. Ratios: graph p99 / floor p99 (the issue asks
 import argparse
 import os
 from pathlib import Path
+import shlex
 import signal
 import subprocess
 import sys
@@ -53,6 +65,66 @@ import numpy as np  # noqa: E402
 
 PERIOD = 1e-3
 CONFIG = ROOT / 'config' / 'clutch_actuator.yaml'
+DIAGNOSTIC_KEYS = {
+    'amplifier_emulator': ('samples', 'clock.late_calls', 'clock.caught_up', 'clock.overruns',
+                           'clock.skipped', 'timeouts'),
+    'can_bridge': ('samples', 'fault', 'own_stalls', 'longest_own_stall_ms',
+                   'receiving_on_arrival', 'reader.wakes', 'reader.frames', 'lost_frames',
+                   'rate.tx_frames'),
+    'controller': ('overruns', 'faults', 'max_period'),
+}
+"""The /diagnostics values printed at the end of the graph phase, per node."""
+
+
+class Diagnostics:
+    """The latest /diagnostics status of each node, from a thread of this process."""
+
+    def __init__(self, domain_id):
+        """Subscribe in a context of its own (ROS_DOMAIN_ID ``domain_id``)."""
+        import rclpy
+        from rclpy.context import Context
+        from diagnostic_msgs.msg import DiagnosticArray
+        from clutch_actuator.nodes.common import DIAGNOSTICS_QOS, make_executor
+        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_can_processes', context=self.context)
+        self.latest = {}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on, DIAGNOSTICS_QOS)
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+        self.stop_flag = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _on(self, msg):
+        for status in msg.status:
+            name = status.name.split(':')[0].rsplit('/', 1)[-1]
+            self.latest[name] = (status.message, {kv.key: kv.value for kv in status.values})
+
+    def _spin(self):
+        while not self.stop_flag.is_set():
+            self.executor.spin_once(timeout_sec=0.1)
+
+    def lines(self):
+        """Return one line per node of :data:`DIAGNOSTIC_KEYS`: its message and values."""
+        out = []
+        for name, keys in DIAGNOSTIC_KEYS.items():
+            if name not in self.latest:
+                continue
+            message, values = self.latest[name]
+            shown = ', '.join(f'{k} {values[k]}' for k in keys if k in values)
+            out.append(f'{name}: {message}; {shown}')
+        return out
+
+    def close(self):
+        """Stop the thread and shut the context down."""
+        import rclpy
+        self.stop_flag.set()
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
 
 
 class Monitor:
@@ -140,11 +212,12 @@ def floor_phase(port, duration, monitor):
     return figures
 
 
-def start_node(module, args, overlay, domain_id, profile=None):
+def start_node(module, args, overlays, domain_id, profile=None, ros_args=()):
     """Start a node module of the source tree as its own process (its own session)."""
     prefix = ['-m', 'cProfile', '-o', str(profile)] if profile else []
-    cmd = [sys.executable, *prefix, '-m', module, *args, '--ros-args', '--params-file',
-           str(CONFIG), '--params-file', str(overlay), '-r', '__ns:=/clutch']
+    files = [arg for path in (CONFIG, *overlays) for arg in ('--params-file', str(path))]
+    cmd = [sys.executable, *prefix, '-m', module, *args, '--ros-args', *files,
+           '-r', '__ns:=/clutch', *ros_args]
     env = dict(os.environ, PYTHONPATH=f'{ROOT}:{os.environ.get("PYTHONPATH", "")}',
                ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     log = tempfile.TemporaryFile()
@@ -178,17 +251,24 @@ def wait_for_frame(monitor, ident, procs, timeout=60.0):
     return False
 
 
-def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), profile=None):
+def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), profile=None,
+                diagnostics=None, graph_args=(), receive_timeout=None):
     """Run emulator and graph as processes; return their figures."""
     protocol = Protocol()
     encoder_id = protocol.frame_id('encoder')
     command_id = protocol.frame_id('amplifier_command')
     text = (ROOT / 'config' / 'socketcand.yaml').read_text()
-    overlay = Path(tempfile.mkdtemp()) / 'socketcand.yaml'
+    folder = Path(tempfile.mkdtemp())
+    overlay = folder / 'socketcand.yaml'
     overlay.write_text(text.replace('port: 29536', f'port: {port}'))
+    overlays = [overlay]
+    if receive_timeout is not None:
+        overlays.append(folder / 'receive_timeout.yaml')
+        overlays[-1].write_text('/**/can_bridge:\n  ros__parameters:\n'
+                                f'    receive_timeout: {float(receive_timeout)!r}\n')
     prof = {k: Path(profile) / f'{k}.prof' if profile else None for k in ('emulator', 'graph')}
-    procs = {'emulator': start_node('clutch_actuator.nodes.amplifier_emulator',
-                                    emulator_args, overlay, domain_id, prof['emulator'])}
+    procs = {'emulator': start_node('clutch_actuator.nodes.amplifier_emulator', (), overlays,
+                                    domain_id, prof['emulator'], emulator_args)}
     out = {}
     try:
         # The device first (the bridge faults on a device silent for 1 s after its start).
@@ -197,7 +277,7 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
         else:
             procs['graph'] = start_node('clutch_actuator.nodes.bringup',
                                         ['--backend', 'can', '--can-transport', 'socketcand'],
-                                        overlay, domain_id, prof['graph'])
+                                        overlays, domain_id, prof['graph'], graph_args)
             if not wait_for_frame(monitor, command_id, procs):
                 out['error'] = 'no command frame from the graph within 60 s'
         if any(p.poll() is not None for p in procs.values()):
@@ -211,6 +291,9 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
             out['cpu'] = {k: (bench_can_hub.cpu_seconds(p.pid) - cpu[k]) / wall
                           for k, p in procs.items()}
             out['frames'] = frames
+            if diagnostics is not None:
+                time.sleep(1.2)             # one more diagnostics period
+                out['diagnostics'] = diagnostics.lines()
     finally:
         out['logs'] = {k: stop(p) for k, p in reversed(procs.items())}
     if 'frames' not in out:
@@ -233,75 +316,120 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
     return out
 
 
+def floor_line(floor):
+    """Return the figures of floor phases (merged) as a dict."""
+    rtt = np.concatenate([f['rtt'] for f in floor])
+    return {'rtt': rtt, 'hub_rtt': np.concatenate([f['hub_rtt'] for f in floor]),
+            'pings': sum(f['pings'] for f in floor),
+            'lost': sum(f['pings'] - f['complete'] for f in floor),
+            'late': sum(f['late'] for f in floor),
+            'missed': sum(missed_cycles(f['ping_stamps']) for f in floor),
+            'device_cpu': np.mean([f['device_cpu'] for f in floor])}
+
+
+def graph_line(graphs):
+    """Return the figures of graph phases (merged) as a dict."""
+    span = sum(g['duration'] for g in graphs)
+    return {'latency': np.concatenate([g['latency'] for g in graphs]),
+            'command_rate': sum(g['command_rate'] * g['duration'] for g in graphs) / span,
+            'encoder_rate': sum(g['encoder_rate'] * g['duration'] for g in graphs) / span,
+            'command_missed': sum(g['command_missed'] for g in graphs),
+            'encoder_missed': sum(g['encoder_missed'] for g in graphs)}
+
+
 def main():
-    """Run both phases and print their figures side by side."""
+    """Run the phases and print their figures side by side."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('--duration', type=float, default=10.0,
-                        help='measured window of each phase [s]')
+    parser.add_argument('--duration', type=float, default=5.0,
+                        help='measured window of each phase in each round [s]')
+    parser.add_argument('--rounds', type=int, default=2,
+                        help='rounds of floor then graph (the load of the machine changes: '
+                        'alternating puts both under the same)')
     parser.add_argument('--warmup', type=float, default=2.0,
                         help='graph: wait after the first command frame [s]')
     parser.add_argument('--domain-id', type=int,
                         default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
                         help='ROS_DOMAIN_ID of the graph processes')
-    parser.add_argument('--skip-floor', action='store_true', help='the graph phase only')
+    parser.add_argument('--skip-floor', action='store_true', help='the graph phases only')
     parser.add_argument('--logs', action='store_true', help="print the processes' output")
     parser.add_argument('--profile', metavar='DIR', help='run the emulator and the graph under '
-                        'cProfile, writing DIR/emulator.prof and DIR/graph.prof')
-    parser.add_argument('--emulator-args', nargs=argparse.REMAINDER, default=[],
-                        help='further arguments of the emulator process (after --ros-args: '
-                        'give -p name:=value)')
+                        'cProfile, writing DIR/emulator.prof and DIR/graph.prof (last round)')
+    parser.add_argument('--receive-timeout', type=float, metavar='S',
+                        help="can_bridge's receive_timeout (default: the params file's, 0.02 "
+                        's); a longer one keeps a loaded machine from faulting the bridge')
+    parser.add_argument('--emulator-args', type=shlex.split, default=[], metavar='"ARGS"',
+                        help="ROS arguments of the emulator process, e.g. '-p name:=value'")
+    parser.add_argument('--graph-args', type=shlex.split, default=[], metavar='"ARGS"',
+                        help="ROS arguments of the bringup process, e.g. '-p use_sim_time:=false'")
     opts = parser.parse_args()
+    diagnostics = Diagnostics(opts.domain_id)
     hub, port = bench_can_hub.start_hub()
     hub_cpu0 = bench_can_hub.cpu_seconds(hub.pid)
     wall0 = time.monotonic()
+    floors, graphs = [], []
+    load = [os.getloadavg()[0]]
     try:
         monitor = Monitor(port)
-        floor = None
-        if not opts.skip_floor:
-            floor = floor_phase(port, opts.duration, monitor)
-        graph = graph_phase(port, opts.duration, opts.warmup, monitor, opts.domain_id,
-                            opts.emulator_args, opts.profile)
+        for _ in range(opts.rounds):
+            if not opts.skip_floor:
+                floors.append(floor_phase(port, opts.duration, monitor))
+            graphs.append(graph_phase(port, opts.duration, opts.warmup, monitor,
+                                      opts.domain_id, opts.emulator_args, opts.profile,
+                                      diagnostics, opts.graph_args, opts.receive_timeout))
+            load.append(os.getloadavg()[0])
+            if 'latency' not in graphs[-1]:
+                break
         monitor.close()
     finally:
         hub_cpu = (bench_can_hub.cpu_seconds(hub.pid) - hub_cpu0) / (time.monotonic() - wall0)
         hub.send_signal(signal.SIGTERM)
         hub.communicate(timeout=10)
-    print(f'CAN across processes through one can_hub, {1 / PERIOD:.0f} Hz, '
-          f'{opts.duration:.0f} s per phase (hub {100 * hub_cpu:.1f} % of a core overall)')
-    floor_p99 = floor_missed = None
-    if floor is not None:
-        rtt = floor['rtt']
-        floor_missed = missed_cycles(floor['ping_stamps'])
-        print(f'  floor (bare ping-pong, 5-frame answers): pings {floor["pings"]}, lost '
-              f'{floor["pings"] - floor["complete"]}, sent late {floor["late"]}, '
-              f'missed cycles {floor_missed}')
-        print(f'    round trip, pinger:     {percentiles_ms(rtt)}')
-        print(f'    round trip, hub to hub: {percentiles_ms(floor["hub_rtt"])}')
-        print(f'    device {100 * floor["device_cpu"]:.1f} % of a core')
-        if rtt.size:
-            floor_p99 = np.percentile(rtt, 99)
-    if 'error' in graph or 'latency' not in graph:
-        print(f'  graph: {graph.get("error", "no figures")}')
-        for name, log in graph['logs'].items():
+        diagnostics.close()
+    print(f'CAN across processes through one can_hub, {1 / PERIOD:.0f} Hz, {opts.rounds} '
+          f'rounds of floor then graph, {opts.duration:g} s each (hub {100 * hub_cpu:.1f} % '
+          f'of a core overall; load average {" ".join(f"{x:.1f}" for x in load)})')
+    bad = [g for g in graphs if 'latency' not in g]
+    if bad:
+        print(f'  graph: {bad[0].get("error", "no figures")}')
+        for name, log in bad[0]['logs'].items():
             print(f'--- {name} ---\n{log}')
         return 1
-    lat = graph['latency']
-    print(f'  graph (amplifier_emulator | bringup --backend can --can-transport socketcand): '
-          f'command frames {graph["command_rate"]:.1f} Hz, encoder frames '
-          f'{graph["encoder_rate"]:.1f} Hz; missed cycles: command '
-          f'{graph["command_missed"]}, encoder {graph["encoder_missed"]}')
-    print(f'    encoder -> command, hub to hub: {percentiles_ms(lat)}')
-    cpu = ', '.join(f'{k} {100 * v:.1f}' for k, v in graph['cpu'].items())
-    print(f'    CPU % of a core: {cpu}')
-    if floor_p99 is not None and lat.size:
-        p99 = np.percentile(lat, 99)
-        missed = (f'{graph["command_missed"] / floor_missed:.2f}' if floor_missed
-                  else f'{graph["command_missed"]} against 0')
-        print(f'  ratios: p99 graph / floor {p99 / floor_p99:.2f} (target <= 1.5); missed '
-              f'cycles graph / floor {missed} (target <= 1); command rate '
-              f'{graph["command_rate"]:.1f} Hz (target >= 995)')
+    rows = [(f'round {k + 1}', floors[k:k + 1], graphs[k:k + 1]) for k in range(len(graphs))]
+    if len(graphs) > 1:
+        rows.append(('all', floors, graphs))
+    for label, floor, graph in rows:
+        g = graph_line(graph)
+        print(f'  {label}:')
+        f = None
+        if floor:
+            f = floor_line(floor)
+            print(f'    floor  (bare ping-pong, 5-frame answers): pings {f["pings"]}, lost '
+                  f'{f["lost"]}, sent late {f["late"]}, missed cycles {f["missed"]}; round '
+                  f'trip {percentiles_ms(f["rtt"])}; hub to hub {percentiles_ms(f["hub_rtt"])}')
+        print(f'    graph  (emulator | bringup): command frames {g["command_rate"]:.1f} Hz, '
+              f'encoder frames {g["encoder_rate"]:.1f} Hz; missed cycles: command '
+              f'{g["command_missed"]}, encoder {g["encoder_missed"]}; encoder -> command '
+              f'{percentiles_ms(g["latency"])}')
+        if f is not None and f['rtt'].size and g['latency'].size:
+            ratio = np.percentile(g['latency'], 99) / np.percentile(f['rtt'], 99)
+            missed = (f'{g["command_missed"] / f["missed"]:.2f}' if f['missed']
+                      else f'{g["command_missed"]} against 0')
+            print(f'    ratios: p99 graph / floor {ratio:.2f} (target <= 1.5); missed cycles '
+                  f'graph / floor {missed} (target <= 1); command rate '
+                  f'{g["command_rate"]:.1f} Hz (target >= 995)')
+    last = graphs[-1]
+    cpu = ', '.join(f'{k} {100 * v:.1f}' for k, v in last['cpu'].items())
+    print(f'  last graph: CPU % of a core: {cpu}')
+    for line in last.get('diagnostics', []):
+        print(f'    {line}')
+    for k, graph in enumerate(graphs):
+        faults = [line for log in graph['logs'].values() for line in log.splitlines()
+                  if 'FAULT' in line]
+        if faults:
+            print(f'  round {k + 1}: the graph faulted (these figures include a faulted '
+                  f'graph): {faults[0].strip()}')
     if opts.logs:
-        for name, log in graph['logs'].items():
+        for name, log in last['logs'].items():
             print(f'--- {name} ---\n{log}')
     return 0
 
