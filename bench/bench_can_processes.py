@@ -252,7 +252,7 @@ def wait_for_frame(monitor, ident, procs, timeout=60.0):
 
 
 def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), profile=None,
-                diagnostics=None, graph_args=(), receive_timeout=None):
+                diagnostics=None, graph_args=(), receive_timeout=None, layout='bringup'):
     """Run emulator and graph as processes; return their figures."""
     protocol = Protocol()
     encoder_id = protocol.frame_id('encoder')
@@ -275,9 +275,17 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
         if not wait_for_frame(monitor, encoder_id, procs):
             out['error'] = 'no encoder frame from the emulator within 60 s'
         else:
-            procs['graph'] = start_node('clutch_actuator.nodes.bringup',
-                                        ['--backend', 'can', '--can-transport', 'socketcand'],
-                                        overlays, domain_id, prof['graph'], graph_args)
+            if layout == 'nodes':
+                for name in ('controller', 'supervisor'):
+                    procs[name] = start_node(f'clutch_actuator.nodes.{name}', (), overlays,
+                                             domain_id, None, graph_args)
+                procs['graph'] = start_node('clutch_actuator.nodes.can_bridge', (), overlays,
+                                            domain_id, prof['graph'], graph_args)
+            else:
+                procs['graph'] = start_node('clutch_actuator.nodes.bringup',
+                                            ['--backend', 'can', '--can-transport',
+                                             'socketcand'],
+                                            overlays, domain_id, prof['graph'], graph_args)
             if not wait_for_frame(monitor, command_id, procs):
                 out['error'] = 'no command frame from the graph within 60 s'
         if any(p.poll() is not None for p in procs.values()):
@@ -299,6 +307,7 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
     if 'frames' not in out:
         return out
     frames = out.pop('frames')
+    out['raw'] = np.array([(i, stamp) for i, stamp, _ in frames])
     encoders = [s for i, s, _ in frames if i == encoder_id]
     commands = [s for i, s, _ in frames if i == command_id]
     latencies = []
@@ -354,9 +363,15 @@ def main():
     parser.add_argument('--logs', action='store_true', help="print the processes' output")
     parser.add_argument('--profile', metavar='DIR', help='run the emulator and the graph under '
                         'cProfile, writing DIR/emulator.prof and DIR/graph.prof (last round)')
+    parser.add_argument('--layout', choices=('bringup', 'nodes'), default='bringup',
+                        help='the graph as one bringup process (can_bridge, controller, '
+                        'supervisor) or each node its own process (can_bridge, controller, '
+                        'supervisor)')
     parser.add_argument('--receive-timeout', type=float, metavar='S',
                         help="can_bridge's receive_timeout (default: the params file's, 0.02 "
                         's); a longer one keeps a loaded machine from faulting the bridge')
+    parser.add_argument('--dump', metavar='FILE', help='write the frames of the graph phases '
+                        '(identifier, hub stamp) to FILE (numpy .npy, one array per round)')
     parser.add_argument('--emulator-args', type=shlex.split, default=[], metavar='"ARGS"',
                         help="ROS arguments of the emulator process, e.g. '-p name:=value'")
     parser.add_argument('--graph-args', type=shlex.split, default=[], metavar='"ARGS"',
@@ -375,7 +390,8 @@ def main():
                 floors.append(floor_phase(port, opts.duration, monitor))
             graphs.append(graph_phase(port, opts.duration, opts.warmup, monitor,
                                       opts.domain_id, opts.emulator_args, opts.profile,
-                                      diagnostics, opts.graph_args, opts.receive_timeout))
+                                      diagnostics, opts.graph_args, opts.receive_timeout,
+                                      opts.layout))
             load.append(os.getloadavg()[0])
             if 'latency' not in graphs[-1]:
                 break
@@ -394,6 +410,8 @@ def main():
         for name, log in bad[0]['logs'].items():
             print(f'--- {name} ---\n{log}')
         return 1
+    if opts.dump:
+        np.save(opts.dump, np.array([g['raw'] for g in graphs], dtype=object), allow_pickle=True)
     rows = [(f'round {k + 1}', floors[k:k + 1], graphs[k:k + 1]) for k in range(len(graphs))]
     if len(graphs) > 1:
         rows.append(('all', floors, graphs))
@@ -406,7 +424,7 @@ def main():
             print(f'    floor  (bare ping-pong, 5-frame answers): pings {f["pings"]}, lost '
                   f'{f["lost"]}, sent late {f["late"]}, missed cycles {f["missed"]}; round '
                   f'trip {percentiles_ms(f["rtt"])}; hub to hub {percentiles_ms(f["hub_rtt"])}')
-        print(f'    graph  (emulator | bringup): command frames {g["command_rate"]:.1f} Hz, '
+        print(f'    graph  (emulator | {opts.layout}): command frames {g["command_rate"]:.1f} Hz, '
               f'encoder frames {g["encoder_rate"]:.1f} Hz; missed cycles: command '
               f'{g["command_missed"]}, encoder {g["encoder_missed"]}; encoder -> command '
               f'{percentiles_ms(g["latency"])}')

@@ -310,7 +310,7 @@
       mapping_file: ''
       # period of the receive poll (real time with can.receive_thread: frames wake the node, the timer only keeps the watchdog and the keep-alive going) [s, 0.0001 to 0.1, read-only]
       poll_period: 0.0005
-      # real time: a thread waits for frames (blocking recv) and wakes the node at each arrival (false: the node polls the bus every can.poll_period) [-, read-only]
+      # real time, every interface but 'virtual': a thread waits for frames (blocking recv) and wakes the node at each arrival (false: the node polls the bus every can.poll_period) [-, read-only]
       receive_thread: true
     # DBC database ('': the packaged config/clutch_actuator.dbc) [-, read-only]
     dbc_file: ''

@@ -40,6 +40,19 @@ def bridge(context, channel, **params):
     return CanBridgeNode(context=context, parameter_overrides=overrides)
 
 
+def hub_bridge(context, hub, **params):
+    """Create a bridge on the hub's can0 (socketcand), not started."""
+    return bridge(context, 'can0', **{'can.interface': 'socketcand', 'can.port': hub.port,
+                                      **params})
+
+
+def hub_bus(hub):
+    """Open a socketcand client on the hub's can0, past the hub's settle time."""
+    bus = open_bus('socketcand', 'can0', 0, '127.0.0.1', hub.port)
+    time.sleep(0.1)
+    return bus
+
+
 def start(node):
     assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
     assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
@@ -166,86 +179,143 @@ def test_a_recv_that_never_returns_cannot_hold_stop():
 
 # --- the bridge ---------------------------------------------------------------
 
-def test_on_made_up_time_or_in_lockstep_no_thread_runs(ros_context):
-    for params in ({}, {'lockstep': True}):
-        node = bridge(ros_context, f'no-thread-{uuid.uuid4()}', **params)
-        try:
-            if not params:
-                node.time_source = lambda: 0.0
-            start(node)
-            assert not node.backend.receiving
-            assert node.timer.timer_period_ns == sec_to_ns(node.cfg['can.poll_period'])
-        finally:
-            node.destroy_node()
-
-
-def test_with_can_receive_thread_off_the_bridge_polls(ros_context):
-    node = bridge(ros_context, f'off-{uuid.uuid4()}', **{'can.receive_thread': False})
-    try:
-        start(node)
-        assert not node.backend.receiving and node.backend.reader is None
-    finally:
-        node.destroy_node()
+def test_no_thread_on_made_up_time_in_lockstep_or_on_virtual(ros_context):
+    """Made-up time (the test polls), lockstep, a device in this process: the node polls."""
+    with BackgroundHub() as hub:
+        for make, made_up in ((lambda: hub_bridge(ros_context, hub), True),
+                              (lambda: hub_bridge(ros_context, hub, lockstep=True), False),
+                              (lambda: hub_bridge(ros_context, hub,
+                                                  **{'can.receive_thread': False}), False),
+                              (lambda: bridge(ros_context, f'virtual-{uuid.uuid4()}'), False)):
+            node = make()
+            try:
+                if made_up:
+                    node.time_source = lambda: 0.0
+                start(node)
+                assert not node.backend.receiving
+                assert node.timer.timer_period_ns == sec_to_ns(node.cfg['can.poll_period'])
+            finally:
+                node.destroy_node()
 
 
 def test_in_real_time_frames_wake_the_bridge_and_the_thread_ends_with_it(ros_context):
-    channel = f'wake-{uuid.uuid4()}'
+    with BackgroundHub() as hub:
+        device_bus = hub_bus(hub)
+        node = hub_bridge(ros_context, hub)
+        executor = make_executor(ros_context)
+        try:
+            start(node)
+            reader = node.backend.reader
+            assert node.backend.receiving and reader.running
+            # The timer only keeps the watchdog and the keep-alive going now.
+            period = node.cfg['receive_timeout'] / WAKE_CHECKS_PER_TIMEOUT
+            assert node.timer.timer_period_ns == sec_to_ns(period)
+            assert node.silence.stall_after >= 2.5 * period
+            executor.add_node(node)
+            emu = AmplifierEmulator(node.params, node.backend.protocol)
+            deadline = time.monotonic() + 30.0
+            while node.samples < 20 and time.monotonic() < deadline:
+                emu.run_on_bus(device_bus, time.monotonic(), DT)
+                executor.spin_once(timeout_sec=DT)
+            assert node.samples >= 20
+            assert reader.stats['frames'] > 0 and reader.stats['wakes'] > 0
+            assert node._diagnose()[2]['receiving_on_arrival'] is True
+            assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+            assert not reader.running
+            assert node.timer.timer_period_ns == sec_to_ns(node.cfg['can.poll_period'])
+            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+            assert reader.running
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            device_bus.shutdown()
+        assert not node.backend.receiving and not reader.thread
+
+
+class HeldReader(FrameReader):
+    """A reader that counts as running without a thread: the test pumps it (made-up time)."""
+
+    running = True
+
+
+def test_one_sample_per_poll_while_woken_the_rest_in_the_next(ros_context):
+    """
+    Two samples queued: the poll publishes one and has the executor poll again.
+
+    So that what the first sets off (the controller's answer) runs before the
+    second sample overwrites it (joint_states keeps the newest only).
+    """
+    channel = f'one-per-poll-{uuid.uuid4()}'
     device_bus = can.Bus(interface='virtual', channel=channel)
     node = bridge(ros_context, channel)
-    executor = make_executor(ros_context)
     try:
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
         start(node)
-        reader = node.backend.reader
-        assert node.backend.receiving and reader.running
-        # The timer only keeps the watchdog and the keep-alive going now.
-        period = node.cfg['receive_timeout'] / WAKE_CHECKS_PER_TIMEOUT
-        assert node.timer.timer_period_ns == sec_to_ns(period)
-        assert node.silence.stall_after >= 2.5 * period
-        executor.add_node(node)
-        emu = AmplifierEmulator(node.params, node.backend.protocol)
-        deadline = time.monotonic() + 30.0
-        while node.samples < 20 and time.monotonic() < deadline:
-            emu.run_on_bus(device_bus, time.monotonic(), DT)
-            executor.spin_once(timeout_sec=DT)
-        assert node.samples >= 20
-        assert reader.stats['frames'] > 0 and reader.stats['wakes'] > 0
-        assert node._diagnose()[2]['receiving_on_arrival'] is True
-        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
-        assert not reader.running
-        assert node.timer.timer_period_ns == sec_to_ns(node.cfg['can.poll_period'])
-        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        assert reader.running
+        backend = node.backend
+        backend.reader = HeldReader(lambda: backend.bus, lambda: None)
+        woken = []
+        node._wake = lambda: woken.append(clock['t'])
+        emu = AmplifierEmulator(node.params, backend.protocol)
+        for k in range(2):
+            emu.run_on_bus(device_bus, k * DT, DT)
+        while backend.reader.pump(0.0) == 'frame':
+            pass
+        clock['t'] = DT
+        node.poll()
+        assert node.samples == 1 and backend.pending and len(woken) == 1
+        node.poll()                         # the poll the wake-up asked for
+        assert node.samples == 2 and len(woken) == 2    # the second sample's sensor frames
+        node.poll()
+        assert node.samples == 2 and not backend.pending and len(woken) == 2
+        assert backend.inbox.receivers[ENCODER].lost == 0
     finally:
-        executor.shutdown()
         node.destroy_node()
         device_bus.shutdown()
-    assert not node.backend.receiving and not reader.thread
+
+
+def test_without_a_limit_a_read_takes_every_queued_frame(ros_context):
+    channel = f'no-limit-{uuid.uuid4()}'
+    device_bus = can.Bus(interface='virtual', channel=channel)
+    node = bridge(ros_context, channel)
+    try:
+        node.time_source = lambda: 0.0
+        start(node)
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
+        for k in range(3):
+            emu.run_on_bus(device_bus, k * DT, DT)
+        assert len(node.backend.read(0.0)) == 3 and not node.backend.pending
+    finally:
+        node.destroy_node()
+        device_bus.shutdown()
 
 
 def test_a_reader_stuck_in_recv_does_not_hold_the_shutdown(ros_context):
     """destroy_node gives up on the thread after a bounded wait, and still leaves 0 V."""
-    channel = f'stuck-{uuid.uuid4()}'
-    monitor = can.Bus(interface='virtual', channel=channel)
-    node = bridge(ros_context, channel)
-    try:
-        start(node)
-        real = node.backend.bus
-        stuck = BlockingBus(real)
-        node.backend.bus = stuck            # the reader takes it at its next recv
-        assert stuck.entered.wait(10.0)
-        reader = node.backend.reader
-        node.destroy_node()
-        assert reader.stats['stop_timeouts'] == 1
-        last = None
-        while (msg := monitor.recv(timeout=0.0)) is not None:
-            if msg.arbitration_id == node.backend.protocol.frame_id(COMMAND):
-                try:
-                    last = node.backend.protocol.decode(msg, expect=COMMAND)
-                except FrameError:
-                    continue
-        assert last is not None and last['voltage'] == 0.0 and not last['enable']
-    finally:
-        monitor.shutdown()
+    with BackgroundHub() as hub:
+        monitor = hub_bus(hub)
+        node = hub_bridge(ros_context, hub)
+        try:
+            start(node)
+            stuck = BlockingBus(node.backend.bus)
+            node.backend.bus = stuck            # the reader takes it at its next recv
+            assert stuck.entered.wait(10.0)
+            reader = node.backend.reader
+            node.destroy_node()
+            assert reader.stats['stop_timeouts'] == 1
+            command_id = node.backend.protocol.frame_id(COMMAND)
+            last = None
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and (last is None or last['enable']):
+                msg = monitor.recv(timeout=0.1)
+                if msg is not None and msg.arbitration_id == command_id:
+                    try:
+                        last = node.backend.protocol.decode(msg, expect=COMMAND)
+                    except FrameError:
+                        continue
+            assert last is not None and last['voltage'] == 0.0 and not last['enable']
+        finally:
+            monitor.shutdown()
 
 
 def test_a_stall_of_the_bridges_polls_with_frames_queued_is_not_a_silent_device(ros_context):

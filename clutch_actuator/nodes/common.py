@@ -26,6 +26,7 @@ What the thin rclpy node adapters share.
   (:mod:`clutch_actuator.core.timebase`).
 """
 
+import gc
 import math
 import os
 import sys
@@ -298,13 +299,29 @@ class _Shutdown:
         return f'stuck in: {self.step}; on_shutdown: {self.hooks}'
 
 
+def freeze_start_up_heap():
+    """
+    Move every object alive now out of the garbage collector's way (``gc.freeze``).
+
+    What a node process builds at its start (rclpy, numpy, cantools, the
+    nodes) lives as long as the process; a full collection scans all of it:
+    35-45 ms in ``amplifier_emulator``, more in ``bringup``, one stall of the
+    control loop each time. Frozen after one last collection, a full
+    collection scans only what came since. :func:`run_nodes` calls it once the
+    nodes are built.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def run_nodes(build, args=None, spin_period=0.05, prog=None, shutdown_timeout_s=None):
     """
     Run one or several nodes in one process until SIGINT, SIGTERM or shutdown.
 
     The Jazzy main pattern: ``rclpy.init`` without rclpy's signal handlers;
     :class:`StopSignals` for SIGINT and SIGTERM, which only complete a stop
-    future; ``build(context)``; the executor from :func:`make_executor` driven by
+    future; ``build(context)``; the start-up heap frozen
+    (:func:`freeze_start_up_heap`); the executor from :func:`make_executor` driven by
     :func:`spin_until_complete` until a signal completes the stop future. On
     the way out, while the context is still valid, ``node.on_shutdown()`` of
     every node that has one (to publish 0 V or a safe state) comes first,
@@ -361,6 +378,7 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None, shutdown_timeout_s=
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
+        freeze_start_up_heap()
         while not stopped.done() and context.ok():
             spin_until_complete(executor, context, stopped, idle_period=spin_period)
         return 0
