@@ -183,3 +183,18 @@ def test_plant_sim_catches_up_and_stamps_each_sample_with_its_due_time(ros_conte
         assert values['clock.caught_up'] == 2 and values['clock.samples'] == 4
     finally:
         node.destroy_node()
+
+
+def test_a_node_process_freezes_its_start_up_heap():
+    """What the start built is out of the collector's way; what comes later is not."""
+    import gc
+
+    from clutch_actuator.nodes.common import freeze_start_up_heap
+    built = [['start-up']]
+    try:
+        freeze_start_up_heap()
+        later = [['later']]
+        tracked = gc.get_objects()
+        assert not any(o is built for o in tracked) and any(o is later for o in tracked)
+    finally:
+        gc.unfreeze()
