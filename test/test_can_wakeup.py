@@ -232,64 +232,6 @@ def test_in_real_time_frames_wake_the_bridge_and_the_thread_ends_with_it(ros_con
         assert not node.backend.receiving and not reader.thread
 
 
-class HeldReader(FrameReader):
-    """A reader that counts as running without a thread: the test pumps it (made-up time)."""
-
-    running = True
-
-
-def test_one_sample_per_poll_while_woken_the_rest_in_the_next(ros_context):
-    """
-    Two samples queued: the poll publishes one and has the executor poll again.
-
-    So that what the first sets off (the controller's answer) runs before the
-    second sample overwrites it (joint_states keeps the newest only).
-    """
-    channel = f'one-per-poll-{uuid.uuid4()}'
-    device_bus = can.Bus(interface='virtual', channel=channel)
-    node = bridge(ros_context, channel)
-    try:
-        clock = {'t': 0.0}
-        node.time_source = lambda: clock['t']
-        start(node)
-        backend = node.backend
-        backend.reader = HeldReader(lambda: backend.bus, lambda: None)
-        woken = []
-        node._wake = lambda: woken.append(clock['t'])
-        emu = AmplifierEmulator(node.params, backend.protocol)
-        for k in range(2):
-            emu.run_on_bus(device_bus, k * DT, DT)
-        while backend.reader.pump(0.0) == 'frame':
-            pass
-        clock['t'] = DT
-        node.poll()
-        assert node.samples == 1 and backend.pending and len(woken) == 1
-        node.poll()                         # the poll the wake-up asked for
-        assert node.samples == 2 and len(woken) == 2    # the second sample's sensor frames
-        node.poll()
-        assert node.samples == 2 and not backend.pending and len(woken) == 2
-        assert backend.inbox.receivers[ENCODER].lost == 0
-    finally:
-        node.destroy_node()
-        device_bus.shutdown()
-
-
-def test_without_a_limit_a_read_takes_every_queued_frame(ros_context):
-    channel = f'no-limit-{uuid.uuid4()}'
-    device_bus = can.Bus(interface='virtual', channel=channel)
-    node = bridge(ros_context, channel)
-    try:
-        node.time_source = lambda: 0.0
-        start(node)
-        emu = AmplifierEmulator(node.params, node.backend.protocol)
-        for k in range(3):
-            emu.run_on_bus(device_bus, k * DT, DT)
-        assert len(node.backend.read(0.0)) == 3 and not node.backend.pending
-    finally:
-        node.destroy_node()
-        device_bus.shutdown()
-
-
 def test_a_reader_stuck_in_recv_does_not_hold_the_shutdown(ros_context):
     """destroy_node gives up on the thread after a bounded wait, and still leaves 0 V."""
     with BackgroundHub() as hub:

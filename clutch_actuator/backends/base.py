@@ -143,22 +143,12 @@ class ActuatorBackend(ABC):
         """
 
     @abstractmethod
-    def read(self, now, limit=None):
+    def read(self, now):
         """
         Return the samples completed since the last call (a list of :class:`Reading`).
 
         :param now: steady time [s]
-        :param limit: most samples to return (None: all). The node passes 1 while the
-            backend wakes it on arrival (:meth:`start_receiving`), so that what one
-            sample sets off in the node's process (the controller's answer) runs
-            before the next sample; such a backend keeps the rest for the next call
-            and says so in :attr:`pending`. Other backends may ignore it.
         """
-
-    @property
-    def pending(self):
-        """Return True if samples wait for the next :meth:`read` (it stopped at ``limit``)."""
-        return False
 
     def start_receiving(self, wake):
         """

@@ -19,14 +19,14 @@ another process feeds (every interface but 'virtual'), a
 :class:`~clutch_actuator.can.reader.FrameReader` thread waits in
 ``bus.recv(timeout)`` and wakes the node at each frame
 (:meth:`CanBackend.start_receiving`); the node's executor then takes the
-queued frames and the backend decodes them, as it does polled ones, one
-sample per poll (:meth:`CanBackend.read`'s ``limit``, the rest in the next
-poll). Without the thread (lockstep, made-up time, 'virtual', whose device
-is in this process and queues its frames from this process's own executor,
-or ``can.receive_thread`` false) every waiting frame is read at each poll
+queued frames and the backend decodes them, as it does polled ones. Without
+the thread (lockstep, made-up time, 'virtual', whose device is in this
+process and queues its frames from this process's own executor, or
+``can.receive_thread`` false) every waiting frame is read at each poll
 (``bus.recv(timeout=0)``, at most :data:`MAX_RX_PER_POLL`). A bad frame is
 dropped and counted per reason (:class:`~clutch_actuator.can.protocol.Inbox`).
-Real time: each valid encoder frame completes a sample (position from the unwrapped count /
+Real time: each
+valid encoder frame completes a sample (position from the unwrapped count /
 resolution + offset, velocity by differencing counts over the samples the
 alive counter says passed, current from the latest status frame, the shaft
 sensors' latest frames). Lockstep: a sample is complete once every frame of
@@ -42,7 +42,8 @@ the policy) reopens it after ``restart_backoff``, doubled on every failed try
 deactivate / activate.
 """
 
-from collections import Counter, deque
+from collections import Counter
+from itertools import chain
 import time
 
 import can
@@ -115,7 +116,6 @@ class CanBackend(ActuatorBackend):
         self.encoder_offset = sp.encoder_offset
         self.bus = self.protocol = self.inbox = self.sender = None
         self.reader = None
-        self._queued = deque()      # (bus, frame or exception) taken, not yet read
         self.v_limits = super().voltage_limits()
         self.sample_set = set()
         self._rate_base = ({}, None)
@@ -224,7 +224,6 @@ class CanBackend(ActuatorBackend):
         self.stop_receiving()
         super().cleanup()
         self.enabled = False
-        self._queued.clear()
         if self.bus is not None:
             self._send(0.0, False, None)
             try:
@@ -267,22 +266,18 @@ class CanBackend(ActuatorBackend):
 
     # --- reading ------------------------------------------------------------
 
-    def read(self, now, limit=None):
-        """
-        Read the waiting frames (the reader's queue, or the bus); return the samples.
-
-        :param limit: most samples to return (None: all): the frames after the
-            last one stay queued for the next call (:attr:`pending`)
-        """
+    def read(self, now):
+        """Read every waiting frame (the reader's queue, or the bus); return the samples."""
         out = []
-        queued = self._queued
-        if self.reader is not None:
-            queued.extend(self.reader.take())
         if self.bus is None:
-            queued.clear()                  # what the closed bus gave meanwhile
+            if self.reader is not None:
+                self.reader.take()          # what the closed bus gave meanwhile
             self._maybe_reopen(now)
             return out
-        for bus, item in self._items():
+        items = self.reader.take() if self.reader is not None else ()
+        if not self.receiving:
+            items = chain(items, self._poll_bus())
+        for bus, item in items:
             if bus is not self.bus:
                 self.stats['rx_stale'] += 1     # queued from a bus closed since
                 continue
@@ -298,26 +293,10 @@ class CanBackend(ActuatorBackend):
             if reading is not None:
                 out.append(reading)
             if self.bus is None:
-                queued.clear()
                 return out          # bus-off: closed for a restart
-            if limit is not None and len(out) >= limit:
-                break
         if self.bus_errors_in_row >= BUS_ERRORS_TO_RESTART:
             self._lost_bus(now, self.bus_error or f'{self.bus_errors_in_row} bus errors in a row')
         return out
-
-    @property
-    def pending(self):
-        """Return True if frames wait for the next :meth:`read` (it stopped at its limit)."""
-        return bool(self._queued)
-
-    def _items(self):
-        """Yield the queued ``(bus, item)`` (taken as consumed), then, polling, the bus's."""
-        queued = self._queued
-        while queued:
-            yield queued.popleft()
-        if not self.receiving:
-            yield from self._poll_bus()
 
     def _poll_bus(self):
         """Yield ``(bus, frame or exception)`` for every frame waiting on the bus now."""

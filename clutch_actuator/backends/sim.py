@@ -71,7 +71,7 @@ class SimBackend(ActuatorBackend):
             self._pending = True
         return True
 
-    def read(self, now, limit=None):
+    def read(self, now):
         """Step the plant (real time: once per sample due; lockstep: a new command)."""
         if self.lockstep:
             if self._again:

@@ -402,14 +402,8 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             return
         if self.active and not self.lockstep:
             self._keepalive(now)
-        receiving = self.backend.receiving
-        # Woken on arrival: one sample per poll, the rest in a poll of its own queued
-        # behind what this sample sets off (the controller's answer), so that a second
-        # sample does not overwrite the first before the controller has read it.
-        readings = self.backend.read(now, limit=1) if receiving else self.backend.read(now)
+        readings = self.backend.read(now)
         self._check_backend()
-        if receiving and self.backend.pending:
-            self._wake()
         if not self.active:
             return
         if readings:
