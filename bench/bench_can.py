@@ -7,7 +7,10 @@ Run: ``.venv/bin/python bench/bench_can.py [--duration S]`` after
 ``source scripts/env.sh``. Prints figures; asserts nothing.
 
 1. Real time, each backend in turn (``build_graph(backend=...)`` in one
-   EventsExecutor with a probe node): joint_states rate. For 'can' also the
+   EventsExecutor with a probe node): joint_states rate (every sample
+   published: the probe keeps them all, ``MONITOR_QOS``; the controller's
+   ``CONTROL_QOS`` keeps the newest only, so the command frame rate below
+   is lower when samples come in bursts). For 'can' also the
    rates of the Encoder and AmplifierCommand frames and the latency from an
    Encoder frame to the next AmplifierCommand frame, read by a monitor bus on
    the same virtual channel (p50 / p99): bridge receive poll, joint_states,
@@ -32,7 +35,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 import can  # noqa: E402
 from clutch_actuator.core.config import default_config_path  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
-from clutch_actuator.nodes.common import CONTROL_QOS, make_executor  # noqa: E402
+from clutch_actuator.nodes.common import make_executor, MONITOR_QOS  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -57,7 +60,7 @@ def real_time(backend, duration):
         nodes = build_graph(context, parameter_overrides=overrides, backend=backend)
         probe = rclpy.create_node('bench_probe', namespace=DEFAULT_NAMESPACE, context=context)
         probe.create_subscription(JointState, 'joint_states',
-                                  lambda _: count.__setitem__(0, count[0] + 1), CONTROL_QOS)
+                                  lambda _: count.__setitem__(0, count[0] + 1), MONITOR_QOS)
         nodes.append(probe)
         executor = make_executor(context)
         for node in nodes:

@@ -198,3 +198,12 @@ def test_a_node_process_freezes_its_start_up_heap():
         assert not any(o is built for o in tracked) and any(o is later for o in tracked)
     finally:
         gc.unfreeze()
+
+
+def test_reset_starts_the_clock_again_at_the_next_call():
+    clock = started()
+    clock.due(5 * T)
+    clock.reset()
+    assert not clock.started
+    assert clock.due(60.0) == [pytest.approx(60.0)]     # no overrun for the time between
+    assert clock.stats['overruns'] == 0

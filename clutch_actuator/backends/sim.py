@@ -4,7 +4,7 @@
 The ``sim`` backend: :class:`~clutch_actuator.core.plant.ClutchPlant`, one step per sample.
 
 Real time: the plant keeps its own clock (:class:`~clutch_actuator.core.pacing.
-SampleClock`, anchored at activation): every :meth:`SimBackend.read` (the
+SampleClock`, started by the first read after activation): every :meth:`SimBackend.read` (the
 node calls it every sample period) steps the plant once per sample period
 due by then, with the voltage last written, so that a late timer callback
 catches up the samples it missed (at most :data:`~clutch_actuator.core.pacing.
@@ -62,7 +62,8 @@ class SimBackend(ActuatorBackend):
         self._pending = False
         self._again = self.lockstep
         if not self.lockstep:
-            self.clock.start(now)
+            # From the first read on (the node may spin only later): no overrun at start.
+            self.clock.reset()
 
     def write(self, voltage, enable, now, new):
         """Apply ``voltage`` from the next step on (0 V while disabled)."""

@@ -80,6 +80,11 @@ class SampleClock:
         self.anchor = float(now)
         self.next_index = 1
 
+    def reset(self):
+        """Forget the anchor: the next :meth:`due` starts the clock (one sample due then)."""
+        self.anchor = None
+        self.next_index = 1
+
     def due(self, now):
         """
         Return the due times [s] of the samples to step at ``now`` [s], oldest first.
