@@ -44,7 +44,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 
-def real_time(backend, duration):
+def real_time(backend, duration, warmup=1.0):
     """Run the graph in real time; return (joint_states rate, latencies in s, frame rates)."""
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
@@ -70,8 +70,17 @@ def real_time(backend, duration):
             protocol = nodes[0].backend.protocol
             ids = (protocol.frame_id('encoder'), protocol.frame_id('amplifier_command'))
         encoder_at = None
-        end = time.monotonic() + duration
+        # Counted after a warm-up: the executor's first round (entities, matching) stalls
+        # the graph for a few hundred ms, which a device's clock then skips as an overrun.
+        start = time.monotonic() + warmup
+        end = start + duration
+        counting = False
         while time.monotonic() < end:
+            if not counting and time.monotonic() >= start:
+                counting = True
+                count[0] = 0
+                latencies.clear()
+                frames.update(encoder=0, command=0)
             executor.spin_once(timeout_sec=0.001)
             while monitor is not None:
                 msg = monitor.recv(timeout=0.0)
@@ -101,6 +110,8 @@ def main():
     """Print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=5.0, help='real-time phase [s]')
+    parser.add_argument('--warmup', type=float, default=1.0,
+                        help='real time: seconds run before counting')
     parser.add_argument('--runs', type=int, default=1,
                         help='lockstep scenario runs per backend (median reported)')
     parser.add_argument('--skip-real-time', action='store_true', help='lockstep phase only')
@@ -109,7 +120,7 @@ def main():
     if not opts.skip_real_time:
         print('real time (target 1000 Hz):', flush=True)
         for backend in ('sim', 'can'):
-            rate, lat, frames = real_time(backend, opts.duration)
+            rate, lat, frames = real_time(backend, opts.duration, opts.warmup)
             line = f'  {backend:4s} joint_states {rate:7.1f} Hz'
             if lat.size:
                 line += (f'; encoder frames {frames["encoder"]:.1f} Hz, command frames '
