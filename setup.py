@@ -18,6 +18,7 @@ EXECUTABLES = {
     'demo': 'clutch_actuator.tools.demo:main',
     'design': 'clutch_actuator.tools.design:main',
     'engage': 'clutch_actuator.tools.engage:main',
+    'lifecycle': 'clutch_actuator.tools.lifecycle:main',
     'analyze': 'clutch_actuator.tools.analyze:main',
     'recorder': 'clutch_actuator.nodes.recorder:main',
     'identify': 'clutch_actuator.tools.identify:main',
