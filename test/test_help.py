@@ -37,6 +37,7 @@ NODE_EXECUTABLES = {
 }
 TOOLS = {
     'engage': ('clutch_actuator.tools.engage', 'accepted'),
+    'lifecycle': ('clutch_actuator.tools.lifecycle', 'accepted'),
     'demo': ('clutch_actuator.tools.demo', 'none'),
     'design': ('clutch_actuator.tools.design', 'none'),
     'identify': ('clutch_actuator.tools.identify', 'none'),
@@ -172,7 +173,8 @@ def test_an_abbreviated_option_is_a_usage_error_not_another_option(monkeypatch, 
     monkeypatch.setattr(rclpy, 'init', lambda *a, **k: pytest.fail(f'{exe} started rclpy'))
     module = (NODE_EXECUTABLES.get(exe) or TOOLS[exe])[0]
     main = importlib.import_module(module).main
-    required = {'engage': ['--reset'], 'analyze': ['some.bag']}.get(exe, [])
+    required = {'engage': ['--reset'], 'analyze': ['some.bag'],
+                'lifecycle': ['nodes']}.get(exe, [])
     argv = ['--hel'] if exe in ('design', 'identify') else [exe, *required, '--hel']
     try:
         code = main(argv)

@@ -22,9 +22,10 @@ Jazzy), for machines without ros2cli. It calls the services every rclpy
   first, as ``ros2 lifecycle set`` does; then the node's new state.
 
 A node name is accepted with or without the leading slash, as ``ros2 lifecycle``
-does (``clutch/can_bridge`` is ``/clutch/can_bridge``); a name without a
-namespace (``can_bridge``) also finds the one lifecycle node of that name in any
-namespace. The ROS domain is the user's (``ROS_DOMAIN_ID``), as for every node.
+does (``clutch/can_bridge`` is ``/clutch/can_bridge``); a bare name
+(``can_bridge``, no slash) also finds the one lifecycle node of that name in any
+namespace, and names them all when there are several. The ROS domain is the
+user's (``ROS_DOMAIN_ID``), as for every node.
 
 Beyond ``ros2 lifecycle``: a node not found within ``--timeout``, a transition
 not valid from the current state, a transition the node refuses and a service
@@ -82,8 +83,8 @@ def match_node(name, found):
     """
     Find ``name`` among the lifecycle nodes ``found``.
 
-    The fully qualified name first (:func:`absolute_name`); a name without a
-    namespace then matches the node of that base name in any namespace.
+    The fully qualified name first (:func:`absolute_name`); a bare name (no
+    slash at all) then matches the node of that base name in any namespace.
 
     :param name: as the user typed it
     :param found: fully qualified names of the lifecycle nodes
@@ -93,8 +94,8 @@ def match_node(name, found):
     wanted = absolute_name(name)
     if wanted in found:
         return wanted, []
-    if '/' in name.strip('/'):
-        return None, []
+    if name.startswith('/') or '/' in name.strip('/'):
+        return None, []     # a namespace was given (the root one too): the exact name only
     same = sorted(n for n in found if n.rsplit('/', 1)[1] == wanted[1:])
     return (same[0], []) if len(same) == 1 else (None, same)
 
