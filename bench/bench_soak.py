@@ -83,6 +83,7 @@ from clutch_actuator.core.supervisor import Fault, SupervisorConfig
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, make_executor, MONITOR_QOS, spin_until_complete, stamp_to_ns, STATUS_QOS,
     stop_future_on_signals)
+from clutch_actuator.nodes.realtime import set_fifo_every_thread
 from clutch_actuator_interfaces.msg import (
     ControllerState, EngagementCommand, EngagementStatus)
 from graph_probe import ProcessCpu, ROSOUT_QOS, STATE_NAMES
@@ -835,16 +836,15 @@ def raise_monitor_priority(priority):
     :param priority: SCHED_FIFO priority (1-99)
     :return: what was done, or why not, for the printout
     """
-    done = 0
-    for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
-        try:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-            done += 1
-        except ProcessLookupError:
-            continue                # the thread ended meanwhile
-        except OSError as err:
-            return f'refused ({err.strerror}): the monitor runs at normal priority'
+    try:
+        done, failed = set_fifo_every_thread(priority)
+    except OSError as err:
+        return f'refused ({err.strerror}): the monitor runs at normal priority'
+    # The calling thread is SCHED_FIFO now, and what it starts would inherit it.
     CHILD_SCHEDULING[:] = ['chrt', '--other', '0']
+    if failed:
+        return (f'SCHED_FIFO {priority} on {done} of {done + len(failed)} threads, the others '
+                f'refused ({failed[0].strerror}) (processes it starts: chrt --other 0)')
     return f'SCHED_FIFO {priority} on {done} threads (processes it starts: chrt --other 0)'
 
 

@@ -9,6 +9,7 @@ import random
 import sys
 
 from clutch_actuator.core.supervisor import Fault
+from clutch_actuator.nodes import realtime
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
 import pytest
 
@@ -326,6 +327,20 @@ def test_the_monitor_priority_is_refused_with_a_reason_not_an_exception(monkeypa
     assert text.startswith('refused (Operation not permitted)')
     assert calls and calls[0][1:] == (bench_soak.os.SCHED_FIFO, 60)
     assert bench_soak.CHILD_SCHEDULING == []        # refused: the children are left alone
+
+
+def test_a_thread_refusing_fifo_is_counted_and_the_children_still_run_at_normal(monkeypatch):
+    def refuse_others(tid, policy, param):
+        if tid != 0:
+            raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(bench_soak.os, 'sched_setscheduler', refuse_others)
+    monkeypatch.setattr(realtime, '_thread_ids', lambda: [100, 101])
+    monkeypatch.setattr(bench_soak, 'CHILD_SCHEDULING', [])
+    assert bench_soak.raise_monitor_priority(60) == (
+        'SCHED_FIFO 60 on 1 of 2 threads, the others refused (Operation not permitted) '
+        '(processes it starts: chrt --other 0)')
+    # the monitor's own thread is SCHED_FIFO: what it starts must not inherit that
+    assert bench_soak.CHILD_SCHEDULING == ['chrt', '--other', '0']
 
 
 def test_once_the_monitor_is_fifo_every_child_runs_at_normal_priority(monkeypatch):

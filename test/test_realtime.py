@@ -180,6 +180,26 @@ def test_a_thread_that_ended_meanwhile_is_skipped(monkeypatch):
     assert log.warnings() == []
 
 
+def test_fifo_every_thread_sets_the_caller_first_and_collects_the_others_refusals(monkeypatch):
+    fake = FakeOs(monkeypatch)
+    calls = []
+    setscheduler = fake.setscheduler
+
+    def record(tid, policy, param):
+        calls.append(tid)
+        if tid == 101:
+            raise OSError(errno.EPERM, os.strerror(errno.EPERM))
+        setscheduler(tid, policy, param)
+    monkeypatch.setattr(realtime.os, 'sched_setscheduler', record)
+    threads, failed = realtime.set_fifo_every_thread(30)
+    assert calls == [0, 101, 102]
+    assert threads == 2 and [err.errno for err in failed] == [errno.EPERM]
+    assert fake.policy == {100: (os.SCHED_FIFO, 30), 102: (os.SCHED_FIFO, 30)}
+    fake.refuse_fifo = errno.EPERM
+    with pytest.raises(PermissionError):
+        realtime.set_fifo_every_thread(30)      # the caller refused: nobody else is tried
+
+
 def test_memory_locked_under_a_finite_limit_warns_about_later_allocations(monkeypatch):
     fake, log = FakeOs(monkeypatch), Log()
     monkeypatch.setattr(realtime.resource, 'getrlimit', lambda limit: (65536 * 1024, 65536 * 1024))

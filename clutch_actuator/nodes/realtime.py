@@ -304,14 +304,30 @@ def _set_affinity(cpus):
     return f'CPUs {format_cpu_list(granted)} on {threads} threads', ''
 
 
+def set_fifo_every_thread(priority):
+    """
+    Put every thread of this process at SCHED_FIFO ``priority``, the calling thread first.
+
+    Threads created later inherit the policy of the thread that creates them. A
+    thread that ends meanwhile is skipped. ``apply_realtime`` (``realtime.priority``)
+    and the soak benchmark's monitor (``bench/bench_soak.py``) both use it.
+
+    :param priority: SCHED_FIFO priority (1-99)
+    :return: (threads now at SCHED_FIFO, OSErrors of the other threads that refused)
+    :raises OSError: the calling thread was refused (then no thread was changed)
+    """
+    param = os.sched_param(priority)
+    os.sched_setscheduler(0, os.SCHED_FIFO, param)
+    return _for_other_threads(lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, param))
+
+
 def _set_priority(priority):
     """Give every thread SCHED_FIFO ``priority``; return (applied text, refusal text)."""
     if not hasattr(os, 'sched_setscheduler'):
         return '', 'sched_setscheduler is not available on this platform'
     before = _scheduling_words()
-    param = os.sched_param(priority)
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, param)
+        threads, failed = set_fifo_every_thread(priority)
     except OSError as err:
         if err.errno == errno.EPERM:
             return '', (f'SCHED_FIFO {priority} refused (EPERM, ulimit -r is '
@@ -323,8 +339,6 @@ def _set_priority(priority):
                         f'cpu.rt_runtime_us); the threads stay {before}')
         return '', f'SCHED_FIFO {priority} refused ({_errno_name(err)}: {err.strerror}); ' \
                    f'the threads stay {before}'
-    threads, failed = _for_other_threads(
-        lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, param))
     if failed:
         return '', (f'SCHED_FIFO {priority} on {threads} of {threads + len(failed)} threads; '
                     f'the others refused ({_errno_name(failed[0])})')
