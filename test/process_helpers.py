@@ -11,22 +11,46 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config' / 'clutch_actuator.yaml'
 
 
+def start_executable(exe, args=()):
+    """
+    Start ``ros2 run clutch_actuator <exe> [args]`` in a session of its own; return the Popen.
+
+    Its stdout and stderr go to one pipe (``proc.stdout``); :func:`stop_nodes`
+    stops it and :func:`output_tails` reads what it printed.
+
+    :param args: the whole rest of the command line
+    """
+    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, *args]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=dict(os.environ), start_new_session=True)
+
+
+def run_executable(exe, args=(), timeout=90.0):
+    """
+    Run ``ros2 run clutch_actuator <exe> [args]`` to its end; return the CompletedProcess.
+
+    :param args: the whole rest of the command line
+    :param timeout: longest run [s] (subprocess.TimeoutExpired beyond)
+    """
+    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ))
+
+
 def start_node(exe, params=CONFIG, namespace='/clutch', lockstep=True, args=(), overlays=()):
     """
-    Start ``ros2 run clutch_actuator <exe>`` in a session of its own; return the Popen.
+    Start the node executable ``exe`` with the params files and a namespace; return the Popen.
 
     :param args: the executable's own arguments (before ``--ros-args``)
     :param overlays: further params files, read after ``params``
     """
-    cmd = [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', exe, *args, '--ros-args',
-           '--params-file', str(params)]
+    ros = ['--ros-args', '--params-file', str(params)]
     for overlay in overlays:
-        cmd += ['--params-file', str(overlay)]
-    cmd += ['-r', f'__ns:={namespace}']
+        ros += ['--params-file', str(overlay)]
     if lockstep:
-        cmd[-2:-2] = ['-p', 'lockstep:=true']
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=dict(os.environ), start_new_session=True)
+        ros += ['-p', 'lockstep:=true']
+    ros += ['-r', f'__ns:={namespace}']
+    return start_executable(exe, [*args, *ros])
 
 
 def stop_nodes(procs, timeout=15.0):

@@ -2,17 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """can_hub, amplifier_emulator and bringup --backend can as three processes, as on a HIL rig."""
 
-import os
 from pathlib import Path
 import re
-import signal
-import subprocess
 import time
 
 from clutch_actuator.core.supervisor import State
 from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
-from process_helpers import output_tails, start_node, stop_nodes
+from process_helpers import output_tails, start_executable, start_node, stop_nodes
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -23,13 +20,11 @@ pytestmark = pytest.mark.ros
 
 def start_hub():
     """Start ``ros2 run clutch_actuator can_hub --port 0``; return (Popen, port)."""
-    proc = subprocess.Popen([str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', 'can_hub',
-                             '--port', '0'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=dict(os.environ), start_new_session=True)
+    proc = start_executable('can_hub', ['--port', '0'])
     line = proc.stdout.readline().decode()
     match = re.match(r'can_hub: listening on 127\.0\.0\.1:(\d+), channels can0', line)
     if not match:
-        os.killpg(proc.pid, signal.SIGKILL)
+        stop_nodes([proc])
         raise AssertionError(f'can_hub did not start: {line!r}')
     return proc, int(match.group(1))
 
