@@ -30,7 +30,9 @@ user's (``ROS_DOMAIN_ID``), as for every node.
 Beyond ``ros2 lifecycle``: a node not found within ``--timeout``, a transition
 not valid from the current state, a transition the node refuses and a service
 that does not answer each give one line on stderr naming the node, its state and
-what is possible, and an exit code of their own (:data:`EXIT_CODES`).
+what is possible, and an exit code of their own (:data:`EXIT_CODES`). Two nodes
+of one name would both take a transition: ``set`` refuses that name, ``get``
+and ``list`` warn.
 """
 
 import argparse
@@ -52,7 +54,8 @@ EXIT_CODES = {
     EXIT_OK: 'done',
     EXIT_FAILED: 'the transition failed (the node refused it or its callback raised)',
     EXIT_USAGE: 'usage error',
-    EXIT_NOT_FOUND: 'no such lifecycle node within --timeout (or the name is ambiguous)',
+    EXIT_NOT_FOUND: 'no such lifecycle node within --timeout, or no single one (a bare name '
+                    'in several namespaces; for set, several nodes of that name)',
     EXIT_INVALID: 'the transition is not valid from the current state',
     EXIT_NO_ANSWER: "the node's lifecycle service did not answer within --timeout",
 }
@@ -64,7 +67,9 @@ GET_STATE_TYPE = 'lifecycle_msgs/srv/GetState'
 DEFAULT_TIMEOUT = 5.0
 """Default ``--timeout`` [s]: discovery across processes on one machine takes well under it."""
 SETTLE_TIME = 0.5
-"""``nodes`` and ``get`` without NODE: the list is complete once unchanged this long [s]."""
+"""The graph is taken as discovered once unchanged this long [s] (``nodes``, ``set``)."""
+RESEND_PERIOD = 1.0
+"""A query without an answer is sent again after this long [s] (:meth:`LifecycleClient.call`)."""
 SPIN_PERIOD = 0.05
 
 
@@ -294,6 +299,11 @@ class LifecycleClient:
             (lifecycle if f'{fqn}/get_state' in services else other).add(fqn)
         return sorted(lifecycle), sorted(other)
 
+    def namesakes(self, node_name):
+        """Return how many nodes of the graph have the fully qualified name ``node_name``."""
+        return sum(1 for name, namespace in self.node.get_node_names_and_namespaces()
+                   if namespace.rstrip('/') + '/' + name == node_name)
+
     def discover(self, deadline, include_hidden=False):
         """
         Return the lifecycle nodes once the list stopped growing for SETTLE_TIME (or at deadline).
@@ -311,6 +321,25 @@ class LifecycleClient:
             return bool(nodes) and now - seen['since'] >= SETTLE_TIME
         self.spin_until(settled, deadline)
         return seen['nodes']
+
+    def settle(self, deadline):
+        """
+        Spin until the graph's node list (namesakes included) stayed the same for SETTLE_TIME.
+
+        Discovery brings the nodes of other processes in one by one; ``set``
+        waits for it before counting the nodes of a name.
+
+        :param deadline: ``time.monotonic()`` value to give up at
+        """
+        seen = {'nodes': None, 'since': time.monotonic()}
+
+        def settled():
+            now = time.monotonic()
+            nodes = sorted(self.node.get_node_names_and_namespaces())
+            if nodes != seen['nodes']:
+                seen.update(nodes=nodes, since=now)
+            return now - seen['since'] >= SETTLE_TIME
+        self.spin_until(settled, deadline)
 
     def find(self, name, timeout, include_hidden=False):
         """
@@ -331,15 +360,24 @@ class LifecycleClient:
         return None, not_found_text(name, found['nodes'], found['lookalikes'], timeout,
                                     self.domain, found['other'])
 
-    def call(self, node_name, service, srv_type, request, deadline):
+    def call(self, node_name, service, srv_type, request, deadline, resend=False):
         """
         Call ``<node_name>/<service>``; return the response, or None at the deadline.
+
+        A service counts as ready once any server of that name is matched. With
+        two nodes of one name (a second one started by mistake; an rclpy
+        lifecycle node destroyed while its object lives on, which stays in the
+        graph) one may never answer, and a request sent before the other one
+        matched never reaches it, so a query (``resend``) is sent again every
+        :data:`RESEND_PERIOD`. A transition is sent once, and ``set`` refuses a
+        name that several nodes have.
 
         :param node_name: fully qualified node name
         :param service: service name below the node, e.g. ``get_state``
         :param srv_type: the service class
         :param request: its request
         :param deadline: ``time.monotonic()`` value to give up at
+        :param resend: the call has no effect on the node (a query): send it again
         """
         key = f'{node_name}/{service}'
         client = self.clients.get(key)
@@ -347,15 +385,19 @@ class LifecycleClient:
             client = self.clients[key] = self.node.create_client(srv_type, key)
         if not self.spin_until(client.service_is_ready, deadline):
             return None
-        future = client.call_async(request)
-        if not self.spin_until(future.done, deadline):
+        while True:
+            future = client.call_async(request)
+            until = min(deadline, time.monotonic() + RESEND_PERIOD) if resend else deadline
+            if self.spin_until(future.done, until):
+                return future.result()
             client.remove_pending_request(future)
-            return None
-        return future.result()
+            if time.monotonic() >= deadline:
+                return None
 
     def get_state(self, node_name, deadline):
         """Return the node's lifecycle_msgs/State, or None without an answer."""
-        response = self.call(node_name, 'get_state', GetState, GetState.Request(), deadline)
+        response = self.call(node_name, 'get_state', GetState, GetState.Request(), deadline,
+                             resend=True)
         return None if response is None else response.current_state
 
     def transitions(self, node_name, deadline, every=False):
@@ -368,7 +410,7 @@ class LifecycleClient:
         """
         service = 'get_transition_graph' if every else 'get_available_transitions'
         response = self.call(node_name, service, GetAvailableTransitions,
-                             GetAvailableTransitions.Request(), deadline)
+                             GetAvailableTransitions.Request(), deadline, resend=True)
         return None if response is None else list(response.available_transitions)
 
     def change_state(self, node_name, transition, deadline):
@@ -407,6 +449,13 @@ def _none_found(client, timeout, err):
           f'{client.domain}', file=err)
 
 
+def _warn_namesakes(client, name, err):
+    count = client.namesakes(name)
+    if count > 1:
+        print(f'lifecycle: warning: {count} nodes are named {name}; shown is the first '
+              'answer', file=err)
+
+
 def _nodes(client, opts, out, err):
     found = client.discover(time.monotonic() + opts.timeout, opts.include_hidden)
     if opts.count_nodes:
@@ -429,6 +478,7 @@ def _get(client, opts, out, err):
                 code = _no_answer(name, 'get_state', opts.timeout, err)
             else:
                 print(f'{name}: {state_text(state)}', file=out)
+                _warn_namesakes(client, name, err)
         if not found:
             _none_found(client, opts.timeout, err)
         return code
@@ -440,6 +490,7 @@ def _get(client, opts, out, err):
     if state is None:
         return _no_answer(name, 'get_state', opts.timeout, err)
     print(state_text(state), file=out)
+    _warn_namesakes(client, name, err)
     return EXIT_OK
 
 
@@ -453,6 +504,7 @@ def _list(client, opts, out, err):
         service = 'get_transition_graph' if opts.all else 'get_available_transitions'
         return _no_answer(name, service, opts.timeout, err)
     print_transitions(available, out)
+    _warn_namesakes(client, name, err)
     if not available:
         state = client.get_state(name, time.monotonic() + opts.timeout)
         where = f' from {state_text(state)}' if state is not None else ''
@@ -491,6 +543,12 @@ def _set(client, opts, out, err):
     available = client.transitions(name, time.monotonic() + opts.timeout)
     if available is None:
         return _no_answer(name, 'get_available_transitions', opts.timeout, err)
+    client.settle(time.monotonic() + opts.timeout)
+    count = client.namesakes(name)
+    if count > 1:
+        print(f'lifecycle: {count} nodes are named {name}: a transition would reach every one '
+              'of them; stop the extra ones first', file=err)
+        return EXIT_NOT_FOUND
     chosen = find_transition(opts.transition, available)
     if chosen is None:
         print('lifecycle: ' + invalid_transition_text(opts.transition, name, before, available),
