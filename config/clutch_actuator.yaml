@@ -273,7 +273,7 @@
     # configure and activate at start (false: wait for lifecycle transitions) [-, read-only]
     autostart: true
     can:
-      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), ... [-, read-only]
+      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), replay (a recorded log, can.channel its path), ... [-, read-only]
       interface: 'virtual'
       # python-can channel (can0 on the rig and on a socketcand server) [-, read-only]
       channel: 'clutch'
@@ -283,6 +283,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # raw CAN log of every frame sent and received ('': none); the extension picks python-can's writer: .blf, .asc, .log (candump), .csv, .trc, ... (a relative path is relative to the working directory) [-, read-only]
+      log_file: ''
       # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
       mapping_file: ''
       # period of the receive poll [s, 0.0001 to 0.1, read-only]

@@ -22,6 +22,14 @@ Interfaces, by where the two sides run:
   machine. :class:`SocketcandBus` wraps python-can's client where it needs it
   (see its docstring).
 * ``socketcan``: a real (or vcan) ``can0`` of this machine's kernel.
+* ``replay``: a recorded raw CAN log played back in lockstep with the sends
+  (``can.channel`` is the log's path; :class:`~clutch_actuator.can.canlog.ReplayBus`).
+
+``can.log_file`` (:data:`CAN_LOG_PARAMETERS`, '' for none) makes
+:func:`open_configured_bus` wrap the bus in a
+:class:`~clutch_actuator.can.canlog.LoggingBus`: every frame sent and received
+goes to that file through python-can's writers, the extension picking the
+format (``.blf``, ``.asc``, ``.log`` candump, ...).
 """
 
 import logging
@@ -33,6 +41,8 @@ import threading
 import can
 from can.interfaces import virtual
 from can.interfaces.socketcand import SocketCanDaemonBus
+from clutch_actuator.can.canlog import (
+    check_log_path, LoggingBus, REPLAY_INTERFACE, ReplayBus, unwrap)
 from clutch_actuator.can.protocol import COMMAND, ENCODER, Protocol
 from clutch_actuator.core.errors import ParameterError
 import yaml
@@ -69,6 +79,13 @@ SOCKETCAND_PARAMETERS = [
      "local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon", '-', None),
     ('can.port', DEFAULT_PORT, "TCP port of the socketcand server (interface 'socketcand' "
      'only)', '-', (1, 65535)),
+]
+
+# (name, default, description, unit, range) of the raw CAN log, for can_bridge's ParamSpecs.
+CAN_LOG_PARAMETERS = [
+    ('can.log_file', '', "raw CAN log of every frame sent and received ('': none); the "
+     "extension picks python-can's writer: .blf, .asc, .log (candump), .csv, .trc, ... "
+     '(a relative path is relative to the working directory)', '-', None),
 ]
 
 _SOCKETCAND_LOGGER = 'can.interfaces.socketcand.socketcand'
@@ -237,8 +254,9 @@ def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
     """
     Open a python-can bus; raise :class:`ParameterError` naming the bad parameter.
 
-    :param interface: python-can interface name
-    :param channel: channel name
+    :param interface: python-can interface name, or ``'replay'`` (a recorded log,
+        :class:`~clutch_actuator.can.canlog.ReplayBus`)
+    :param channel: channel name (for 'replay' the log's path)
     :param bitrate: bit rate [bit/s] (ignored by 'virtual' and 'socketcand': a
         socketcand server's bus has its bit rate set on the server's host)
     :param host: socketcand server host (interface 'socketcand' only)
@@ -247,10 +265,13 @@ def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
     if interface in REFUSED_INTERFACES:
         raise ParameterError('can.interface', interface,
                              f'another interface ({REFUSED_INTERFACES[interface]})')
+    if interface == REPLAY_INTERFACE:
+        return ReplayBus(channel)
     if interface not in can.VALID_INTERFACES:
         raise ParameterError('can.interface', interface,
                              'one of ' + ', '.join(sorted(set(can.VALID_INTERFACES) -
-                                                          set(REFUSED_INTERFACES))))
+                                                          set(REFUSED_INTERFACES)
+                                                          | {REPLAY_INTERFACE})))
     if interface == 'socketcand':
         for attempt in range(HANDSHAKE_ATTEMPTS):
             try:
@@ -275,11 +296,29 @@ def open_configured_bus(values):
     """
     Open the bus of a node's ``can.*`` parameters (see :func:`open_bus`).
 
+    With a non-empty ``can.log_file`` the bus is a
+    :class:`~clutch_actuator.can.canlog.LoggingBus` writing that file (checked
+    before the bus opens; opened again in one process, e.g. after a lost
+    connection, the log goes on: appended, or for a format python-can cannot
+    append to the next ``<stem>.<n><ext>``).
+
     :param values: dict with ``can.interface``, ``can.channel``, ``can.bitrate``,
-        ``can.host`` and ``can.port``
+        ``can.host``, ``can.port`` and ``can.log_file`` (the last three optional)
+    :raises ParameterError: naming the parameter that was wrong
     """
-    return open_bus(values['can.interface'], values['can.channel'], values['can.bitrate'],
-                    values.get('can.host', DEFAULT_HOST), values.get('can.port', DEFAULT_PORT))
+    log_file = values.get('can.log_file', '')
+    if log_file:
+        check_log_path(log_file)
+    bus = open_bus(values['can.interface'], values['can.channel'], values['can.bitrate'],
+                   values.get('can.host', DEFAULT_HOST), values.get('can.port', DEFAULT_PORT))
+    if not log_file:
+        return bus
+    channel = None if values['can.interface'] == REPLAY_INTERFACE else values['can.channel']
+    try:
+        return LoggingBus(bus, log_file, channel=channel)
+    except ParameterError:
+        bus.shutdown()
+        raise
 
 
 def is_connection_lost(err):
@@ -293,8 +332,9 @@ def virtual_peers(bus):
 
     None for another interface (its peers cannot be counted from here).
 
-    :param bus: an open python-can bus
+    :param bus: an open python-can bus (a LoggingBus: the bus it wraps)
     """
+    bus = unwrap(bus)
     if not isinstance(bus, virtual.VirtualBus):
         return None
     with virtual.channels_lock:

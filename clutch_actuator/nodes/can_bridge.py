@@ -59,8 +59,8 @@ import time
 import can
 from clutch_actuator import graph
 from clutch_actuator.can.bus import (
-    is_connection_lost, load_protocol, open_configured_bus, SOCKETCAND_PARAMETERS,
-    VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
+    CAN_LOG_PARAMETERS, is_connection_lost, load_protocol, open_configured_bus,
+    SOCKETCAND_PARAMETERS, VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
 from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Sender, SENSOR_FRAMES, STATUS)
 from clutch_actuator.core.errors import ConfigError, ParameterError
@@ -102,13 +102,14 @@ NODE_SPECS = [
               'lifecycle transitions)', '-', None, read_only=True),
     ParamSpec('can.interface', 'virtual', 'python-can interface: virtual (emulator in this '
               'process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of '
-              'this machine), ...', '-', None, read_only=True),
+              'this machine), replay (a recorded log, can.channel its path), ...', '-', None,
+              read_only=True),
     ParamSpec('can.channel', 'clutch', 'python-can channel (can0 on the rig and on a '
               'socketcand server)', '-', None, read_only=True),
     ParamSpec('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
               (10000, 1000000), read_only=True, integer=True),
 ] + [ParamSpec(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
-     for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
+     for name, default, text, unit, limits in SOCKETCAND_PARAMETERS + CAN_LOG_PARAMETERS] + [
     ParamSpec('can.mapping_file', '', 'YAML file mapping logical names to DBC messages '
               "and signals ('': the default mapping)", '-', None, read_only=True),
     ParamSpec('can.poll_period', 0.0005, 'period of the receive poll', 's', (1e-4, 0.1),
