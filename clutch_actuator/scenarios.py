@@ -15,6 +15,12 @@ free-motion test) and collects what the graph publishes. KPIs come from
 * ``launch`` (Sec. V-D, Fig. 16): LAUNCH at 0.2 s from home, 3 rad before the kiss
   point.
 * ``reverse`` (Sec. V-E, Fig. 17): the same with the engine turning backwards.
+
+Over CAN (``backend='can'``) a run recorded into a bag also writes the raw CAN
+log of the bridge beside it (``<bag>.blf``), and ``can_replay=LOG`` runs the
+scenario against a recorded log instead of the emulator (the bridge on
+interface 'replay', :class:`clutch_actuator.can.canlog.ReplayBus`): the
+regression test of the graph against a recorded device.
 """
 
 from dataclasses import dataclass, field
@@ -23,7 +29,7 @@ import time
 
 from clutch_actuator.core import kpi
 from clutch_actuator.core.supervisor import State
-from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE
+from clutch_actuator.nodes.bringup import bag_can_log_overrides, build_graph, DEFAULT_NAMESPACE
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, sec_to_stamp, spin_until_complete,
     stamp_to_sec, STATUS_QOS)
@@ -188,21 +194,38 @@ node (one finds nothing, about 20 us each here) whatever the period.
 """
 
 
+REPLAY_IDLE_CHECKS = 3
+"""A replay ends the run once its log was finished at this many checks in a row (0.1 s apart)."""
+
+
 def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None, bag=None,
-                 backend='sim'):
+                 backend='sim', can_replay=None):
     """
     Run one scenario in its own context; return (KPI dict, series dict, statuses).
 
-    :param scenario: :class:`Scenario` or its name
+    Over CAN the KPI dict also has ``can_log`` (the raw CAN log written, or
+    None) and, with ``can_replay``, ``can_replay`` (the replay's counts,
+    :meth:`clutch_actuator.can.canlog.ReplayBus.summary`: ``mismatches`` are
+    the command frames that differ from the recorded ones).
+
+    :param scenario: :class:`Scenario` or its name (``overrides`` may hold a
+        ``can_bridge`` block, applied last)
     :param params_file: ROS params file (None: the packaged config)
     :param wall_timeout: give up after this many wall seconds
     :param domain_id: ROS domain of the run (None: ROS_DOMAIN_ID)
-    :param bag: if given, record the run into this bag folder (rosbag2, MCAP)
+    :param bag: if given, record the run into this bag folder (rosbag2, MCAP);
+        over CAN the bridge's raw log goes beside it, ``<bag>.blf``, unless
+        the params file or the scenario set ``can.log_file``
     :param backend: 'sim' (``plant_sim``) or 'can' (``can_bridge`` and
         ``amplifier_emulator`` on a virtual CAN bus of the run's own)
+    :param can_replay: with backend 'can': a raw CAN log of an earlier lockstep
+        run, played to the bridge instead of the emulator (the run also ends
+        when the log is finished)
     """
-    from clutch_actuator.core.config import default_config_path
+    from clutch_actuator.core.config import default_config_path, params_file_entries
     scenario = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
+    if can_replay is not None and backend != 'can':
+        raise ValueError(f"can_replay needs backend 'can', not {backend!r}")
     params_file = str(params_file or default_config_path())
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', params_file], context=context,
@@ -224,9 +247,18 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
         overrides['amplifier_emulator'] = [p for p in overrides.pop('plant_sim')
                                            if p.name != 'lockstep_min_subscribers'] + \
             [channel, virtual, poll]
+        if can_replay is not None:      # no emulator: the bridge alone, on the log
+            channel = Parameter('can.channel', value=str(can_replay))
+            virtual = Parameter('can.interface', value='replay')
         overrides['can_bridge'] = [Parameter('lockstep', value=True), channel, virtual, poll,
                                    Parameter('lockstep_min_subscribers', value=listeners)]
+        if bag is not None:
+            overrides['can_bridge'] += bag_can_log_overrides(
+                bag, params_file_entries(params_file)).get('can_bridge', [])
+        overrides['can_bridge'] += [Parameter(name, value=value) for name, value in
+                                    scenario.overrides.get('can_bridge', {}).items()]
     nodes, executor = [], None
+    actuator_bus = None
     try:
         nodes = build_graph(context, parameter_overrides=overrides,
                             with_supervisor=scenario.target is None, backend=backend)
@@ -236,11 +268,13 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
             from clutch_actuator.nodes.recorder import RecorderNode
             nodes.append(RecorderNode(str(bag), context=context, params_file=params_file,
                                       run_info={'scenario': scenario.name},
-                                      parameter_overrides=[Parameter('use_sim_time',
-                                                                     value=True)]))
+                                      parameter_overrides=[Parameter(
+                                          'use_sim_time', value=can_replay is None)]))
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
+        if can_replay is not None:
+            _end_with_the_log(driver, nodes[0])
         deadline = time.monotonic() + wall_timeout
         started = time.monotonic()
         spin_until_complete(executor, context, driver.matched, timeout_sec=wall_timeout)
@@ -248,6 +282,7 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
         spin_until_complete(executor, context, driver.finished,
                             timeout_sec=max(0.0, deadline - time.monotonic()))
         wall = time.monotonic() - started
+        actuator_bus = getattr(nodes[0], 'bus', None)
         series = driver.series()
         statuses = list(driver.statuses)
     finally:
@@ -266,4 +301,26 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
     metrics['samples'] = int(series['t'].size)
     metrics['wall_time_s'] = wall
     metrics['real_time_factor'] = scenario.duration / wall if wall > 0 else None
+    if backend == 'can':
+        # Read after the nodes are destroyed: the bridge's last frame (0 V,
+        # disabled) is in the log and compared with the recorded one.
+        from clutch_actuator.can.canlog import LoggingBus, replay_of
+        logged = actuator_bus if isinstance(actuator_bus, LoggingBus) else None
+        metrics['can_log'] = str(logged.path) if logged is not None else None
+        replay = replay_of(actuator_bus)
+        if replay is not None:
+            metrics['can_replay'] = replay.summary()
     return metrics, series, statuses
+
+
+def _end_with_the_log(driver, bridge):
+    """Finish the driver once the bridge's replayed log has nothing more to give."""
+    from clutch_actuator.can.canlog import replay_of
+    idle = [0]
+
+    def check():
+        replay = replay_of(getattr(bridge, 'bus', None))
+        idle[0] = idle[0] + 1 if replay is not None and replay.finished else 0
+        if idle[0] >= REPLAY_IDLE_CHECKS and not driver.finished.done():
+            driver.finished.set_result(True)
+    driver.create_timer(0.1, check, clock=Clock(clock_type=ClockType.STEADY_TIME))

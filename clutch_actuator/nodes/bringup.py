@@ -18,8 +18,14 @@ device in its own process: ``ros2 run clutch_actuator can_hub``, then
 --params-file config/clutch_actuator.yaml --params-file config/socketcand.yaml``
 (the overlay switches the emulator to the hub's can0), then this.
 ``--can-transport virtual`` forces the in-process pair.
+
+With ``--backend can --record DIR`` the bridge also writes every frame it
+sends and receives to the raw CAN log ``DIR.blf``, beside the bag folder
+(:func:`clutch_actuator.can.canlog.bag_log_path`); a ``can.log_file`` set in
+the params or with ``-p`` wins.
 """
 
+from pathlib import Path
 import sys
 
 from clutch_actuator.nodes.cli import HelpParser, node_epilog, non_ros_args, summary
@@ -37,6 +43,8 @@ CAN_TRANSPORTS = {
     'virtual': {'can.interface': 'virtual'},
     'socketcand': {'can.interface': 'socketcand', 'can.channel': 'can0'},
 }
+BRIDGE = 'can_bridge'
+"""Node name of the CAN bridge (its parameter overrides are keyed by it)."""
 # Every node bringup may compose (--backend can, --record), for --help.
 GRAPH_NODES = ('plant_sim', 'controller', 'supervisor', 'can_bridge', 'amplifier_emulator',
                'recorder')
@@ -81,6 +89,31 @@ def actuator_nodes(context, backend='sim', namespace=DEFAULT_NAMESPACE,
     return nodes
 
 
+def bag_can_log_overrides(bag, entries, namespace=DEFAULT_NAMESPACE):
+    """
+    Return the bridge's overrides for a run recorded into ``bag``: its raw CAN log beside it.
+
+    ``{'can_bridge': [can.log_file = <bag>.blf]}``, or ``{}`` when the params
+    (``entries``) give the bridge a non-empty ``can.log_file`` of their own, or
+    when the bag folder exists already (the recorder refuses it, and the log
+    of the run that made it stays as it is).
+
+    :param bag: bag folder of the run
+    :param entries: the run's parameter entries
+        (:func:`clutch_actuator.core.config.ros_argument_entries` or
+        ``params_file_entries``)
+    :param namespace: namespace of the bridge
+    """
+    from clutch_actuator.can.canlog import bag_log_path
+    from clutch_actuator.core.config import effective_entries
+    from rclpy.parameter import Parameter
+    fqn = '/' + '/'.join(part for part in (namespace.strip('/'), BRIDGE) if part)
+    own = effective_entries(entries, fqn).get('can.log_file')
+    if (own is not None and own.value) or Path(bag).exists():
+        return {}
+    return {BRIDGE: [Parameter('can.log_file', value=str(bag_log_path(bag)))]}
+
+
 def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
                 with_supervisor=True, backend='sim', can_transport=None):
     """
@@ -111,7 +144,9 @@ def main(args=None):
                         epilog_factory=lambda: node_epilog(GRAPH_NODES, graph=True))
     parser.add_argument('--namespace', default=DEFAULT_NAMESPACE,
                         help=f'namespace of the graph (default {DEFAULT_NAMESPACE})')
-    parser.add_argument('--record', metavar='DIR', help='also record a bag into DIR')
+    parser.add_argument('--record', metavar='DIR', help='also record a bag into DIR (with '
+                        '--backend can also the raw CAN log DIR.blf, unless can.log_file '
+                        'is set)')
     parser.add_argument('--backend', choices=BACKENDS, default='sim',
                         help='sim: plant_sim; can: can_bridge (+ amplifier_emulator on a '
                         'virtual bus)')
@@ -125,8 +160,13 @@ def main(args=None):
         parser.error('--can-transport needs --backend can')
 
     def build(context):
-        nodes = build_graph(context, opts.namespace, backend=opts.backend,
-                            can_transport=opts.can_transport)
+        overrides = {}
+        if opts.record and opts.backend == 'can':
+            from clutch_actuator.core.config import ros_argument_entries
+            overrides = bag_can_log_overrides(opts.record, ros_argument_entries(argv),
+                                              opts.namespace)
+        nodes = build_graph(context, opts.namespace, parameter_overrides=overrides,
+                            backend=opts.backend, can_transport=opts.can_transport)
         if opts.record:
             from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
             nodes.append(RecorderNode(opts.record, namespace=opts.namespace, context=context,
