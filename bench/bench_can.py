@@ -12,6 +12,9 @@ Run: ``.venv/bin/python bench/bench_can.py [--duration S]`` after
    Encoder frame to the next AmplifierCommand frame, read by a monitor bus on
    the same virtual channel (p50 / p99): bridge receive poll, joint_states,
    controller, motor_voltage, command frame.
+   ``--can-log .blf`` (or another extension) runs the 'can' phase a second
+   time with the bridge writing its raw CAN log (``can.log_file``) to a
+   temporary file: the same figures with the log's cost in the loop.
 2. The ``launch`` scenario in lockstep on both backends, ``--runs`` times each,
    alternating: wall time, real-time factor (median), the KPIs, and the ratio
    of the CAN rate to the plant_sim rate of the same run (the issue asks >= 0.5).
@@ -21,6 +24,7 @@ import argparse
 import os
 from pathlib import Path
 import sys
+import tempfile
 import time
 import uuid
 
@@ -41,14 +45,15 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 
-def real_time(backend, duration):
+def real_time(backend, duration, log_file=''):
     """Run the graph in real time; return (joint_states rate, latencies in s, frame rates)."""
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
                context=context)
     channel = f'bench-{uuid.uuid4().hex}'
     ch = [Parameter('can.channel', value=channel)]
-    overrides = {'can_bridge': ch, 'amplifier_emulator': ch}
+    overrides = {'can_bridge': ch + [Parameter('can.log_file', value=log_file)],
+                 'amplifier_emulator': ch}
     monitor = can.Bus(interface='virtual', channel=channel) if backend == 'can' else None
     nodes, executor, count = [], None, [0]
     latencies = []
@@ -99,20 +104,27 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=5.0, help='real-time phase [s]')
     parser.add_argument('--runs', type=int, default=1,
-                        help='lockstep scenario runs per backend (median reported)')
+                        help='lockstep scenario runs per backend (median reported; 0: none)')
     parser.add_argument('--skip-real-time', action='store_true', help='lockstep phase only')
+    parser.add_argument('--can-log', metavar='EXT', help="also the real-time 'can' phase with "
+                        'the raw CAN log in this format (.blf, .asc, .log, ...)')
     opts = parser.parse_args()
     if not opts.skip_real_time:
         print('real time (target 1000 Hz):', flush=True)
-        for backend in ('sim', 'can'):
-            rate, lat, frames = real_time(backend, opts.duration)
-            line = f'  {backend:4s} joint_states {rate:7.1f} Hz'
+        phases = [('sim', ''), ('can', '')] + ([('can', opts.can_log)] if opts.can_log else [])
+        for backend, log in phases:
+            with tempfile.TemporaryDirectory() as folder:
+                rate, lat, frames = real_time(backend, opts.duration,
+                                              str(Path(folder) / f'run{log}') if log else '')
+            line = f'  {backend + log:8s} joint_states {rate:7.1f} Hz'
             if lat.size:
                 line += (f'; encoder frames {frames["encoder"]:.1f} Hz, command frames '
                          f'{frames["command"]:.1f} Hz; encoder -> command frame '
                          f'p50 {1e3 * np.percentile(lat, 50):.3f} ms, '
                          f'p99 {1e3 * np.percentile(lat, 99):.3f} ms ({lat.size} samples)')
             print(line, flush=True)
+    if opts.runs < 1:
+        return
     print('lockstep launch scenario (10 s simulated):', flush=True)
     factors = {'sim': [], 'can': []}
     for run in range(opts.runs):

@@ -41,6 +41,11 @@ BAG_LOG_SUFFIX = '.blf'
 """Format of the log written beside a run's bag (BLF: binary, zlib-compressed, ~5 B/frame)."""
 REPLAY_INTERFACE = 'replay'
 """``can.interface`` of :class:`ReplayBus` (``can.channel`` is the log's path)."""
+BLF_COMPRESSION_LEVEL = 1
+"""zlib level of BLF containers (python-can's default 6 took ~3 ms per 128 KiB container)."""
+BLF_CONTAINER_SIZE = 32 * 1024
+"""Uncompressed bytes per BLF container: one compression every ~0.15 s at 6 frames/ms
+(~0.25 ms each at level 1) instead of a ~3 ms pause every ~0.5 s with python-can's 128 KiB."""
 _NO_GZIP = ('.blf', '.db')      # python-can's Logger refuses these with .gz
 _MAX_CHANNEL = 254              # BLF and ASC store channel + 1 in 8 to 16 bits
 
@@ -86,7 +91,8 @@ def check_log_path(path, parameter='can.log_file'):
 
 
 def bag_log_path(bag):
-    """Return the raw CAN log of a run recorded into the bag folder ``bag``: ``<bag>.blf``.
+    """
+    Return the raw CAN log of a run recorded into the bag folder ``bag``: ``<bag>.blf``.
 
     Beside the folder, not in it: the bridge opens its log before the recorder
     creates the folder, and rosbag2 writers (``rosbags.rosbag2.Writer``) refuse
@@ -96,17 +102,29 @@ def bag_log_path(bag):
     return bag.with_name(bag.name + BAG_LOG_SUFFIX)
 
 
-def _log_channel(channel):
-    """Return the channel to write into the log for a bus on ``channel`` (None: leave it)."""
+_NUMBERED = ('.asc', '.blf', '.trc')
+"""Formats that store a channel number (python-can's writers parse it from the name)."""
+
+
+def _log_channel(channel, numbered):
+    """
+    Return the channel to set on the frames a log of a bus on ``channel`` gets (None: leave).
+
+    :param channel: the bus's channel (name or number)
+    :param numbered: the format stores a number: give it one (python-can's writers
+        would parse each frame's name with a regular expression, the larger part
+        of their cost per frame)
+    """
     if channel is None:
         return None
-    if isinstance(channel, int):
-        return channel if 0 <= channel <= _MAX_CHANNEL else 0
-    text = str(channel)
-    number = channel2int(text)
-    if not text or any(c.isspace() for c in text) or (
-            number is not None and number > _MAX_CHANNEL):
+    number = channel if isinstance(channel, int) else channel2int(str(channel))
+    if number is not None and not 0 <= number <= _MAX_CHANNEL:
         return 0            # e.g. a virtual channel named after a uuid: 'can0' in the log
+    if numbered:
+        return number or 0
+    text = str(channel)
+    if isinstance(channel, int) or not text or any(c.isspace() for c in text):
+        return number or 0
     return text
 
 
@@ -154,10 +172,16 @@ class LoggingBus(can.BusABC):
     ``send`` sends through the wrapped bus, then writes the frame with
     ``is_rx = False`` and a ``time.time()`` stamp; ``recv`` writes each frame it
     returns as it came (``is_rx`` True, the interface's stamp). Both set the
-    message's ``channel`` to the bus's channel, normalised to one the writers
-    can number (a name ending in a number above 254, or containing blanks,
-    is logged as channel 0). Only frames the wrapped bus took or gave are
+    message's ``channel`` to the bus's channel: its number for the formats
+    that store one (BLF, ASC, TRC: ``can1`` is 1, a name without a number 0,
+    which python-can writes as channel 1 and reads back as 0), its name for
+    the others (candump ``.log``); a name ending in a number above 254, or
+    containing blanks, is logged as channel 0. Only frames the wrapped bus took or gave are
     written; its errors reach the caller unchanged.
+
+    BLF is written with zlib level :data:`BLF_COMPRESSION_LEVEL` in containers of
+    :data:`BLF_CONTAINER_SIZE` bytes, so that no single frame's write pays for
+    a long compression.
 
     Write errors (``OSError``, a closed file, a value a writer refuses) are
     counted in ``write_errors``, the first kept in ``write_error`` and logged
@@ -185,7 +209,12 @@ class LoggingBus(can.BusABC):
             path, append = _continuation(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            writer = can.Logger(path, append=True) if append else can.Logger(path)
+            kwargs = {'append': True} if append else {}
+            if _suffixes(path)[0] == '.blf':
+                kwargs['compression_level'] = BLF_COMPRESSION_LEVEL
+            writer = can.Logger(path, **kwargs)
+            if isinstance(writer, can.BLFWriter):
+                writer.max_container_size = BLF_CONTAINER_SIZE
         except Exception as err:  # noqa: B902 (any writer: OSError, ImportError, ...)
             detail = ' '.join(str(err).split()) or type(err).__name__
             raise ParameterError(parameter, str(path),
@@ -199,7 +228,7 @@ class LoggingBus(can.BusABC):
         self.frames_logged = 0
         self.write_errors = 0
         self.write_error = ''
-        self._channel = _log_channel(channel)
+        self._channel = _log_channel(channel, _suffixes(path)[0] in _NUMBERED)
         self._write = writer.on_message_received
         self._clock = time.time
         super().__init__(channel=getattr(bus, 'channel_info', None) or channel)

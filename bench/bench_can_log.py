@@ -1,0 +1,133 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Cost per frame of the raw CAN log (``LoggingBus``), per format, against the bare bus.
+
+Run: ``python bench/bench_can_log.py [--samples N] [--formats .blf .asc .log]``
+after ``source scripts/env.sh``. No ROS. Prints figures; asserts nothing.
+
+The bridge's traffic of one 1 kHz sample, on python-can's virtual bus: the
+emulator (a second bus, not timed) sends the five device frames of a sample
+(AmplifierStatus, Encoder, the three sensor frames, as
+:class:`clutch_actuator.can.emulator.AmplifierEmulator` encodes them with the
+plant running), the bridge's bus receives them (``recv(timeout=0)``) and sends
+one AmplifierCommand. Timed: the bridge's six calls per sample, bare and
+through ``LoggingBus`` for each format (the same frames each time). Printed
+per frame: mean, p50, p99, p99.9 and max of the call, the overhead against
+the bare bus (of the means and of the medians: on a shared machine the mean
+carries the preemptions), the file's bytes per frame, and the final flush and
+close. The overhead x 6 frames is what the log adds to each 1 ms cycle.
+"""
+
+import argparse
+from pathlib import Path
+import sys
+import tempfile
+import time
+import uuid
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import can  # noqa: E402
+from clutch_actuator.can.bus import load_protocol, open_configured_bus  # noqa: E402
+from clutch_actuator.can.emulator import AmplifierEmulator  # noqa: E402
+from clutch_actuator.can.protocol import COMMAND, Sender  # noqa: E402
+from clutch_actuator.core.params import ModelParams  # noqa: E402
+import numpy as np  # noqa: E402
+
+DT = 1e-3
+
+
+def device_frames(samples):
+    """Return the emulator's frames of ``samples`` samples (a list per sample) and commands."""
+    protocol = load_protocol('')
+    params = ModelParams()
+    emulator = AmplifierEmulator(params, protocol)
+    sender = Sender(protocol, COMMAND)
+    frames, commands = [], []
+    for n in range(samples):
+        voltage = 3.0 * np.sin(2 * np.pi * 0.5 * n * DT)
+        commands.append((voltage, 1))
+        frames.append(emulator.step(n * DT, DT, received=[
+            sender.message({'voltage': voltage, 'enable': 1})]))
+    return frames, commands
+
+
+def run(samples, frames, commands, log_file):
+    """Time the bridge side's calls; return (per-call seconds, bus)."""
+    channel = f'bench-log-{uuid.uuid4().hex}'
+    bus = open_configured_bus({'can.interface': 'virtual', 'can.channel': channel,
+                               'can.bitrate': 500000, 'can.log_file': log_file})
+    device = can.Bus(interface='virtual', channel=channel)
+    protocol = load_protocol('')
+    sender = Sender(protocol, COMMAND)
+    per_sample = len(frames[0]) + 1
+    times = np.empty(samples * per_sample)
+    clock = time.perf_counter
+    k = 0
+    try:
+        for n in range(samples):
+            for msg in frames[n]:
+                device.send(msg)
+            for _ in frames[n]:
+                t0 = clock()
+                bus.recv(timeout=0.0)
+                times[k] = clock() - t0
+                k += 1
+            voltage, enable = commands[n]
+            msg = sender.message({'voltage': voltage, 'enable': enable})
+            t0 = clock()
+            bus.send(msg, timeout=0.0)
+            times[k] = clock() - t0
+            k += 1
+            while device.recv(timeout=0.0) is not None:
+                pass
+        t0 = clock()
+        bus.shutdown()
+        close = clock() - t0
+    finally:
+        device.shutdown()
+    return times[:k], close, bus
+
+
+def line(name, times, base=None, size=None, close=None):
+    """Format one result."""
+    us = 1e6
+    text = (f'  {name:8s} mean {times.mean() * us:6.2f}  p50 {np.percentile(times, 50) * us:6.2f}'
+            f'  p99 {np.percentile(times, 99) * us:6.2f}  p99.9 '
+            f'{np.percentile(times, 99.9) * us:7.1f}  max {times.max() * us:7.0f} us')
+    if base is not None:
+        text += (f'; + {(times.mean() - base.mean()) * us:5.2f} mean, + '
+                 f'{(np.percentile(times, 50) - np.percentile(base, 50)) * us:5.2f} p50 us/frame')
+    if size is not None:
+        text += f', {size / times.size:5.1f} B/frame'
+    if close is not None:
+        text += f', close {close * 1e3:.1f} ms'
+    return text
+
+
+def main():
+    """Print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--samples', type=int, default=10000,
+                        help='1 kHz samples per run (6 frames each; default 10000 = 10 s)')
+    parser.add_argument('--formats', nargs='+', default=['.blf', '.asc', '.log', '.trc'],
+                        help='log extensions to time')
+    opts = parser.parse_args()
+    frames, commands = device_frames(opts.samples)
+    print(f'{opts.samples} samples, {len(frames[0]) + 1} frames each (bridge side: '
+          f'recv x {len(frames[0])}, send x 1), per frame:', flush=True)
+    bare, _, _ = run(opts.samples, frames, commands, '')
+    print(line('bare', bare), flush=True)
+    with tempfile.TemporaryDirectory() as folder:
+        for suffix in opts.formats:
+            path = Path(folder) / f'run{suffix}'
+            times, close, bus = run(opts.samples, frames, commands, str(path))
+            print(line(suffix, times, bare, path.stat().st_size, close)
+                  + (f' ({bus.write_errors} write errors)' if bus.write_errors else ''),
+                  flush=True)
+
+
+if __name__ == '__main__':
+    main()
