@@ -20,9 +20,12 @@ from clutch_actuator.can.protocol import COMMAND
 from clutch_actuator.core.config import default_config_path, ros_argument_entries
 from clutch_actuator.core.errors import ParameterError
 from clutch_actuator.nodes.bringup import bag_can_log_overrides
+from clutch_actuator.nodes.can_bridge import CanBridgeNode
 from clutch_actuator.scenarios import free_motion_target, run_scenario, Scenario
 import numpy as np
 import pytest
+from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -60,11 +63,16 @@ def expected_keys(traffic=TRAFFIC):
             for who, m in traffic]
 
 
-def record(path, traffic=TRAFFIC, channel=None):
-    """Run ``traffic`` between a device bus and a logging bridge bus; return the bridge's bus."""
-    channel = channel or f'canlog-{uuid.uuid4().hex}'
-    bus = open_configured_bus({'can.interface': 'virtual', 'can.channel': channel,
-                               'can.bitrate': 500000, 'can.log_file': str(path)})
+def record(path, traffic=TRAFFIC, values=None):
+    """
+    Run ``traffic`` between a device bus and a logging bridge bus; return the bridge's bus.
+
+    :param values: the bridge's ``can.*`` parameters (None: a virtual channel of its own)
+    """
+    values = values or {'can.interface': 'virtual', 'can.channel': f'canlog-{uuid.uuid4().hex}',
+                        'can.bitrate': 500000, 'can.log_file': str(path)}
+    channel = values['can.channel']
+    bus = open_configured_bus(values)
     device = can.Bus(interface='virtual', channel=channel)
     try:
         for who, msg in traffic:
@@ -143,6 +151,20 @@ def test_an_extension_python_can_does_not_write_is_refused(tmp_path, name):
         probe.shutdown()
 
 
+@pytest.mark.ros
+def test_the_bridge_refuses_a_bad_log_file_at_configure(ros_context, tmp_path):
+    node = CanBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter('autostart', value=False),
+        Parameter('can.channel', value=f'canlog-{uuid.uuid4().hex}'),
+        Parameter('can.log_file', value=str(tmp_path / 'run.xyz'))])
+    try:
+        assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+        assert "'can.log_file'" in node.config_error and '.xyz' in node.config_error
+        assert node.bus is None and not (tmp_path / 'run.xyz').exists()
+    finally:
+        node.destroy_node()
+
+
 def test_a_file_that_cannot_be_created_names_the_parameter(tmp_path):
     (tmp_path / 'plain').write_text('a file, not a folder')
     with pytest.raises(ParameterError) as err:
@@ -200,15 +222,20 @@ def test_a_closed_file_does_not_stop_the_bus(tmp_path):
 @pytest.mark.parametrize('suffix, continued', [('.log', 'run.log'), ('.asc', 'run.1.asc')])
 def test_a_reopened_bus_continues_the_log(tmp_path, suffix, continued):
     path = tmp_path / f'run{suffix}'
-    channel = f'canlog-{uuid.uuid4().hex}'
-    record(path, TRAFFIC[:3], channel)
-    again = record(path, TRAFFIC[3:], channel)     # as the bridge's reopen after a lost bus
+    values = {'can.interface': 'virtual', 'can.channel': f'canlog-{uuid.uuid4().hex}',
+              'can.bitrate': 500000, 'can.log_file': str(path)}
+    record(path, TRAFFIC[:3], values)
+    # The same node's parameters again: the bridge reopening its bus after a lost one.
+    again = record(path, TRAFFIC[3:], values)
     assert again.path == tmp_path / continued
     if suffix == '.log':
         assert [key(m) for m in read(path)] == expected_keys()
     else:       # python-can cannot append to ASC: the next file
         assert [key(m) for m in read(path)] == expected_keys(TRAFFIC[:3])
         assert [key(m) for m in read(again.path)] == expected_keys(TRAFFIC[3:])
+    # Another node (a new run) on the same path starts the file anew.
+    fresh = record(path, TRAFFIC[:2], dict(values))
+    assert fresh.path == path and [key(m) for m in read(path)] == expected_keys(TRAFFIC[:2])
 
 
 def test_the_wrapper_passes_the_bus_through(tmp_path):

@@ -298,9 +298,10 @@ def open_configured_bus(values):
 
     With a non-empty ``can.log_file`` the bus is a
     :class:`~clutch_actuator.can.canlog.LoggingBus` writing that file (checked
-    before the bus opens; opened again in one process, e.g. after a lost
-    connection, the log goes on: appended, or for a format python-can cannot
-    append to the next ``<stem>.<n><ext>``).
+    before the bus opens). Opened again with the same ``values`` (a node
+    reopening its bus after a lost connection, or configure after cleanup),
+    the log goes on: appended, or for a format python-can cannot append to the
+    next ``<stem>.<n><ext>``; another node (a new run) starts a new file.
 
     :param values: dict with ``can.interface``, ``can.channel``, ``can.bitrate``,
         ``can.host``, ``can.port`` and ``can.log_file`` (the last three optional)
@@ -315,7 +316,7 @@ def open_configured_bus(values):
         return bus
     channel = None if values['can.interface'] == REPLAY_INTERFACE else values['can.channel']
     try:
-        return LoggingBus(bus, log_file, channel=channel)
+        return LoggingBus(bus, log_file, channel=channel, owner=values)
     except ParameterError:
         bus.shutdown()
         raise

@@ -139,10 +139,10 @@ def replay_of(bus):
     return inner if isinstance(inner, ReplayBus) else None
 
 
-# Paths this process has logged to: a second open of one (the bus reopened after
-# a lost connection, configure after cleanup) continues the log instead of
-# truncating it.
-_WRITTEN = set()
+# Log path -> the owner (a node's parameter dict) that last opened it in this
+# process: the same owner opening it again (the bus reopened after a lost
+# connection, configure after cleanup) continues the log instead of truncating it.
+_OWNERS = {}
 
 
 _APPENDABLE = ('.blf', '.csv', '.db', '.log', '.txt')
@@ -196,16 +196,21 @@ class LoggingBus(can.BusABC):
     :param channel: the bus's channel, written into the log (None: leave each
         received frame's own, sent frames without one)
     :param parameter: parameter name for errors
+    :param owner: who opens the log (:func:`clutch_actuator.can.bus.open_configured_bus`
+        passes the node's parameter dict): opened again by the same owner in
+        this process, the log goes on (appended, or for a format python-can
+        cannot append to, ASC, TRC and MF4, the next free ``<stem>.<n><ext>``);
+        None, or another owner: a new file
     :raises ParameterError: an extension python-can does not write, or a file
         that cannot be created (the wrapped bus is left open)
     """
 
-    def __init__(self, bus, path, channel=None, parameter='can.log_file'):
+    def __init__(self, bus, path, channel=None, parameter='can.log_file', owner=None):
         check_log_path(path, parameter)
         path = Path(path)
         append = False
         key = path.resolve()
-        if key in _WRITTEN:
+        if owner is not None and _OWNERS.get(key) is owner:
             path, append = _continuation(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -219,8 +224,8 @@ class LoggingBus(can.BusABC):
             detail = ' '.join(str(err).split()) or type(err).__name__
             raise ParameterError(parameter, str(path),
                                  f'a log file python-can can write ({detail})') from err
-        _WRITTEN.add(key)
-        _WRITTEN.add(path.resolve())
+        if owner is not None:
+            _OWNERS[key] = owner
         self.wrapped = bus
         self.writer = writer
         self.path = path
