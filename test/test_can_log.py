@@ -219,7 +219,8 @@ def test_a_closed_file_does_not_stop_the_bus(tmp_path):
         device.shutdown()
 
 
-@pytest.mark.parametrize('suffix, continued', [('.log', 'run.log'), ('.asc', 'run.1.asc')])
+@pytest.mark.parametrize('suffix, continued', [('.log', 'run.log'), ('.blf', 'run.blf'),
+                                               ('.asc', 'run.1.asc')])
 def test_a_reopened_bus_continues_the_log(tmp_path, suffix, continued):
     path = tmp_path / f'run{suffix}'
     values = {'can.interface': 'virtual', 'can.channel': f'canlog-{uuid.uuid4().hex}',
@@ -228,7 +229,7 @@ def test_a_reopened_bus_continues_the_log(tmp_path, suffix, continued):
     # The same node's parameters again: the bridge reopening its bus after a lost one.
     again = record(path, TRAFFIC[3:], values)
     assert again.path == tmp_path / continued
-    if suffix == '.log':
+    if suffix != '.asc':       # appended
         assert [key(m) for m in read(path)] == expected_keys()
     else:       # python-can cannot append to ASC: the next file
         assert [key(m) for m in read(path)] == expected_keys(TRAFFIC[:3])
