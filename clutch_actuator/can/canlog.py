@@ -112,8 +112,8 @@ def _log_channel(channel, numbered):
 
     :param channel: the bus's channel (name or number)
     :param numbered: the format stores a number: give it one (python-can's writers
-        would parse each frame's name with a regular expression, the larger part
-        of their cost per frame)
+        would parse each frame's name with a regular expression, up to half of
+        their cost per frame)
     """
     if channel is None:
         return None
