@@ -296,7 +296,7 @@
       # CPUs every thread of the process may run on, in the form of taskset -c and isolcpus, e.g. '2', '2-3' or '0,2'; a string: quote a single CPU on the command line; '': leave the affinity as it is [-, read-only]
       cpu_affinity: ''
     can:
-      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), ... [-, read-only]
+      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), replay (a recorded log, can.channel its path), ... [-, read-only]
       interface: 'virtual'
       # python-can channel (can0 on the rig and on a socketcand server) [-, read-only]
       channel: 'clutch'
@@ -306,6 +306,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # raw CAN log of every frame sent and received ('': none); the extension picks python-can's writer: .blf, .asc, .log (candump), .csv, .trc, ... (a relative path is relative to the working directory) [-, read-only]
+      log_file: ''
       # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
       mapping_file: ''
       # period of the receive poll [s, 0.0001 to 0.1, read-only]

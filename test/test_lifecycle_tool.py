@@ -86,7 +86,7 @@ class Bench:
     def run(self, samples):
         """Step the emulator and the bridge ``samples`` times in made-up time."""
         if self.emu is None:
-            self.emu = AmplifierEmulator(self.node.params, self.node.protocol)
+            self.emu = AmplifierEmulator(self.node.params, self.node.backend.protocol)
         for _ in range(samples):
             self.t += DT
             self.emu.run_on_bus(self.device_bus, self.t, DT)
@@ -94,7 +94,7 @@ class Bench:
 
     def commands(self):
         """Decode the amplifier_command frames the bridge sent since the last call."""
-        protocol, out = self.node.protocol, []
+        protocol, out = self.node.backend.protocol, []
         while (msg := self.monitor.recv(timeout=0.0)) is not None:
             if msg.arbitration_id == protocol.frame_id(COMMAND) and not msg.is_error_frame:
                 try:
@@ -133,7 +133,7 @@ def test_get_list_and_set_walk_the_bridge_through_its_states(bench):
     # by label, without the leading slash, and without the namespace
     assert bench.tool('set', name[1:], 'configure') == (
         0, f'Transitioning successful: {name} is inactive [2]\n', '')
-    assert bench.node.bus is not None
+    assert bench.node.backend.bus is not None
     assert bench.tool('set', 'can_bridge', 'activate') == (
         0, f'Transitioning successful: {name} is active [3]\n', '')
     assert bench.node.lifecycle == 'active'
@@ -144,7 +144,7 @@ def test_get_list_and_set_walk_the_bridge_through_its_states(bench):
     assert bench.tool('set', name, '4')[:2] == (
         0, f'Transitioning successful: {name} is inactive [2]\n')
     assert bench.tool('get')[1] == f'{name}: inactive [2]\n'
-    assert bench.tool('set', name, 'cleanup')[0] == 0 and bench.node.bus is None
+    assert bench.tool('set', name, 'cleanup')[0] == 0 and bench.node.backend.bus is None
     assert bench.tool('set', name, 'shutdown')[1].endswith('is finalized [4]\n')
     code, out, err = bench.tool('list', name)
     assert (code, out) == (0, '') and 'has no transitions from finalized [4]' in err
@@ -269,7 +269,7 @@ def test_a_refused_configure_says_failure_and_prints_the_state(ros_context):
         assert err == (f'Transitioning failed: {bench.name} refused configure (its callback '
                        "returned FAILURE); it is still unconfigured [1]; the node's log says "
                        'why\n')
-        assert 'dbc_file' in bench.node.config_error and bench.node.bus is None
+        assert 'dbc_file' in bench.node.config_error and bench.node.backend.bus is None
     finally:
         bench.close()
 

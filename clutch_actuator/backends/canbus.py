@@ -39,8 +39,8 @@ import time
 import can
 from clutch_actuator.backends.base import ActuatorBackend, Reading, setting
 from clutch_actuator.can.bus import (
-    is_connection_lost, load_protocol, open_configured_bus, SOCKETCAND_PARAMETERS,
-    VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
+    CAN_LOG_PARAMETERS, is_connection_lost, load_protocol, open_configured_bus,
+    SOCKETCAND_PARAMETERS, VIRTUAL_ONLY_IN_PROCESS, virtual_peers)
 from clutch_actuator.can.protocol import (
     COMMAND, DEVICE_FRAMES, ENCODER, EncoderTracker, Inbox, Sender, SENSOR_FRAMES, STATUS)
 from clutch_actuator.core.errors import ParameterError
@@ -60,13 +60,14 @@ def _policy(value):
 SPECS = [
     setting('can.interface', 'virtual', 'python-can interface: virtual (emulator in this '
             'process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of '
-            'this machine), ...', '-', None, read_only=True),
+            'this machine), replay (a recorded log, can.channel its path), ...', '-', None,
+            read_only=True),
     setting('can.channel', 'clutch', 'python-can channel (can0 on the rig and on a '
             'socketcand server)', '-', None, read_only=True),
     setting('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
             (10000, 1000000), read_only=True, integer=True),
 ] + [setting(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
-     for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
+     for name, default, text, unit, limits in SOCKETCAND_PARAMETERS + CAN_LOG_PARAMETERS] + [
     setting('can.mapping_file', '', 'YAML file mapping logical names to DBC messages '
             "and signals ('': the default mapping)", '-', None, read_only=True),
     setting('can.poll_period', 0.0005, 'period of the receive poll', 's', (1e-4, 0.1),
@@ -381,9 +382,15 @@ class CanBackend(ActuatorBackend):
             values['lost_frames'] = sum(r.lost for r in self.inbox.receivers.values())
         if self.restart_at is not None:
             values['reopen_in_s'] = f'{self.backoff:.2f}'
+        if hasattr(self.bus, 'frames_logged'):     # a LoggingBus (can.log_file)
+            values['log_file'] = str(self.bus.path)
+            values['log_frames'] = self.bus.frames_logged
+            values['log_write_errors'] = self.bus.write_errors
         hint = self.silence_hint() if self.stats['rx_frames'] == 0 else ''
         if hint:
             return f'no frame from the device; {hint}', values
         if self.stats['error_frames'] or self.stats['tx_errors'] or self.stats['rx_errors']:
             return 'bus errors', values
+        if values.get('log_write_errors'):
+            return f'raw CAN log: {values["log_write_errors"]} write errors', values
         return '', values
