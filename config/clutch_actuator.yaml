@@ -160,6 +160,8 @@
     command_timeout: 0.02
     # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
     receive_timeout: 0.02
+    # real time: no first sample this long after activation: FAULT (0: wait for the device as long as it takes, with a warning every 10 s) [s, 0.0 to 3600.0]
+    first_sample_timeout: 0.0
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
@@ -280,6 +282,8 @@
     command_timeout: 0.02
     # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
     receive_timeout: 0.02
+    # real time: no first sample this long after activation: FAULT (0: wait for the device as long as it takes, with a warning every 10 s) [s, 0.0 to 3600.0]
+    first_sample_timeout: 0.0
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]

@@ -471,9 +471,11 @@ class Recorder:
 
 
 @pytest.mark.ros
-def test_a_bridge_alone_on_virtual_says_why_and_names_socketcand(ros_context):
+def test_a_bridge_alone_on_virtual_waits_for_its_device_and_says_why(ros_context):
     from rclpy.lifecycle import TransitionCallbackReturn
-    node = bridge_on(ros_context, own_process=True, **{'can.channel': f'alone-{uuid.uuid4()}'})
+    channel = f'alone-{uuid.uuid4()}'
+    node = bridge_on(ros_context, own_process=True, **{'can.channel': channel})
+    device_bus = None
     try:
         logger = Recorder()
         node.get_logger = lambda: logger
@@ -482,12 +484,54 @@ def test_a_bridge_alone_on_virtual_says_why_and_names_socketcand(ros_context):
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        while clock['t'] < 12.0:
+            clock['t'] += DT
+            node.poll()
+        # No device yet: waited for (the watchdog arms at the first sample), not a FAULT;
+        # the warning after 1 s and 10 s later names why nothing may come.
+        assert not node.fault
+        waiting = [w for w in logger.warnings if w.startswith('waiting for the device')]
+        assert len(waiting) == 2 and 'no valid encoder frame since activation 1.0 s' in \
+            waiting[0] and "'virtual' reaches only buses in the same process" in waiting[0]
+        assert "can.interface 'socketcand'" in waiting[0] and 'can_hub' in waiting[0]
+        level, message, _ = node._diagnose()
+        assert level == b'\x01' and message.startswith('waiting for the device')
+        # The device comes: samples flow, and the watchdog is armed from then on.
+        device_bus = can.Bus(interface='virtual', channel=channel)
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
+        joints = []
+        node.pub_js.publish = joints.append
+        for _ in range(50):
+            clock['t'] += DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            node.poll()
+        assert len(joints) >= 49 and not node.fault
+        for _ in range(30):
+            clock['t'] += DT
+            node.poll()
+        assert node.fault.startswith('no valid encoder frame for')
+    finally:
+        node.destroy_node()
+        if device_bus is not None:
+            device_bus.shutdown()
+
+
+def test_a_first_sample_timeout_makes_a_device_that_never_answers_a_fault(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node = bridge_on(ros_context, own_process=True, first_sample_timeout=1.0,
+                     **{'can.channel': f'alone-{uuid.uuid4()}'})
+    try:
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         while not node.fault and clock['t'] < 5.0:
             clock['t'] += DT
             node.poll()
-        assert node.fault.startswith('no valid encoder frame')
+        assert clock['t'] == pytest.approx(1.0, abs=2 * DT)
+        assert node.fault.startswith('no valid encoder frame since activation')
+        assert 'first_sample_timeout 1.0 s' in node.fault
         assert "'virtual' reaches only buses in the same process" in node.fault
-        assert "can.interface 'socketcand'" in node.fault and 'can_hub' in node.fault
     finally:
         node.destroy_node()
 
@@ -497,7 +541,7 @@ def test_a_bridge_with_its_device_in_the_process_gets_no_such_hint(ros_context):
     from rclpy.lifecycle import TransitionCallbackReturn
     channel = f'pair-{uuid.uuid4()}'
     device = can.Bus(interface='virtual', channel=channel)
-    node = bridge_on(ros_context, **{'can.channel': channel})
+    node = bridge_on(ros_context, first_sample_timeout=1.0, **{'can.channel': channel})
     try:
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']

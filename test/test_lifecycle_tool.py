@@ -355,12 +355,12 @@ def run_tool(*argv):
 
 
 @pytest.mark.timeout(240)
-def test_the_installed_tool_recovers_a_bridge_process_from_its_fault(ros_context):
+def test_the_installed_tool_recovers_a_bridge_process_from_its_fault(ros_context, tmp_path):
     """
     A bridge process alone on 'virtual' latches FAULT; deactivate / activate clear it.
 
-    Real time: with no device in its process the bridge faults 1 s after each
-    activation (its startup timeout), so a second FAULT after activate shows that
+    Real time: with no device in its process and ``first_sample_timeout`` 1 s the bridge
+    faults 1 s after each activation, so a second FAULT after activate shows that
     the first one was cleared (a latched FAULT is entered once). Then a twin of the
     bridge that never answers joins the graph: get still shows the live bridge's
     state (the query is sent again when the twin took it), set is refused (once the
@@ -378,7 +378,9 @@ def test_the_installed_tool_recovers_a_bridge_process_from_its_fault(ros_context
                                   if s.name.startswith('can_bridge') and
                                   s.message.startswith('FAULT')), DIAGNOSTICS_QOS)
     node.create_subscription(SafeState, 'safe_state', entries.append, SAFE_STATE_QOS)
-    bridge = start_node('can_bridge', namespace=ns, lockstep=False)
+    overlay = tmp_path / 'startup.yaml'
+    overlay.write_text('/**/can_bridge:\n  ros__parameters:\n    first_sample_timeout: 1.0\n')
+    bridge = start_node('can_bridge', namespace=ns, lockstep=False, overlays=[overlay])
     twin = None
     try:
         deadline = time.monotonic() + 90.0

@@ -35,10 +35,14 @@ voltage. The node owns the rest, the same for every backend:
   subscriber. An unanswered sample is published again after
   ``lockstep_resend_period``; with ``lockstep_min_subscribers`` the first
   sample waits for that many ``joint_states`` subscribers.
-* **Watchdog** (real time): no sample for ``receive_timeout`` while active
-  (before the first one after activation: :data:`STARTUP_TIMEOUT` at least),
+* **Watchdog** (real time): no sample for ``receive_timeout`` while active,
   judged two polls ahead and only on timely polls (a stall of this process is
-  counted as its own, not blamed on the device): FAULT.
+  counted as its own, not blamed on the device): FAULT. It arms at the first
+  sample after activation, as the supervisor's does: a device switched on after
+  the graph (another terminal, an amplifier powered later) is waited for, with
+  a warning after :data:`WAITING_WARNING` and then every
+  :data:`WAITING_REPEAT` and a WARN on ``/diagnostics``; ``first_sample_timeout`` > 0
+  makes a device that never answers a FAULT after that long.
 * **Safe state**: a FAULT (the watchdog, a backend failure such as bus-off or a
   lost connection, a callback exception) commands 0 V, disabled, announces
   itself on ``safe_state`` (the supervisor latches FAULT EXTERNAL naming this
@@ -67,8 +71,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-STARTUP_TIMEOUT = 1.0
-"""Longest wait [s] for the first sample after activation (then receive_timeout)."""
+WAITING_WARNING = 1.0
+"""Wait [s] for the first sample after activation before the first warning."""
+WAITING_REPEAT = 10.0
+"""Period [s] of the warning while no sample has come since activation."""
 
 NODE_SPECS = [
     ParamSpec('lockstep', False, 'one sample per controller answer, samples stamped n * dt '
@@ -80,6 +86,9 @@ NODE_SPECS = [
               (1e-4, 10.0)),
     ParamSpec('receive_timeout', 0.02, 'real time: no sample for this long while active: '
               '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
+    ParamSpec('first_sample_timeout', 0.0, 'real time: no first sample this long after '
+              'activation: FAULT (0: wait for the device as long as it takes, with a '
+              'warning every 10 s)', 's', (0.0, 3600.0)),
     ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
               'unanswered sample is published again (covers a lost message)', 's',
               (1e-3, 10.0), read_only=True),
@@ -203,7 +212,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.waiting_ns = None       # lockstep: stamp of the sample awaiting its answer
         self.published_at = None
         self.has_drivetrain = False
-        self.silence_warned = False
+        self.next_waiting_warning = WAITING_WARNING
 
     # --- lifecycle ----------------------------------------------------------
 
@@ -359,12 +368,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             return
         for reading in readings:
             self._publish(reading, now)
-        if self.lockstep:
-            self._startup_hint(now)
+        if self.last_sample_at is None:
+            self._waiting(now)
             return
-        limit = self.cfg['receive_timeout'] if self.last_sample_at is not None else \
-            max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
-        self.silence.timeout = limit
+        if self.lockstep:
+            return
+        self.silence.timeout = self.cfg['receive_timeout']
         # Two polls ahead, as every watchdog of the graph (core.watchdog.watchdog_timing).
         verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD
                                      * (self.backend.poll_period or self.dt))
@@ -389,15 +398,23 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.backend.write(self.voltage, True, now, new=False)
         self._check_backend()
 
-    def _startup_hint(self, now):
-        if self.silence_warned or self.samples or self.activated_at is None or \
-                now - self.activated_at < STARTUP_TIMEOUT:
+    def _waiting(self, now):
+        """No sample since activation: warn now and then; FAULT after ``first_sample_timeout``."""
+        waited = now - self.activated_at
+        limit = self.cfg['first_sample_timeout']
+        if limit > 0.0 and waited >= limit and not self.lockstep and not self.fault:
+            self.stats['timeouts'] += 1
+            hint = self.backend.silence_hint()
+            self.enter_safe_state(f'{self.backend.SILENCE} since activation {waited:.3f} s '
+                                  f'ago (first_sample_timeout {limit} s)'
+                                  + (f'; {hint}' if hint else ''))
             return
+        if waited < self.next_waiting_warning:
+            return
+        self.next_waiting_warning = waited + WAITING_REPEAT
         hint = self.backend.silence_hint()
-        if hint:
-            self.silence_warned = True
-            self.get_logger().warning(f'no sample from the device in {STARTUP_TIMEOUT} s; '
-                                      f'{hint}')
+        self.get_logger().warning(f'waiting for the device: {self.backend.SILENCE} since '
+                                  f'activation {waited:.1f} s ago' + (f'; {hint}' if hint else ''))
 
     # --- publishing ---------------------------------------------------------
 
@@ -488,6 +505,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             return DiagnosticsPublisher.ERROR, f'configure failed: {self.config_error}', values
         if self.lifecycle != 'active':
             return DiagnosticsPublisher.WARN, self.lifecycle, values
+        if self.last_sample_at is None and self.activated_at is not None:
+            waited = self.time_source() - self.activated_at
+            hint = self.backend.silence_hint()
+            return DiagnosticsPublisher.WARN, (
+                f'waiting for the device: {self.backend.SILENCE} since activation '
+                f'{waited:.1f} s ago' + (f'; {hint}' if hint else '')), values
         if warning:
             return DiagnosticsPublisher.WARN, warning, values
         return DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time', values
