@@ -282,7 +282,7 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
         spin_until_complete(executor, context, driver.finished,
                             timeout_sec=max(0.0, deadline - time.monotonic()))
         wall = time.monotonic() - started
-        actuator_bus = getattr(nodes[0], 'bus', None)
+        actuator_bus = getattr(nodes[0].backend, 'bus', None)
         series = driver.series()
         statuses = list(driver.statuses)
     finally:
@@ -319,7 +319,7 @@ def _end_with_the_log(driver, bridge):
     idle = [0]
 
     def check():
-        replay = replay_of(getattr(bridge, 'bus', None))
+        replay = replay_of(getattr(bridge.backend, 'bus', None))
         idle[0] = idle[0] + 1 if replay is not None and replay.finished else 0
         if idle[0] >= REPLAY_IDLE_CHECKS and not driver.finished.done():
             driver.finished.set_result(True)

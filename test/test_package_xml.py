@@ -25,6 +25,7 @@ IMPORTS = {
     'ament_index_python': ('ament_index_python', None),
     'builtin_interfaces': ('builtin_interfaces', None),
     'diagnostic_msgs': ('diagnostic_msgs', None),
+    'lifecycle_msgs': ('lifecycle_msgs', None),
     'rcl_interfaces': ('rcl_interfaces', None),
     'rosgraph_msgs': ('rosgraph_msgs', None),
     'sensor_msgs': ('sensor_msgs', None),
@@ -50,7 +51,6 @@ PIP_KEYS = {'python3-cantools-pip': 'cantools', 'python-crccheck-pip': 'crccheck
 
 # Declared runtime dependencies that no import names, and what needs them.
 INDIRECT = {
-    'lifecycle_msgs': 'rclpy.lifecycle (can_bridge is a lifecycle node)',
     'ros2launch': 'launch/*.launch.xml (ros2 launch)',
     'launch_xml': 'launch/*.launch.xml (the XML front end)',
     'launch_ros': 'launch/*.launch.xml (<node>)',
