@@ -441,6 +441,15 @@ class RecorderNode(GuardedNode, Node):
             lines.append(line)
         return lines
 
+    def update_run_info(self, entries):
+        """
+        Add ``entries`` to the bag's ``run_info.yaml`` (before or after the bag closes).
+
+        :param entries: dict of plain YAML values
+        :raises RecordingError: the file cannot be written
+        """
+        self.bag.update_run_info(entries)
+
     def close(self):
         """Stop recording, close the bag (report included) and return the report; idempotent."""
         if self.stopped or self.bag is None:

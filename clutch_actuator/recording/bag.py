@@ -15,7 +15,8 @@ A bag is a folder::
                             definition (the project's messages included)
       metadata.yaml         rosbag2 metadata, written at close (counts, custom_data)
       params.yaml           text of the params file(s) of the run, written at open
-      run_info.yaml         git revision, start time, host, written at open
+      run_info.yaml         git revision, start time, host, written at open (a run
+                            adds how it ended: BagWriter.update_run_info)
       recording_report.yaml published vs recorded per topic, written at close
 
 **Chunks and crashes.** Messages are collected in an in-memory MCAP chunk that
@@ -348,6 +349,30 @@ class BagWriter:
             self._write_text(PARAMS_FILE, self.params_text)
         for topic, msgtype in pairs:
             self.add_topic(topic, msgtype)
+
+    def update_run_info(self, entries):
+        """
+        Add ``entries`` to ``run_info.yaml`` and write it again (also after :meth:`close`).
+
+        For what is known only at the end of a run (how it ended, why it stopped).
+
+        :param entries: dict of plain YAML values; a key already there is replaced
+        :raises RecordingError: the file cannot be written
+        """
+        self.run_info.update(entries)
+        self._write_text(RUN_INFO_FILE, _yaml_text(self.run_info))
+
+    def write_file(self, name, text):
+        """
+        Write one more text file into the bag folder (beside ``run_info.yaml``).
+
+        :param name: file name, without folders
+        :param text: its contents
+        :raises RecordingError: a name with a folder, or the file cannot be written
+        """
+        if Path(name).name != name or name in ('', '.', '..'):
+            raise RecordingError(f'{name!r}: expected a file name without folders')
+        self._write_text(name, text)
 
     def _write_text(self, name, text):
         try:
