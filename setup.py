@@ -21,6 +21,7 @@ EXECUTABLES = {
     'analyze': 'clutch_actuator.tools.analyze:main',
     'recorder': 'clutch_actuator.nodes.recorder:main',
     'identify': 'clutch_actuator.tools.identify:main',
+    'identification': 'clutch_actuator.nodes.identification:main',
     'can_bridge': 'clutch_actuator.nodes.can_bridge:main',
     'amplifier_emulator': 'clutch_actuator.nodes.amplifier_emulator:main',
     'can_hub': 'clutch_actuator.can.hub:main',

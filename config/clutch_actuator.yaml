@@ -362,3 +362,29 @@
       seed: 0
     # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
     handle_exceptions: true
+
+/**/identification_driver:
+  ros__parameters:
+    safety:
+      actuator:
+        # actuator program: lowest encoder position allowed; below it 0 V and the run stops. A reading below the released end stop means a wrong encoder offset (source: estimated: 0.1 rad past the released stop at -3.7 rad of the default model; home is -3 rad) [rad, -10000.0 to 10000.0, read-only]
+        position_min: -3.8
+        # actuator program: highest encoder position allowed; above it 0 V and the run stops before the clutch closes (source: estimated: 0.3 rad, 43 counts, before the kiss point at 0 rad; the default program reaches -0.79 rad, -0.45 rad with every friction level 30 % off, and the motor stops within about 0.1 rad from 14 rad/s at 0 V) [rad, -10000.0 to 10000.0, read-only]
+        position_max: -0.3
+        # actuator program: largest motor current |effort| / k_t allowed; beyond it 0 V and the run stops (the CAN bridge: the amplifier's measured current) (source: estimated: the default program peaks at 3.9 A; the stall current at 12 V is 10 A) [A, 0.01 to 500.0, read-only]
+        current_limit: 6.0
+      motor:
+        # motor alone: lowest encoder position allowed, relative to the position at the first sample (source: estimated: the default program travels -11.3 to +23.1 rad over 60 PRBS seeds) [rad, -10000.0 to 0.0, read-only]
+        travel_min: -30.0
+        # motor alone: highest encoder position allowed, relative to the position at the first sample (source: estimated: see travel_min; 40 rad is under 1 s at the no-load speed of 48 rad/s) [rad, 0.0 to 10000.0, read-only]
+        travel_max: 40.0
+        # motor alone: largest motor current |effort| / k_t allowed (source: estimated: the default program peaks at 10.6 A at the reversals of its +/-8 V PRBS) [A, 0.01 to 500.0, read-only]
+        current_limit: 14.0
+      # real time: no joint_states sample for this long once samples flow gives 0 V and stops the run (a stall of this process itself is told apart for up to four timeouts) (source: estimated: 50 samples; the CAN bridge faults on its own after its receive_timeout of 20 ms) [s, 0.002 to 10.0, read-only]
+      stale_timeout: 0.05
+      # real time: no joint_states sample, or nobody subscribed to the voltage, this long after the start stops the run (source: estimated: the CAN bridge waits 1 s for its first encoder frame) [s, 0.01 to 60.0, read-only]
+      start_timeout: 2.0
+    # after a stop, 0 V is answered this long before the run ends, so the bag shows the motor come to rest (source: estimated: 40 mechanical time constants of the default motor, 5 ms each) [s, 0.0 to 10.0, read-only]
+    stop_hold_time: 0.2
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 
 from clutch_actuator.core.config import to_yaml  # noqa: E402
 from clutch_actuator.nodes import (  # noqa: E402
-    amplifier_emulator, can_bridge, controller, plant_sim, supervisor)
+    amplifier_emulator, can_bridge, controller, identification, plant_sim, supervisor)
 from clutch_actuator.nodes.cli import is_shared  # noqa: E402
 from clutch_actuator.nodes.parameters import STRICT_SPEC  # noqa: E402
 
@@ -76,8 +76,9 @@ def render():
     text += ('    # every node: ' + STRICT_SPEC.description + ' [-, read-only]\n'
              '    ' + STRICT_SPEC.name + ': ' + _value(STRICT_SPEC.default) + '\n')
     text += '    model:\n' + to_yaml()
-    for module in (plant_sim, controller, supervisor, can_bridge, amplifier_emulator):
-        name = module.__name__.rsplit('.', 1)[-1]
+    for module in (plant_sim, controller, supervisor, can_bridge, amplifier_emulator,
+                   identification):
+        name = getattr(module, 'NODE_NAME', module.__name__.rsplit('.', 1)[-1])
         own = [spec for spec in module.parameter_specs() if not is_shared(spec.name)]
         text += '\n' + node_block(name, own)
     return text
