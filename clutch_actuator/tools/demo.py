@@ -3,13 +3,16 @@
 """
 The main job: the paper's experiments through the node graph on the simulated plant.
 
-``ros2 run clutch_actuator demo [--out DIR] [--scenario NAME ...]`` runs the
-open-loop ``identification`` tests (Sec. V-B: the actuator program and the
-motor alone, :mod:`clutch_actuator.identification.scenario`) and the scenarios
-of :mod:`clutch_actuator.scenarios` (``free_motion``, ``launch``, ``reverse``)
-in lockstep simulated time, engagement commanded on ``engagement_command`` as
-a user would, and records a bag per scenario in ``<out>/<scenario>/``
-(rosbag2, MCAP). ``identify`` turns the identification bags into
+``ros2 run clutch_actuator demo [--out DIR] [--scenario NAME ...] [--backend can]``
+runs the open-loop ``identification`` tests (Sec. V-B: the actuator program and
+the motor alone, under the safety limits of ``identification_driver``,
+:mod:`clutch_actuator.identification.scenario`) and the scenarios of
+:mod:`clutch_actuator.scenarios` (``free_motion``, ``launch``, ``reverse``) in
+lockstep simulated time, engagement commanded on ``engagement_command`` as a
+user would, and records a bag per scenario in ``<out>/<scenario>/`` (rosbag2,
+MCAP). The actuator is ``plant_sim``, or with ``--backend can`` ``can_bridge``
+and ``amplifier_emulator`` on a virtual CAN bus of each run's own (the same
+frames a rig's amplifier speaks). ``identify`` turns the identification bags into
 ``identified.yaml``. Then it analyses the bags: ``report.md``
 with the paper's figures (PNG) and Table II, ``analysis.json``, and
 ``metrics.json`` keyed by scenario name (the live KPIs, and per engagement
@@ -37,8 +40,11 @@ COLUMNS = [('kiss_time_s', 'kiss s', '{:.3f}'), ('sync_time_s', 'sync s', '{:.3f
            ('final_state', 'final', '{}'), ('real_time_factor', 'x real time', '{:.1f}')]
 
 
-# The nodes the scenarios create (in DEFAULT_NAMESPACE), whose parameters the file may set.
-DEMO_NODES = ('plant_sim', 'controller', 'supervisor', 'recorder')
+# The nodes the scenarios create (in DEFAULT_NAMESPACE), whose parameters the file may set:
+# plant_sim, or can_bridge and amplifier_emulator with --backend can.
+DEMO_NODES = ('plant_sim', 'controller', 'supervisor', 'can_bridge', 'amplifier_emulator',
+              'identification_driver', 'recorder')
+BACKENDS = ('sim', 'can')
 
 
 def _cell(fmt, value):
@@ -51,12 +57,15 @@ def main(args=None):
     parser = argparse.ArgumentParser(
         allow_abbrev=False, prog='demo', description=__doc__.splitlines()[1],
         epilog=tool_text('--params-file', checked=(
-            'any block the scenario nodes read')),
+            'any block the scenario nodes read (' + ', '.join(DEMO_NODES) + ')')),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
     parser.add_argument('--scenario', action='append', choices=sorted(ALL),
                         help='run only this scenario (repeatable)')
     parser.add_argument('--params-file', help='ROS params file (default: the packaged one)')
+    parser.add_argument('--backend', choices=BACKENDS, default='sim',
+                        help='sim: plant_sim; can: can_bridge and amplifier_emulator on a '
+                        'virtual CAN bus of each run (default sim)')
     parser.add_argument('--no-record', action='store_true',
                         help='do not record bags (and write no report)')
     parser.add_argument('--domain-id', type=int, default=None, metavar='N',
@@ -88,10 +97,12 @@ def main(args=None):
                     shutil.rmtree(bag)       # a previous demo run's bag
                 bags[name] = bag
             if name in IDENTIFICATION:
-                metrics[name] = run_open_loop(name, opts.params_file, bag, domain)
+                metrics[name] = run_open_loop(name, opts.params_file, bag, domain,
+                                              backend=opts.backend)
             else:
                 metrics[name], _, _ = run_scenario(name, opts.params_file, bag=bag,
-                                                   domain_id=domain)
+                                                   domain_id=domain, backend=opts.backend)
+            metrics[name]['backend'] = opts.backend
     except (ClutchActuatorError, ValueError) as err:
         print(f'demo: error: {err}', file=sys.stderr)
         return 2
@@ -132,18 +143,27 @@ def private_domain():
     return 150 + os.getpid() % 80
 
 
-def run_open_loop(name, params_file, bag, domain_id=None):
-    """Run one identification program through plant_sim; return its summary."""
+def run_open_loop(name, params_file, bag, domain_id=None, backend='sim'):
+    """
+    Run one identification program through the actuator; return its summary.
+
+    :raises IdentificationError: a safety limit stopped the program (the bag is kept)
+    """
     import time
+    from clutch_actuator.identification.fit import IdentificationError
     from clutch_actuator.identification.scenario import run_identification
     started = time.monotonic()
     data = run_identification(params_file, setup=IDENTIFICATION[name][0], bag=bag,
-                              domain_id=domain_id)
+                              domain_id=domain_id, backend=backend)
     wall = time.monotonic() - started
+    if data['stop'] is not None:
+        raise IdentificationError(f'{name}: stopped: {data["stop"].message}'
+                                  + (f' (bag {bag})' if bag is not None else ''))
     duration = float(data['t'][-1] - data['t'][0]) if data['t'].size else 0.0
     return {'samples': int(data['t'].size), 'duration_s': duration,
             'max_voltage_v': float(max(abs(data['voltage']))),
             'position_range_rad': [float(min(data['position'])), float(max(data['position']))],
+            'peak_current_a': data['result']['peak_current_a'],
             'wall_time_s': wall, 'real_time_factor': duration / wall if wall > 0 else None}
 
 
