@@ -15,7 +15,13 @@ and fits the parameters with :mod:`clutch_actuator.identification.fit`:
   with the sample it answers) when the bag has it, else from ``motor_voltage``
   (std_msgs/Float64, no stamp) held from its receive time, each command
   applying from the last ``joint_states`` received before it. The record starts
-  at the first 50 ms without an encoder change (at rest).
+  at the first 50 ms without an encoder change (at rest). Sample times are the
+  ``joint_states`` stamps, which must be one sample period apart, except for a
+  bag the ``identification`` executable recorded in real time (its
+  ``run_info.yaml`` says ``identification.clock: real time``): there the stamps
+  are receive times that jitter, and sample k is at ``k * dt``, every sample
+  counted, which holds when the bag lost none (a ``controller_state`` answer
+  whose ``joint_states`` sample is missing is refused as a lost sample).
 * a bag whose encoder passes the kiss point is an engagement test, for the
   clutch characteristic T_c(x_p) (Fig. 14): clutch torque and slip from
   ``drivetrain_state`` (torque transducer on the output shaft, shaft speeds),
@@ -38,6 +44,7 @@ from clutch_actuator.core.config import load_model_params
 from clutch_actuator.core.errors import ClutchActuatorError
 from clutch_actuator.nodes.cli import tool_text
 import numpy as np
+import yaml
 
 #: A bag's encoder must stay this far before the kiss point to count as free motion [rad].
 KISS_MARGIN = 0.1
@@ -163,6 +170,48 @@ def _columns(rows):
     return [np.array(col) for col in zip(*rows)]
 
 
+def recording_clock(path):
+    """
+    Return the clock an identification run recorded on ('lockstep', 'real time'), or None.
+
+    Read from the bag's ``run_info.yaml`` (``identification.clock``), which the
+    ``identification`` executable and ``demo`` write; None for any other bag.
+
+    :param path: bag folder (or a file in it)
+    """
+    folder = Path(path)
+    folder = folder if folder.is_dir() else folder.parent
+    try:
+        info = yaml.safe_load((folder / 'run_info.yaml').read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    entry = info.get('identification') if isinstance(info, dict) else None
+    clock = entry.get('clock') if isinstance(entry, dict) else None
+    return clock if clock in ('lockstep', 'real time') else None
+
+
+def counted_times(stamp, data, sample_period):
+    """
+    Return the time of each sample of a real-time recording, counted: ``k * dt`` [s].
+
+    :param stamp: the unique joint_states stamps [ns], sorted
+    :param data: what :func:`read_bag` returned (its controller_state answers are checked)
+    :param sample_period: dt [s]
+    :raises BagReadError: an answer's sample is missing from joint_states (lost samples)
+    """
+    if data['voltage'] is not None and data['voltage'][0] == 'state':
+        answered = np.unique(data['voltage'][1])
+        inside = answered[(answered >= stamp[0]) & (answered <= stamp[-1])]
+        lost = np.setdiff1d(inside, stamp)
+        if lost.size:
+            raise BagReadError(
+                f'{data["path"]}: {lost.size} controller_state answers to joint_states samples '
+                f'the bag lacks (the first {(lost[0] - stamp[0]) / 1e9:.3f} s after the first '
+                'sample): samples were lost in recording, so counting them would shift the '
+                'time base')
+    return np.arange(stamp.size) * float(sample_period)
+
+
 def _unique_by_stamp(stamp, *cols):
     """Keep the first message of every stamp (the plant resends an unanswered sample)."""
     order = np.argsort(stamp, kind='stable')
@@ -248,7 +297,10 @@ def records_from_bag(path, params, setup=None, namespace=None):
     if setup == 'motor' or np.max(pos) < -KISS_MARGIN:
         volts = sample_voltages(data)
         k0 = start_at_rest(pos, name=str(path))
-        t = (stamp[k0:] - stamp[k0]) / 1e9
+        if recording_clock(path) == 'real time':
+            t = counted_times(stamp[k0:], data, params.sensors.sample_period)
+        else:
+            t = (stamp[k0:] - stamp[k0]) / 1e9
         return 'free', make_record(t, volts[k0:], pos[k0:], setup or 'actuator', name,
                                    params.sensors.sample_period)
     if 'drive' not in data:
@@ -307,8 +359,10 @@ def main(args=None):
             kind, rec = records_from_bag(path, params, setup, opts.namespace)
             if kind == 'free':
                 records.append(rec)
+                counted = ', counted: a real-time recording' if \
+                    recording_clock(path) == 'real time' else ''
                 used.append(f'{path} ({"motor alone" if rec.setup == "motor" else "free motion"}'
-                            f', {rec.t.size} samples)')
+                            f', {rec.t.size} samples{counted})')
             else:
                 engagements.append(rec)
                 used.append(f'{path} (engagement, {rec.stroke.size} samples)')
