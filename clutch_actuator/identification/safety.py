@@ -193,6 +193,7 @@ class SafetyMonitor:
         #: Period [s] at which the caller should call :meth:`check_silence` (real time).
         self.check_period = period
         self.silence = None
+        self.fed = False            # a sample has arrived (:meth:`feed`)
 
     def check(self, t, position, velocity, effort):
         """
@@ -257,12 +258,16 @@ class SafetyMonitor:
         """
         if self.silence is None:
             self.start(now)
+        self.fed = True
         if self.silence.timeout != self.limits.stale_timeout:
             # Samples flow: from now on the stale timeout applies.
+            before = self.silence
             self.silence = SilenceMonitor(self.limits.stale_timeout,
                                           max(2.5 * self.check_period,
                                               0.25 * self.limits.stale_timeout))
             self.silence.restart(now)
+            self.silence.own_stalls = before.own_stalls
+            self.silence.longest_stall = before.longest_stall
         self.silence.feed(now)
 
     def check_silence(self, now, t=math.nan, hint=''):
@@ -280,7 +285,7 @@ class SafetyMonitor:
         verdict = self.silence.check(now, lookahead=self.lookahead)
         if not verdict.silent:
             return None
-        if self.samples == 0:
+        if not self.fed:
             name = self.limits.name('start_timeout')
             text = f'no joint_states sample within {self.limits.start_timeout:g} s ({name})'
             return self._latch(Stop('no_actuator', text + (f'; {hint}' if hint else ''),
@@ -309,11 +314,22 @@ class SafetyMonitor:
         return stop
 
     def summary(self):
-        """Return what the samples so far did: count, position range, peak current."""
+        """
+        Return what the samples so far did: count, position range, peak current, stalls.
+
+        ``own_stalls`` and ``longest_own_stall_s`` (real time) count the checks of
+        :meth:`check_silence` that came late: the caller's process stalled. On a
+        real amplifier a stall beyond its command watchdog (20 ms) may have cut the
+        voltage while the record says otherwise.
+        """
         lo, hi = self.position_range
-        return {'samples_checked': self.samples,
-                'position_min_rad': _round(lo), 'position_max_rad': _round(hi),
-                'peak_current_a': _round(self.peak_current)}
+        out = {'samples_checked': self.samples,
+               'position_min_rad': _round(lo), 'position_max_rad': _round(hi),
+               'peak_current_a': _round(self.peak_current)}
+        if self.silence is not None:
+            out['own_stalls'] = self.silence.own_stalls
+            out['longest_own_stall_s'] = _round(self.silence.longest_stall)
+        return out
 
 
 __all__ = ['LIMITS', 'SafetyLimits', 'SafetyMonitor', 'Stop']

@@ -47,6 +47,9 @@ from rclpy.task import Future
 
 #: ``model.yaml`` in a bag: the model parameters the run used, as a params file.
 MODEL_FILE = 'model.yaml'
+#: The amplifier's command watchdog [s] (the emulator's ``command_timeout``): a stall
+#: of the driving process longer than this may have cut the voltage.
+AMPLIFIER_WATCHDOG = 0.02
 
 
 def _changed(base, other, prefix=''):
@@ -432,11 +435,18 @@ def run_on_command_line(argv, setup='actuator', seed=0, duration=None, bag=None,
             run.close(flush=0.0)
         rclpy.try_shutdown(context=context)
         signals.close()
-    return _report(say, prog, result, driver, bag, setup, wall)
+    remote = backend == 'can' and len(run.actuator) == 1
+    return _report(say, prog, result, driver, bag, setup, wall, remote)
 
 
-def _report(say, prog, result, driver, bag, setup, wall):
+def _report(say, prog, result, driver, bag, setup, wall, remote=False):
     """Print how the run ended, where the bag is and the next command; return the code."""
+    stall = result.get('longest_own_stall_s') or 0.0
+    if remote and stall > AMPLIFIER_WATCHDOG:
+        say(f'{prog}: warning: this process stalled for up to {stall * 1e3:.0f} ms '
+            f'({result["own_stalls"]} times): beyond the amplifier\'s command watchdog '
+            f'({AMPLIFIER_WATCHDOG * 1e3:.0f} ms) it may have given 0 V while the record says '
+            "otherwise; check the bridge's diagnostics (FaultCommandTimeout) in the bag")
     span = ''
     if result['position_min_rad'] is not None:
         span = (f', motor position {result["position_min_rad"]:.3f} to '

@@ -216,7 +216,7 @@ class ExcitationDriver(GuardedNode, Node):
                                    TOPICS['controller_state']])
         self._steady = time.monotonic
         if not self.lockstep:
-            self.monitor.start(self._steady())
+            # The start timeout runs from the first check, once the executor spins.
             self.create_timer(self.monitor.check_period, self._watch,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -372,10 +372,12 @@ class ExcitationDriver(GuardedNode, Node):
         if self.outcome is not None:
             return
         now = self._steady()
+        if self.monitor.silence is None:
+            self.monitor.start(now)
         if self.stop is None:
             t = self.last_index * self.dt if self.last_index >= 0 else math.nan
             hint = ''
-            if self.monitor.samples == 0:
+            if not self.monitor.fed:
                 missing = self._missing()
                 hint = (f'waiting for subscribers: {missing}' if missing else
                         f'is the actuator running and publishing {self._topics["joint_states"]}'
