@@ -34,6 +34,8 @@ NODE_EXECUTABLES = {
     'bringup': ('clutch_actuator.nodes.bringup', ['plant_sim', 'controller', 'supervisor',
                                                   'can_bridge', 'amplifier_emulator',
                                                   'recorder']),
+    'identification': ('clutch_actuator.nodes.identification', [
+        'identification_driver', 'plant_sim', 'can_bridge', 'amplifier_emulator', 'recorder']),
 }
 TOOLS = {
     'engage': ('clutch_actuator.tools.engage', 'accepted'),

@@ -304,8 +304,13 @@ def _typestore():
 
 
 def write_bag(path, arrays, voltage_topic='controller_state', drive=False,
-              namespace='/clutch'):
-    """Write a rosbag2 (MCAP) bag as a recorder of the graph would see these samples."""
+              namespace='/clutch', drop=()):
+    """
+    Write a rosbag2 (MCAP) bag as a recorder of the graph would see these samples.
+
+    ``drop``: sample numbers whose joint_states message the bag loses (their
+    answers stay).
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = _typestore()
     JointState = store.types['sensor_msgs/msg/JointState']
@@ -334,7 +339,8 @@ def write_bag(path, arrays, voltage_topic='controller_state', drive=False,
                             velocity=np.array([arrays['velocity'][k]]
                                               if 'velocity' in arrays else [0.0]),
                             effort=np.array([arrays['effort'][k]]))
-            writer.write(conns['js'], t0 + ns, store.serialize_cdr(js, js.__msgtype__))
+            if k not in drop:
+                writer.write(conns['js'], t0 + ns, store.serialize_cdr(js, js.__msgtype__))
             if drive:
                 dr = JointState(header=header, name=['input_shaft', 'output_shaft',
                                                      'inertia_disk'],

@@ -384,8 +384,9 @@ class ExcitationDriver(GuardedNode, Node):
                         "? (CAN: the bridge's /diagnostics tell whether frames arrive)")
             if self.monitor.check_silence(now, t, hint) is not None:
                 self._stopped(now)
-        if self.stop is not None and now - self.stopped_at >= self.cfg['stop_hold_time']:
-            self._finish('stopped')
+        if self.stop is not None and (not self.started or
+                                      now - self.stopped_at >= self.cfg['stop_hold_time']):
+            self._finish('stopped')         # nothing was driven before: no hold
 
     def on_shutdown(self):
         """Leave the actuator at 0 V: publish it now."""
