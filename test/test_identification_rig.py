@@ -514,3 +514,58 @@ def test_help_through_ros2_run_lists_the_options_and_the_safety_parameters():
                   'safety.actuator.position_max = -0.3  [rad', 'safety.stale_timeout = 0.05',
                   'block /**/can_bridge (read by', 'block /**/plant_sim (read by'):
         assert words in text, words
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('case', ['fine', 'offset'])
+def test_the_first_check_holds_0_v_and_reports_the_encoder(case, tmp_path, monkeypatch, capfd):
+    bag = tmp_path / 'check'
+    argv = ['--check', '1.0', '--backend', 'can', '--bag', str(bag), '--ros-args',
+            '-p', 'lockstep:=true']
+    if case == 'offset':      # as if the encoder offset were wrong: home reads above the window
+        argv[7:7] = ['--params-file', str(params_file(
+            tmp_path, **{'safety.actuator.position_max': -3.5}))]
+    code = identification(argv, monkeypatch)
+    out = capfd.readouterr().out
+    assert 'identification: check: 0 V for 1 s, lockstep (simulated time), can_bridge on ' \
+        'virtual' in out
+    if case == 'fine':
+        assert code == 0, out
+        assert 'check: 1000 joint_states samples' in out
+        assert 'the encoder reads -3.000 to -3.000 rad at 0 V; the actuator window is ' \
+            '[-3.8, -0.3] rad; peak current 0.00 A' in out
+        assert 'next: ros2 run clutch_actuator identification --backend can --ros-args -p ' \
+            'lockstep:=true' in out
+        stamps, volts = bag_voltages(bag)
+        assert volts.size >= 1000 and np.all(volts == 0.0)
+    else:
+        assert code == 1, out
+        assert 'check STOPPED: motor position -3.000 rad above the window maximum -3.500 rad ' \
+            '(safety.actuator.position_max) at t = 0.000 s' in out
+
+
+def test_the_actuators_last_diagnostics_are_read_from_the_bag(tmp_path):
+    from clutch_actuator.identification.scenario import actuator_diagnostics
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Array = store.types['diagnostic_msgs/msg/DiagnosticArray']
+    Status = store.types['diagnostic_msgs/msg/DiagnosticStatus']
+    KeyValue = store.types['diagnostic_msgs/msg/KeyValue']
+    Header = store.types['std_msgs/msg/Header']
+    Time = store.types['builtin_interfaces/msg/Time']
+    with Writer(tmp_path / 'bag', version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection('/diagnostics', Array.__msgtype__, typestore=store)
+        for k, (level, message) in enumerate([(0, 'real time'), (2, 'FAULT: bus-off')]):
+            statuses = [Status(level=level, name='can_bridge: CAN bridge',
+                               message=message, hardware_id='',
+                               values=[KeyValue(key='rate.rx_encoder', value=str(k))]),
+                        Status(level=0, name='controller: sliding mode',
+                               message='ok', hardware_id='', values=[])]
+            msg = Array(header=Header(stamp=Time(sec=k, nanosec=0), frame_id=''),
+                        status=statuses)
+            writer.write(conn, k + 1, store.serialize_cdr(msg, msg.__msgtype__))
+    assert actuator_diagnostics(tmp_path / 'bag') == (
+        'ERROR', 'FAULT: bus-off', {'rate.rx_encoder': '1'})
+    assert actuator_diagnostics(tmp_path / 'bag', names=('plant_sim',)) is None

@@ -276,7 +276,7 @@ class SafetyMonitor:
 
         :param now: steady time of this check [s]
         :param t: program time of the last sample [s] (NaN: not started)
-        :param hint: what to add to a ``no_actuator`` message (why nothing may arrive)
+        :param hint: what to add to the message (why nothing may arrive)
         """
         if self.stop is not None:
             return self.stop
@@ -293,8 +293,9 @@ class SafetyMonitor:
         name = self.limits.name('stale_timeout')
         return self._latch(Stop(
             'stale', f'no joint_states sample for {verdict.age:.3f} s, beyond the stale '
-            f'timeout {self.limits.stale_timeout:g} s ({name}) after t = {t:.3f} s', t,
-            verdict.age, self.limits.stale_timeout, 's', name))
+            f'timeout {self.limits.stale_timeout:g} s ({name}) after t = {t:.3f} s'
+            + (f'; {hint}' if hint else ''), t, verdict.age, self.limits.stale_timeout, 's',
+            name))
 
     def stop_now(self, limit, message, t=math.nan):
         """

@@ -29,12 +29,14 @@ model parameters the run used (all params files merged), for ``identify
 --params``.
 """
 
+from pathlib import Path
 import sys
 import time
 import uuid
 
 from clutch_actuator.core.config import default_config_path, load_model_params, to_yaml
-from clutch_actuator.identification.excitation import free_motion_range, motor_bench_params
+from clutch_actuator.identification.excitation import (
+    Excitation, free_motion_range, motor_bench_params, Rest)
 from clutch_actuator.identification.fit import IdentificationError, SETUPS
 from clutch_actuator.nodes.bringup import actuator_nodes, DEFAULT_NAMESPACE
 from clutch_actuator.nodes.common import make_executor, spin_until_complete
@@ -343,7 +345,7 @@ def _next_command(bag, setup):
 
 def run_on_command_line(argv, setup='actuator', seed=0, duration=None, bag=None,
                         namespace=DEFAULT_NAMESPACE, backend='sim', can_transport=None,
-                        prog='identification', out=None):
+                        prog='identification', out=None, check=None):
     """
     Run one identification program as the ``identification`` executable does.
 
@@ -357,11 +359,12 @@ def run_on_command_line(argv, setup='actuator', seed=0, duration=None, bag=None,
     :param can_transport: None, 'virtual' or 'socketcand'
     :param prog: program name for the messages
     :param out: stream for the progress lines (default: stdout)
+    :param check: instead of the program, 0 V for this many seconds, then the first
+        checks (encoder reading, sample rate, the actuator's /diagnostics from the bag)
     :return: 0 (the program ran to its end), 1 (stopped: a limit, a stale or missing
         actuator, an error; 0 V, bag kept), 2 (bad parameters; nothing moved), 130 / 143
         (stopped by SIGINT / SIGTERM; 0 V, bag kept)
     """
-    from pathlib import Path
     from clutch_actuator.core.errors import ClutchActuatorError, ConfigError
     from clutch_actuator.nodes.common import init_rclpy, shutdown_timeout, StopSignals
     from clutch_actuator.nodes.recorder import default_bag_path, params_files_from_args
@@ -376,8 +379,9 @@ def run_on_command_line(argv, setup='actuator', seed=0, duration=None, bag=None,
     def error(text):
         print(f'{prog}: error: {" ".join(str(text).split())}', file=sys.stderr, flush=True)
 
+    folder = 'check' if check is not None else setup
     bag = Path(bag) if bag is not None else default_bag_path(Path('out') / 'identification' /
-                                                             setup)
+                                                             folder)
     if bag.exists():
         error(f'bag folder {bag} exists already; choose another --bag')
         return EXIT_USAGE
@@ -394,19 +398,23 @@ def run_on_command_line(argv, setup='actuator', seed=0, duration=None, bag=None,
     signals.install()
     try:
         try:
+            program = None if check is None else Excitation([Rest(check, name='check (0 V)')])
             run = IdentificationRun(
-                context, setup, seed, duration, None, namespace, backend, can_transport,
+                context, setup, seed, duration, program, namespace, backend, can_transport,
                 None, bag, params_files_from_args(argv) or None, progress=say,
-                run_info={'command': ' '.join([prog] + list(argv[1:]))})
+                run_info={'command': ' '.join([prog] + list(argv[1:])),
+                          'check': check is not None})
         except (ClutchActuatorError, ValueError, ParameterException, RecordingError) as err:
             error(err)
             return EXIT_USAGE
         driver = run.driver
         clock = 'lockstep (simulated time)' if run.lockstep else 'real time'
-        say(f'{prog}: {setup} program, seed {seed}, {driver.duration:.2f} s, {clock}, '
-            f'{_describe_actuator(run, backend)}, namespace {namespace}')
-        say(f'{prog}: safety: {driver.limits.describe()}')
-        span = _expected(run)
+        what = f'check: 0 V for {check:g} s' if check is not None else \
+            f'{setup} program, seed {seed}, {driver.duration:.2f} s'
+        say(f'{prog}: {what}, {clock}, {_describe_actuator(run, backend)}, '
+            f'namespace {namespace}')
+        say(f'{prog}: safety ({setup}): {driver.limits.describe()}')
+        span = _expected(run) if check is None else None
         if span is not None:
             lo, hi = driver.limits.position_min, driver.limits.position_max
             rel = ' from the start' if driver.limits.relative else ''
@@ -436,7 +444,83 @@ def run_on_command_line(argv, setup='actuator', seed=0, duration=None, bag=None,
         rclpy.try_shutdown(context=context)
         signals.close()
     remote = backend == 'can' and len(run.actuator) == 1
+    if check is not None:
+        return _report_check(say, prog, result, driver, bag, setup, wall, argv)
     return _report(say, prog, result, driver, bag, setup, wall, remote)
+
+
+def actuator_diagnostics(bag, names=('can_bridge', 'plant_sim')):
+    """
+    Return the last /diagnostics status of the actuator in a bag, or None.
+
+    :param bag: bag folder
+    :param names: node names whose status counts (the status name starts with one)
+    :return: ``(level, message, dict of values)``, level as OK / WARN / ERROR / STALE
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    last = None
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        for conn, _, raw in reader.messages(connections=conns):
+            for status in reader.deserialize(raw, conn.msgtype).status:
+                if status.name.split(':')[0].strip() in names:
+                    last = status
+    if last is None:
+        return None
+    level = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}.get(int(last.level), str(last.level))
+    return level, last.message, {kv.key: kv.value for kv in last.values}
+
+
+#: The values of the actuator's diagnostics a first check prints, when present.
+CHECK_VALUES = ('interface', 'channel', 'bus', 'lifecycle', 'fault', 'enabled', 'voltage_v',
+                'samples', 'rate.rx_encoder', 'rate.rx_amplifier_status', 'rate.tx_frames',
+                'dropped', 'lost_frames', 'error_frames', 'rx_errors', 'tx_errors', 'timeouts',
+                'command_timeouts', 'refused_samples', 'own_stalls', 'longest_own_stall_ms',
+                'safe_state_entries', 'realtime.scheduling', 'realtime.kernel')
+
+
+def _report_check(say, prog, result, driver, bag, setup, wall, argv):
+    """Print what a first check found; return 0 when nothing stopped it."""
+    import textwrap
+    samples = result['samples']
+    stop = driver.stop
+    if samples:
+        say(f'{prog}: check: {samples} joint_states samples in {wall:.1f} s wall time, '
+            f'start-up included')
+        lo, hi = result['position_min_rad'], result['position_max_rad']
+        say(f'{prog}: check: the encoder reads {lo:.3f} to {hi:.3f} rad at 0 V; the '
+            f'{setup} window is [{driver.limits.position_min:g}, '
+            f'{driver.limits.position_max:g}] rad'
+            + (' from the start' if driver.limits.relative else '')
+            + (f'; peak current {result["peak_current_a"]:.2f} A'
+               if result['peak_current_a'] is not None else ''))
+    try:
+        diag = actuator_diagnostics(bag)
+    except Exception as err:  # the check's figures above stand; say why this one is missing
+        diag = None
+        say(f'{prog}: check: cannot read /diagnostics from {bag}: {type(err).__name__}: {err}')
+    if diag is None:
+        say(f'{prog}: check: no /diagnostics status of the actuator in the bag (it publishes '
+            'one a second: check longer)')
+    else:
+        level, message, values = diag
+        say(f"{prog}: check: the actuator's last diagnostics: {level}: {message}")
+        shown = [f'{k}={values[k]}' for k in dict.fromkeys(CHECK_VALUES) if k in values]
+        for line in textwrap.wrap(', '.join(shown), 92):
+            say('    ' + line)
+    say(f'bag: {bag}')
+    if stop is not None:
+        say(f'{prog}: check STOPPED: {stop.message}')
+        return 130 if stop.limit == 'interrupted' else EXIT_STOPPED
+    rest = list(argv[1:])
+    for option in ('--check', '--bag'):
+        if option in rest:
+            i = rest.index(option)
+            del rest[i:i + 2]
+    say(f'next: ros2 run clutch_actuator identification {" ".join(rest)}'.rstrip()
+        + '\n      (the same without --check plays the program; add --bag DIR to name its bag)')
+    return 0
 
 
 def _report(say, prog, result, driver, bag, setup, wall, remote=False):

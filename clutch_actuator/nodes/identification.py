@@ -376,12 +376,15 @@ class ExcitationDriver(GuardedNode, Node):
             self.monitor.start(now)
         if self.stop is None:
             t = self.last_index * self.dt if self.last_index >= 0 else math.nan
-            hint = ''
             if not self.monitor.fed:
                 missing = self._missing()
                 hint = (f'waiting for subscribers: {missing}' if missing else
                         f'is the actuator running and publishing {self._topics["joint_states"]}'
                         "? (CAN: the bridge's /diagnostics tell whether frames arrive)")
+            else:
+                hint = ("the actuator stopped publishing; on CAN the bridge's log and "
+                        '/diagnostics say why (a FAULT: no encoder frame, bus-off, lost '
+                        'connection)')
             if self.monitor.check_silence(now, t, hint) is not None:
                 self._stopped(now)
         if self.stop is not None and (not self.started or
@@ -443,6 +446,10 @@ def _parser():
     parser.add_argument('--duration', type=float, metavar='S',
                         help='play only the first S seconds of the program (default: all of '
                         'it, about 17 s for the actuator, 26 s for the motor)')
+    parser.add_argument('--check', type=float, metavar='S',
+                        help='first checks on a rig: 0 V for S seconds instead of a program '
+                        '(the amplifier enabled, the safety limits applied), then the encoder '
+                        "reading, the sample rate and the actuator's /diagnostics from the bag")
     parser.add_argument('--bag', metavar='DIR',
                         help='bag folder to create (default out/identification/<setup>/'
                         '<timestamp>)')
@@ -467,7 +474,10 @@ program, prints the reason and exits 1; the bag is kept and its run_info.yaml sa
 why it stopped. Ctrl-C does the same (exit 130). Exit 2: bad arguments or
 parameters (nothing moved).
 
-Example on a rig with can0 behind a socketcand daemon:
+On a rig with can0 behind a socketcand daemon, first 0 V and the checks, then the program:
+  ros2 run clutch_actuator identification --check 3 --backend can \\
+      --can-transport socketcand --ros-args \\
+      --params-file config/clutch_actuator.yaml --params-file rig.yaml
   ros2 run clutch_actuator identification --setup actuator --backend can \\
       --can-transport socketcand --bag out/rig/actuator --ros-args \\
       --params-file config/clutch_actuator.yaml --params-file rig.yaml"""
@@ -478,8 +488,12 @@ def _check_args(parser, opts):
         parser.error('--can-transport needs --backend can')
     if opts.seed < 0 or opts.seed > 2 ** 31 - 1:
         parser.error(f'--seed {opts.seed}: expected 0 to {2 ** 31 - 1}')
-    if opts.duration is not None and not (math.isfinite(opts.duration) and opts.duration > 0):
-        parser.error(f'--duration {opts.duration!r}: expected a positive number of seconds')
+    for name in ('duration', 'check'):
+        value = getattr(opts, name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            parser.error(f'--{name} {value!r}: expected a positive number of seconds')
+    if opts.check is not None and opts.duration is not None:
+        parser.error('--check plays no program: give --check S or --duration S, not both')
 
 
 def main(args=None):
@@ -493,7 +507,8 @@ def main(args=None):
     bag = Path(opts.bag) if opts.bag else None
     return run_on_command_line(argv, setup=opts.setup, seed=opts.seed, duration=opts.duration,
                                bag=bag, namespace=opts.namespace, backend=opts.backend,
-                               can_transport=opts.can_transport, prog='identification')
+                               can_transport=opts.can_transport, prog='identification',
+                               check=opts.check)
 
 
 if __name__ == '__main__':
