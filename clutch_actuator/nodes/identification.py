@@ -21,11 +21,17 @@ reason (which limit, the value, the limit, the time) is printed, written into
 the bag's ``run_info.yaml`` and the run exits with code 1. The bag holds what
 ``identify`` reads; the last lines print where it is and the next command.
 
+``--check S`` plays no program: 0 V for S seconds with the amplifier enabled
+and the limits applied, then it prints the encoder reading, whether it lies in
+the window, and the actuator's last ``/diagnostics`` from the bag (frame
+rates, drops, faults): the first checks on a rig before anything moves.
+
 No controller and no supervisor run: nothing else may command the motor. A
 second writer on ``motor_voltage``, ``controller_state`` or ``joint_states``
 (a ``bringup`` left running in the same namespace and domain) stops the run.
 ``-p lockstep:=true`` runs the same in simulated time, for dry runs against
-``plant_sim`` or the emulator.
+``plant_sim`` or the emulator (on a virtual bus of the run's own unless
+``--can-transport socketcand``).
 
 The node (:class:`ExcitationDriver`) stands where the controller stands: it
 answers every ``joint_states`` sample with the voltage of its program for that
