@@ -254,6 +254,39 @@ def test_a_safe_state_from_another_node_latches_fault_external(harness):
     assert sup.sup.detail == 'FAULT EXTERNAL: /clutch/can_bridge: no valid encoder frame'
 
 
+def test_the_sensors_source_names_the_cause_of_stale_sensors_reported_late(harness):
+    # The actuator's report reaches the supervisor after its own watchdog latched
+    # STALE_SENSORS (a loaded machine): the fault takes the actuator's reason.
+    h = harness
+    sup = h.nodes[1]
+    pub = h.test.create_publisher(SafeState, 'safe_state', SAFE_STATE_QOS)
+    deadline = time.monotonic() + 5.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        h.spin(0.01)
+    t = run(h, 1.0, 20)
+    command(h, EngagementCommand.LAUNCH)
+    t = run(h, t, 20)
+    t = run(h, t, 120, sensors=False)              # sensor_timeout is 0.1 s
+    assert sup.sup.fault == Fault.STALE_SENSORS
+    # harness is the node that publishes joint_states here, as can_bridge is in the graph
+    source = h.test.get_fully_qualified_name()
+    pub.publish(SafeState(node='/clutch/other', reason='unrelated', count=1))
+    run(h, t, 5, sensors=False)
+    assert sup.sup.fault == Fault.STALE_SENSORS        # not the sensors' source
+    pub.publish(SafeState(node=source, reason='no valid encoder frame for 0.1 s', count=1))
+    deadline = time.monotonic() + 5.0
+    while sup.sup.fault != Fault.EXTERNAL and time.monotonic() < deadline:
+        h.spin(0.01)
+    assert sup.sup.state == State.FAULT and sup.sup.fault == Fault.EXTERNAL
+    assert sup.sup.detail.startswith(f'FAULT EXTERNAL: {source}: no valid encoder frame for '
+                                     '0.1 s; latched first as STALE_SENSORS: joint_states')
+    deadline = time.monotonic() + 5.0
+    while not (h.statuses and h.statuses[-1][1].fault_code == Fault.EXTERNAL) and \
+            time.monotonic() < deadline:
+        h.spin(0.01)
+    assert h.statuses[-1][1].detail == sup.sup.detail        # what the user reads
+
+
 def test_a_second_controller_makes_both_refuse_to_drive(ros_context):
     h = make_harness(ros_context)
     second = ControllerNode('controller_2', context=ros_context, namespace='/clutch',

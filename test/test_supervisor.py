@@ -414,6 +414,46 @@ def test_stale_sensors_latch_a_fault():
     assert sup.target_at(late + 1.0) == pytest.approx((HOME, 0.0, 0.0), abs=1e-9)
 
 
+def test_the_sensors_source_names_the_cause_of_a_stale_sensor_fault():
+    # The bridge's report arrives after the supervisor's own watchdog latched the symptom.
+    bench = Bench()
+    bench.launch()
+    bench.run_until(1.0)
+    sup = bench.sup
+    late = sup.last_measurement.time + sup.config.sensor_timeout + 1e-3
+    assert sup.check_stale(late)
+    target = sup.target_at(late + 0.5)
+    why = '/clutch/can_bridge: no valid encoder frame for 0.021 s (receive_timeout 0.02 s)'
+    assert sup.explain_stale(late + 0.005, why)
+    assert sup.state == State.FAULT and sup.fault == Fault.EXTERNAL
+    status = sup.status(late + 0.005)
+    assert status.fault_code == int(Fault.EXTERNAL)
+    assert status.detail.startswith(f'FAULT EXTERNAL: {why}; latched first as STALE_SENSORS: '
+                                    'joint_states')
+    assert sup.fault_detail == status.detail
+    assert sup.target_at(late + 0.5) == pytest.approx(target, abs=1e-12)   # the release runs on
+    assert not sup.explain_stale(late + 0.006, 'another report')      # once only
+    accepted, _ = sup.command(Command.RESET, t=late + 1.0)
+    assert accepted and sup.fault == Fault.NONE
+
+
+@pytest.mark.parametrize('case', ['too late', 'other fault', 'no fault'])
+def test_a_report_explains_only_a_recent_stale_sensor_fault(case):
+    bench = Bench()
+    bench.launch()
+    bench.run_until(1.0)
+    sup = bench.sup
+    late = sup.last_measurement.time + sup.config.sensor_timeout + 1e-3
+    if case == 'other fault':
+        sup.report_fault(late, 'bus-off')
+    elif case == 'too late':
+        sup.check_stale(late)
+    before = (snapshot(sup), sup.detail, sup.fault_detail)
+    t = late + sup.config.sensor_timeout + 1e-3 if case == 'too late' else late + 1e-3
+    assert not sup.explain_stale(t, '/clutch/can_bridge: no valid encoder frame')
+    assert (snapshot(sup), sup.detail, sup.fault_detail) == before
+
+
 @pytest.mark.parametrize('lookahead', [0.01, 0.005])
 def test_stale_sensors_latch_one_check_period_ahead(lookahead):
     # The node's watchdog checks every `lookahead`: the FAULT comes within the timeout.

@@ -19,6 +19,10 @@ States (those of ``EngagementStatus``):
   is open (the release trajectory done, the measured position well before the
   kiss point and the measured torque below ``open_torque``) the motor is
   de-energized (``motor_off``).
+  The first fault's reason is kept, with one exception: STALE_SENSORS (silent
+  sensors, a symptom) becomes EXTERNAL with the reason the sensors' source
+  reports shortly after (:meth:`Supervisor.explain_stale`), so the user reads
+  the cause.
 
 The kiss point is detected from measured signals only: the torque-sensor onset
 (|input or output shaft torque| above ``kiss_torque_threshold`` for
@@ -289,6 +293,7 @@ class Supervisor:
         self.plan = _Plan(Quintic(0.0, 1.0, home, home), 'home')
         self.fault = Fault.NONE
         self.fault_detail = ''       # detail of the latched fault ('' when none)
+        self.fault_time = None       # time the latched fault was latched at [s]
         self.detail = 'disengaged at home'
         self.command_count = 0
         self.command_accepted = True
@@ -352,6 +357,7 @@ class Supervisor:
         elif action == Action.RESET:
             self.fault = Fault.NONE
             self.fault_detail = ''
+            self.fault_time = None
             self._release(t, 'fault reset')
         elif code == Command.RESET:         # Action.KEEP
             self.detail = f'reset: no fault latched ({self.state.name})'
@@ -452,6 +458,7 @@ class Supervisor:
             return
         self._release(t, why)
         self.fault = code
+        self.fault_time = t
         self._enter(State.FAULT, f'FAULT {code.name}: {why}')
         self.fault_detail = self.detail
 
@@ -469,6 +476,33 @@ class Supervisor:
             :attr:`Fault.INTERNAL` (an exception in the supervisor node)
         """
         self._fault(t, Fault(code), why)
+
+    def explain_stale(self, t, why):
+        """
+        Name the cause of a STALE_SENSORS fault: the sensors' source reported its own fault.
+
+        Silent sensors are a symptom; the node that publishes them (the CAN
+        bridge, the plant) knows why it stopped (no encoder frame, a lost
+        connection) and says so on ``safe_state``. Its watchdog is meant to act
+        first (``receive_timeout`` below ``sensor_timeout``); when its report
+        comes after this watchdog's FAULT anyway (a loaded machine, the order
+        of callbacks), within ``sensor_timeout`` of it, the latched fault becomes
+        EXTERNAL with that report as its reason, and the stale finding stays in
+        the detail. Nothing else changes (the release home runs on).
+
+        :param t: time of the report [s]
+        :param why: the report, e.g. ``/clutch/can_bridge: no valid encoder frame ...``
+        :return: True if the fault was renamed; False (nothing changed) otherwise
+        """
+        if self.state != State.FAULT or self.fault != Fault.STALE_SENSORS or \
+                self.fault_time is None or not _finite(t) or \
+                t - self.fault_time > self.config.sensor_timeout:
+            return False
+        stale = self.fault_detail[len('FAULT '):]
+        self.fault = Fault.EXTERNAL
+        self._enter(State.FAULT, f'FAULT EXTERNAL: {why}; latched first as {stale}')
+        self.fault_detail = self.detail
+        return True
 
     def check_stale(self, t, lookahead=0.0):
         """

@@ -18,7 +18,12 @@ A command whose header stamp lies in the future is carried out at the first
 sample at or after that time (scenarios schedule commands exactly this way in
 simulated time); a zero stamp means now. With ``lockstep`` a sample is handled
 once both its joint_states and drivetrain_state have arrived. In real time a
-watchdog timer latches FAULT when joint_states stop (``supervisor.sensor_timeout``).
+watchdog timer latches FAULT when joint_states stop (``supervisor.sensor_timeout``);
+a ``safe_state`` of another node latches FAULT EXTERNAL naming it. The actuator's
+own watchdog (``receive_timeout``, 20 ms) is meant to act before this one (100
+ms): when its report comes after a STALE_SENSORS FAULT anyway (a loaded machine),
+the fault takes its reason (``Supervisor.explain_stale``), so the user reads the
+cause (``/clutch/can_bridge: no valid encoder frame ...``), not the symptom.
 """
 
 import bisect
@@ -118,6 +123,7 @@ class SupervisorNode(GuardedNode, Node):
         """
         super().__init__(node_name, **kwargs)
         topics = {**TOPICS, **(topics or {})}
+        self.topics = topics
         specs = parameter_specs()
         values = declare_node_params(self, specs)
         self.init_guard(values['handle_exceptions'])
@@ -246,8 +252,20 @@ class SupervisorNode(GuardedNode, Node):
         if msg.node == self.get_fully_qualified_name():
             return
         t = self.sup.time
-        self.sup.report_fault(t, f'{msg.node}: {msg.reason}', Fault.EXTERNAL)
+        why = f'{msg.node}: {msg.reason}'
+        if self.sup.fault == Fault.STALE_SENSORS and msg.node in self._sensor_sources() and \
+                self.sup.explain_stale(self._reference_time(), why):
+            # The sensors' source says why they stopped: the user reads the cause.
+            self.get_logger().error(f'{self.sup.fault_detail}; RESET clears it')
+        else:
+            self.sup.report_fault(t, why, Fault.EXTERNAL)
         self._publish_safe(t)
+
+    def _sensor_sources(self):
+        """Return the full names of the nodes that publish joint_states (the actuator)."""
+        topic = self.resolve_topic_name(self.topics['joint_states'])
+        return {f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                for info in self.get_publishers_info_by_topic(topic)}
 
     def enter_safe_state(self, reason):
         """Latch FAULT INTERNAL with the reason; publish the home target and the status."""
