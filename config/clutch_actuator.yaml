@@ -314,9 +314,9 @@
     dbc_file: ''
     # the command frame is repeated at least this often while enabled [s, 0.001 to 1.0, read-only]
     keepalive_period: 0.01
-    # on bus-off or a lost bus: 'none' (stay faulted) or 'reopen' (reopen the bus after restart_backoff) [-]
+    # on bus-off or errors in a row: 'none' (leave the bus as it is) or 'reopen' (reopen it after restart_backoff); a lost socketcand connection is always reopened; the FAULT stays latched until deactivate / activate [-]
     restart_policy: 'none'
-    # first wait before reopening the bus (doubled on each failure) [s, 0.01 to 60.0]
+    # first wait before reopening the bus (doubled on each failure, at most 256 times) [s, 0.01 to 60.0]
     restart_backoff: 0.5
 
 /**/amplifier_emulator:

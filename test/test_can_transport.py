@@ -391,24 +391,72 @@ def test_the_bridge_loses_the_hub_reopens_with_backoff_and_runs_again(ros_contex
 
 
 @pytest.mark.ros
-def test_a_lost_connection_with_restart_policy_none_closes_the_bus(ros_context):
+def test_a_lost_connection_is_reopened_whatever_the_restart_policy(ros_context):
+    # restart_policy 'none' (default): the connection is the transport, not the bus
     from rclpy.lifecycle import TransitionCallbackReturn
     node = None
-    with BackgroundHub() as hub:
+    hub = BackgroundHub()
+    port = hub.port
+    try:
         node = bridge_on(ros_context, **{'can.interface': 'socketcand', 'can.channel': 'can0',
-                                         'can.port': hub.port})
+                                         'can.port': port, 'restart_backoff': 0.05})
+        assert node.cfg['restart_policy'] == 'none'
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-    try:
+        hub.stop()
         run_until(lambda: node.backend.bus is None, lambda: node.poll())
-        assert 'socketcand' in node.fault and node.backend.restart_at is None
-        assert node.backend.stats['bus_off'] == 1
+        assert 'socketcand' in node.fault and node.backend.stats['connection_lost'] == 1
+        assert node.backend.restart_at == pytest.approx(clock['t'] + 0.05)
         level, message, values = node._diagnose()
         assert message.startswith('FAULT') and values['bus'] == 'closed'
+        hub = BackgroundHub(port=port)
+        clock['t'] += 0.05
+        node.poll()
+        assert node.backend.bus is not None and node.backend.stats['restarts'] == 1
+        assert node.fault                       # latched until deactivate / activate
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
+        hub.stop()
+
+
+@pytest.mark.ros
+def test_activate_opens_a_closed_bus_at_once_or_fails_naming_the_server(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node = None
+    hub = BackgroundHub()
+    port = hub.port
+    try:
+        node = bridge_on(ros_context, **{'can.interface': 'socketcand', 'can.channel': 'can0',
+                                         'can.port': port, 'restart_backoff': 60.0})
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        errors = []
+        logger = node.get_logger()
+        node.get_logger = lambda: Recorder(errors)
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        hub.stop()
+        run_until(lambda: node.backend.bus is None, lambda: node.poll())
+        fault = node.fault
+        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        # the hub is still away: activate fails with the reason, the node stays as it was
+        assert node.trigger_activate() == TransitionCallbackReturn.FAILURE
+        assert node.lifecycle == 'inactive' and node.fault == fault
+        assert any(e.startswith('activate failed: parameter \'can.port\'') and
+                   f'127.0.0.1:{port}' in e and 'can_hub' in e for e in errors), errors
+        hub = BackgroundHub(port=port)
+        # back: activate opens the bus at once (the back-off had 60 s to go)
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert node.backend.bus is not None and not node.fault
+        assert node.backend.restart_at is None and node.lifecycle == 'active'
+        node.get_logger = lambda: logger
+    finally:
+        if node is not None:
+            node.destroy_node()
+        hub.stop()
 
 
 @pytest.mark.ros
@@ -455,15 +503,20 @@ def test_the_emulator_reconnects_with_backoff(ros_context):
 
 
 class Recorder:
-    """Stands in for a node's logger: keeps the warnings."""
+    """Stands in for a node's logger: keeps the warnings (and the errors, if given a list)."""
 
-    def __init__(self):
+    def __init__(self, errors=None):
         """Start empty."""
         self.warnings = []
+        self.errors = [] if errors is None else errors
 
     def warning(self, text, **kwargs):
         """Keep a warning."""
         self.warnings.append(text)
+
+    def error(self, text, **kwargs):
+        """Keep an error."""
+        self.errors.append(text)
 
     def __getattr__(self, name):
         """Accept every other level."""

@@ -26,11 +26,23 @@ it has arrived.
 Failures (:attr:`~clutch_actuator.backends.base.ActuatorBackend.failure`):
 a bus-off error frame, :data:`BUS_ERRORS_TO_RESTART` send or receive errors
 in a row, or a lost socketcand connection (the server closed or reset it:
-the first failed call). The backend sends 0 V, disabled, while it can, then
-closes the bus; ``restart_policy`` 'reopen' (and a lost connection, whatever
-the policy) reopens it after ``restart_backoff``, doubled on every failed try
-(at most 2**8 times the first). The node's FAULT stays latched until
-deactivate / activate.
+the first failed call). The backend sends 0 V, disabled, while it can. The
+node's FAULT stays latched until deactivate / activate, whatever happens to
+the bus meanwhile:
+
+* a lost socketcand connection (the hub or the daemon went away): the bus is
+  closed and opened again after ``restart_backoff``, doubled on every failed
+  try (at most 2**8 times the first), whatever ``restart_policy`` says: the
+  connection is the transport, not the CAN bus, and a reconnect sends nothing
+  but 0 V, disabled, while the FAULT is latched;
+* bus-off or errors in a row: ``restart_policy`` 'none' (default) leaves the
+  bus as it is (a SocketCAN controller restarts by itself with the kernel's
+  ``restart-ms``); 'reopen' closes it and reopens it with the same back-off.
+
+:meth:`CanBackend.activate` opens a closed bus at once (it raises the
+:class:`~clutch_actuator.core.errors.ParameterError` of the open, and the
+activate transition fails with it), so deactivate / activate recovers without
+waiting for the back-off.
 """
 
 from collections import Counter
@@ -75,11 +87,12 @@ SPECS = [
             '-', None, read_only=True),
     setting('keepalive_period', 0.01, 'the command frame is repeated at least this often '
             'while enabled', 's', (1e-3, 1.0), read_only=True),
-    setting('restart_policy', 'none', "on bus-off or a lost bus: 'none' (stay faulted) or "
-            "'reopen' (reopen the bus after restart_backoff)", '-', None,
-            validator=_policy),
+    setting('restart_policy', 'none', "on bus-off or errors in a row: 'none' (leave the bus "
+            "as it is) or 'reopen' (reopen it after restart_backoff); a lost socketcand "
+            'connection is always reopened; the FAULT stays latched until deactivate / '
+            'activate', '-', None, validator=_policy),
     setting('restart_backoff', 0.5, 'first wait before reopening the bus (doubled on each '
-            'failure)', 's', (0.01, 60.0)),
+            'failure, at most 256 times)', 's', (0.01, 60.0)),
 ]
 
 
@@ -157,7 +170,14 @@ class CanBackend(ActuatorBackend):
                 f'DBC {self.protocol.path}')
 
     def activate(self, now):
-        """Reset counters and receivers; real time: enable with a 0 V frame."""
+        """
+        Open a closed bus, reset counters and receivers; real time: enable with a 0 V frame.
+
+        :raises ParameterError: the closed bus cannot be opened (nothing changed)
+        """
+        if self.bus is None:
+            self.bus = open_configured_bus(self.cfg)
+            self.stats['restarts'] += 1
         super().activate(now)
         self._reset_run()
         self.tracker = EncoderTracker(self.protocol.bits(ENCODER, 'count'), self.resolution)
@@ -311,9 +331,8 @@ class CanBackend(ActuatorBackend):
         self._send(0.0, False, now)
         if self.connection_lost:
             self.stats['connection_lost'] += 1
-        reopen = self.cfg['restart_policy'] == 'reopen'
-        if not reopen and not self.connection_lost:
-            return
+        elif self.cfg['restart_policy'] != 'reopen':
+            return          # bus-off, errors: the bus stays as it is
         self.connection_lost = False
         self.bus_errors_in_row = 0
         try:
@@ -321,10 +340,6 @@ class CanBackend(ActuatorBackend):
         except (can.CanError, OSError):
             pass
         self.bus = None
-        if not reopen:
-            # A dead bus stays closed (FAULT latched); activate after cleanup / configure.
-            self.stats['closed'] += 1
-            return
         self.backoff = self.cfg['restart_backoff'] * 2 ** min(self.restarts_failed, 8)
         self.restart_at = now + self.backoff
 

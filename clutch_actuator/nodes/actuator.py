@@ -230,10 +230,14 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state):
-        """Enable the backend and start publishing (lockstep sim: the first sample)."""
+        """Enable the backend and start publishing (FAILURE with the reason if it cannot)."""
         now = self.time_source()
+        try:
+            self.backend.activate(now)      # can: reopens a closed bus
+        except ParameterError as err:
+            self.get_logger().error(f'activate failed: {" ".join(str(err).split())}')
+            return TransitionCallbackReturn.FAILURE
         self._reset_run_state()
-        self.backend.activate(now)
         self.active = True
         self.activated_at = now
         self.silence.restart(now)

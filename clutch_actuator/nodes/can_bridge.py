@@ -28,8 +28,11 @@ keep-alive. No valid encoder frame for ``receive_timeout`` while active
 FAULT, latched until an explicit deactivate / activate (``ros2 run
 clutch_actuator lifecycle set /clutch/can_bridge deactivate``, then
 ``activate``). A bus-off error frame, repeated bus errors and a lost
-socketcand connection are a fault too; ``restart_policy`` 'reopen' reopens the
-bus after ``restart_backoff``.
+socketcand connection are a fault too. A lost connection is reopened after
+``restart_backoff`` (doubled per failed try), bus-off and repeated errors only
+with ``restart_policy`` 'reopen'; the FAULT stays latched either way, and
+``activate`` opens a closed bus at once (the transition fails, with the reason
+in the log, while the server is still away).
 
 Across processes: 'virtual' reaches only buses of this process. Run as its own
 process on 'virtual' (``ros2 run clutch_actuator can_bridge``), the bridge
