@@ -14,7 +14,7 @@ import time
 import can
 from can.interfaces.socketcand.socketcand import convert_ascii_message_to_can_message
 from clutch_actuator.can.hub import (
-    BackgroundHub, format_frame, main, MAX_ELEMENT, parse_send, split_elements)
+    BackgroundHub, build_parser, format_frame, main, MAX_ELEMENT, parse_send, split_elements)
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -332,10 +332,24 @@ def test_a_non_loopback_address_needs_allow_remote(capsys):
         main(['can_hub', '--port', '70000'])
 
 
+def test_ros_arguments_are_ignored_and_the_hubs_own_are_still_checked(capsys):
+    # what ros2 launch appends to a <node>; an own argument after '--' still counts
+    with pytest.raises(SystemExit) as exit_:
+        main(['can_hub', '--ros-args', '-r', '__node:=can_hub', '--params-file', 'x.yaml',
+              '--', '--port', '70000'])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert '--port 70000: expected 0 to 65535' in err and 'unrecognized' not in err
+    assert 'ignored' in build_parser().epilog
+
+
 @pytest.mark.timeout(60)
 def test_the_executable_logs_clients_and_stops_cleanly_on_sigterm():
+    # with the ROS arguments ros2 launch appends to a <node>, which the hub ignores
     proc = subprocess.Popen([sys.executable, '-m', 'clutch_actuator.can.hub', '--port', '0',
-                             '--channels', 'can0', 'vcan1'], stdout=subprocess.PIPE,
+                             '--channels', 'can0', 'vcan1', '--ros-args', '-r',
+                             '__node:=can_hub', '-r', '__ns:=/clutch', '--params-file',
+                             '/nonexistent/launch_params.yaml'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, cwd=str(ROOT),
                             env=dict(os.environ, PYTHONPATH=str(ROOT)), start_new_session=True)
     try:

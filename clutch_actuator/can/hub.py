@@ -42,7 +42,9 @@ The hub listens on a loopback address only (it has no authentication), unless
 ``--allow-remote``. It prints one line per client that opens a channel and one
 when it disconnects (connections that never open a channel, such as the port
 check of :func:`clutch_actuator.can.bus.check_server`, are only counted), and
-exits cleanly on SIGINT or SIGTERM.
+exits cleanly on SIGINT or SIGTERM. It is no ROS node: ROS arguments
+(``--ros-args ...``, which ``ros2 launch`` appends to every ``<node>``) are
+ignored, so the launch file starts it as one.
 """
 
 import argparse
@@ -480,7 +482,8 @@ def build_parser():
                'amplifier_emulator with the overlay config/socketcand.yaml after the params\n'
                'file (can.interface socketcand, can.channel can0, can.host 127.0.0.1,\n'
                'can.port 29536), or bringup --backend can --can-transport socketcand.\n'
-               'ROS arguments: none (no --ros-args). Params file: none read.')
+               'ROS arguments (--ros-args ... [--], as ros2 launch appends them to a\n'
+               '<node>) are ignored: the hub is no ROS node. Params file: none read.')
     parser.add_argument('--host', default=DEFAULT_HOST,
                         help=f'listen address (default {DEFAULT_HOST}; a non-loopback address '
                         'needs --allow-remote)')
@@ -516,7 +519,9 @@ async def _serve(opts):
 
 def main(args=None):
     """Run ``can_hub`` until SIGINT or SIGTERM; return the exit code."""
-    argv = sys.argv[1:] if args is None else list(args)[1:]
+    from clutch_actuator.nodes.cli import non_ros_args     # no ROS imported
+    # ros2 launch appends --ros-args -r __node:=... -r __ns:=... to a <node>: not ours.
+    argv = non_ros_args(sys.argv if args is None else list(args))[1:]
     parser = build_parser()
     opts = parser.parse_args(argv)
     if not 0 <= opts.port <= 65535:
