@@ -160,6 +160,8 @@
     command_timeout: 0.02
     # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
     receive_timeout: 0.02
+    # real time: the longest wait for the first sample after activation (then receive_timeout; a device started beside the node, as the launch file does, may need longer) [s, 0.001 to 600.0]
+    first_sample_timeout: 1.0
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
@@ -280,6 +282,8 @@
     command_timeout: 0.02
     # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
     receive_timeout: 0.02
+    # real time: the longest wait for the first sample after activation (then receive_timeout; a device started beside the node, as the launch file does, may need longer) [s, 0.001 to 600.0]
+    first_sample_timeout: 1.0
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
@@ -306,6 +310,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # interface 'socketcand': at start, wait up to this long for the server to listen (a can_hub started beside the node, as the launch file does); 0: fail at once [s, 0.0 to 60.0, read-only]
+      connect_wait: 0.0
       # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
       mapping_file: ''
       # period of the receive poll [s, 0.0001 to 0.1, read-only]
@@ -332,6 +338,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # interface 'socketcand': at start, wait up to this long for the server to listen (a can_hub started beside the node, as the launch file does); 0: fail at once [s, 0.0 to 60.0, read-only]
+      connect_wait: 0.0
     # first wait before reopening a lost bus (socketcand: the hub went away; doubled on each failure) [s, 0.01 to 60.0]
     restart_backoff: 0.5
     can:

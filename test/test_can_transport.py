@@ -139,6 +139,38 @@ def test_a_refused_port_fails_at_once_naming_host_port_and_the_hub(monkeypatch):
     assert 'ros2 run clutch_actuator can_hub' in text and 'refused' in text.lower()
 
 
+def test_connect_wait_waits_for_a_server_started_beside_and_then_names_how_long(monkeypatch):
+    # what a launch file needs: the hub and the nodes start at the same time
+    port = free_port()
+    started = []
+
+    def start_later():
+        time.sleep(0.3)
+        started.append(BackgroundHub(port=port))
+    thread = threading.Thread(target=start_later)
+    thread.start()
+    try:
+        bus = open_bus('socketcand', 'can0', 500000, '127.0.0.1', port, connect_wait=10.0)
+        bus.shutdown()
+    finally:
+        thread.join()
+        for hub in started:
+            hub.stop()
+    with pytest.raises(ParameterError) as err:      # nobody comes: fails, saying how long
+        open_bus('socketcand', 'can0', 500000, '127.0.0.1', free_port(), connect_wait=0.25)
+    assert err.value.name == 'can.port' and 'for 0.25 s' in str(err.value)
+    waits = []
+    check = can_bus.check_server
+    monkeypatch.setattr(can_bus, 'check_server',
+                        lambda *args, wait=0.0: waits.append(wait) or check(*args))
+    values = {'can.interface': 'socketcand', 'can.channel': 'can0', 'can.bitrate': 500000,
+              'can.host': '127.0.0.1', 'can.port': free_port(), 'can.connect_wait': 30.0}
+    for at_start in (False, True):      # a reopen or an activate does not wait
+        with pytest.raises(ParameterError):
+            can_bus.open_configured_bus(values, at_start=at_start)
+    assert waits == [0.0, 30.0]
+
+
 def test_a_server_that_never_greets_fails_within_the_handshake_timeout(monkeypatch):
     monkeypatch.setattr(can_bus, 'HANDSHAKE_TIMEOUT', 0.2)
     silent = socket.socket()
@@ -543,6 +575,42 @@ def test_a_bridge_alone_on_virtual_says_why_and_names_socketcand(ros_context):
         assert "can.interface 'socketcand'" in node.fault and 'can_hub' in node.fault
     finally:
         node.destroy_node()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('first_sample_timeout', [1.0, 5.0])
+def test_first_sample_timeout_is_the_wait_for_a_device_that_starts_after_the_bridge(
+        ros_context, first_sample_timeout):
+    # the launch file starts the emulator beside the bridge: it may come seconds later
+    from rclpy.lifecycle import TransitionCallbackReturn
+    channel = f'late-{uuid.uuid4()}'
+    device = can.Bus(interface='virtual', channel=channel)
+    node = bridge_on(ros_context, **{'can.channel': channel,
+                                     'first_sample_timeout': first_sample_timeout})
+    try:
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        joints = []
+        node.pub_js.publish = joints.append
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
+        while not node.fault and clock['t'] < 3.0:      # the device starts at 3 s
+            clock['t'] += DT
+            node.poll()
+        if first_sample_timeout < 3.0:
+            assert node.fault.startswith('no valid encoder frame for 0.99')
+            assert clock['t'] == pytest.approx(1.0, abs=2e-3)   # made-up time
+            return
+        assert not node.fault
+        for _ in range(50):
+            clock['t'] += DT
+            emu.run_on_bus(device, clock['t'], DT)
+            node.poll()
+        assert not node.fault and len(joints) >= 45
+    finally:
+        node.destroy_node()
+        device.shutdown()
 
 
 @pytest.mark.ros

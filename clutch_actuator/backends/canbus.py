@@ -150,7 +150,7 @@ class CanBackend(ActuatorBackend):
     def configure(self):
         """Load the DBC and mapping, open the bus; ParameterError names what is wrong."""
         protocol = load_protocol(self.cfg['dbc_file'], self.cfg['can.mapping_file'])
-        self.bus = open_configured_bus(self.cfg)
+        self.bus = open_configured_bus(self.cfg, at_start=True)
         self.protocol = protocol
         received = [n for n in DEVICE_FRAMES if protocol.has(n)]
         self.inbox = Inbox(protocol, received)

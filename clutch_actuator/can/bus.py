@@ -29,6 +29,7 @@ from pathlib import Path
 import socket
 import struct
 import threading
+import time
 
 import can
 from can.interfaces import virtual
@@ -50,6 +51,8 @@ HANDSHAKE_TIMEOUT = 2.0
 HANDSHAKE_ATTEMPTS = 3
 """Handshakes :func:`open_bus` tries: a frame that follows the server's last < ok > at once
 is read with it, and python-can then refuses the answer."""
+CONNECT_RETRY = 0.1
+"""Period [s] of the connect tries while ``can.connect_wait`` lasts."""
 SEND_TIMEOUT = 0.5
 """Longest a send may block [s] on a server that stopped reading (then: connection lost)."""
 HUB_HINT = ('start the local hub with `ros2 run clutch_actuator can_hub` (or '
@@ -69,6 +72,9 @@ SOCKETCAND_PARAMETERS = [
      "local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon", '-', None),
     ('can.port', DEFAULT_PORT, "TCP port of the socketcand server (interface 'socketcand' "
      'only)', '-', (1, 65535)),
+    ('can.connect_wait', 0.0, "interface 'socketcand': at start, wait up to this long for "
+     'the server to listen (a can_hub started beside the node, as the launch file does); '
+     '0: fail at once', 's', (0.0, 60.0)),
 ]
 
 _SOCKETCAND_LOGGER = 'can.interfaces.socketcand.socketcand'
@@ -112,7 +118,7 @@ def packaged_dbc_path():
     return default_config_path().parent / 'clutch_actuator.dbc'
 
 
-def check_server(host, port, timeout=PROBE_TIMEOUT):
+def check_server(host, port, timeout=PROBE_TIMEOUT, wait=0.0):
     """
     Check that a TCP server listens at ``host:port``; raise :class:`ParameterError` if not.
 
@@ -121,16 +127,24 @@ def check_server(host, port, timeout=PROBE_TIMEOUT):
 
     :param host: host name or address
     :param port: TCP port
-    :param timeout: longest wait for the connect [s]
+    :param timeout: longest wait for one connect [s]
+    :param wait: try again every :data:`CONNECT_RETRY` s for this long [s] before failing
+        (a server started at the same time, by a launch file)
     """
-    try:
-        with socket.create_connection((host, int(port)), timeout=timeout):
-            pass
-    except OSError as err:
-        reason = err.strerror or str(err) or type(err).__name__
-        raise ParameterError('can.port', int(port),
-                             f'a socketcand server listening at {host}:{port} ({reason}); '
-                             f'{HUB_HINT}') from err
+    deadline = time.monotonic() + max(0.0, float(wait))
+    while True:
+        try:
+            with socket.create_connection((host, int(port)), timeout=timeout):
+                return
+        except OSError as err:
+            if time.monotonic() + CONNECT_RETRY <= deadline:
+                time.sleep(CONNECT_RETRY)
+                continue
+            reason = err.strerror or str(err) or type(err).__name__
+            waited = f', for {wait:g} s' if wait > 0.0 else ''
+            raise ParameterError('can.port', int(port),
+                                 f'a socketcand server listening at {host}:{port} '
+                                 f'({reason}{waited}); {HUB_HINT}') from err
 
 
 class SocketcandBus(SocketCanDaemonBus):
@@ -159,18 +173,20 @@ class SocketcandBus(SocketCanDaemonBus):
     which python-can turns into error frames.
     """
 
-    def __init__(self, channel, host=DEFAULT_HOST, port=DEFAULT_PORT, **kwargs):
+    def __init__(self, channel, host=DEFAULT_HOST, port=DEFAULT_PORT, connect_wait=0.0,
+                 **kwargs):
         """
         Connect, open ``channel`` and switch to rawmode.
 
         :param channel: CAN channel the server serves (``can0``)
         :param host: server host
         :param port: server TCP port
+        :param connect_wait: wait up to this long for the server to listen [s]
         :raises ParameterError: nothing listens at host:port
         :raises BusConnectionLost: the server did not answer as socketcand does
         """
         self.endpoint = f'{host}:{port}'
-        check_server(host, port)
+        check_server(host, port, wait=connect_wait)
         with _DEFAULT_TIMEOUT_LOCK:
             # python-can creates and uses its socket inside the constructor: the
             # default timeout is the only way to bound its blocking reads there.
@@ -233,7 +249,8 @@ class SocketcandBus(SocketCanDaemonBus):
         return data == b''
 
 
-def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
+def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT,
+             connect_wait=0.0):
     """
     Open a python-can bus; raise :class:`ParameterError` naming the bad parameter.
 
@@ -243,6 +260,7 @@ def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
         socketcand server's bus has its bit rate set on the server's host)
     :param host: socketcand server host (interface 'socketcand' only)
     :param port: socketcand server TCP port (interface 'socketcand' only)
+    :param connect_wait: wait up to this long for the socketcand server to listen [s]
     """
     if interface in REFUSED_INTERFACES:
         raise ParameterError('can.interface', interface,
@@ -254,7 +272,7 @@ def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
     if interface == 'socketcand':
         for attempt in range(HANDSHAKE_ATTEMPTS):
             try:
-                return SocketcandBus(channel, host, port)
+                return SocketcandBus(channel, host, port, connect_wait)
             except BusConnectionLost as err:
                 failure = err
         raise ParameterError('can.channel', channel,
@@ -271,15 +289,19 @@ def open_bus(interface, channel, bitrate, host=DEFAULT_HOST, port=DEFAULT_PORT):
                              f'a channel {interface} can open ({detail})') from err
 
 
-def open_configured_bus(values):
+def open_configured_bus(values, at_start=False):
     """
     Open the bus of a node's ``can.*`` parameters (see :func:`open_bus`).
 
     :param values: dict with ``can.interface``, ``can.channel``, ``can.bitrate``,
-        ``can.host`` and ``can.port``
+        ``can.host``, ``can.port`` and ``can.connect_wait``
+    :param at_start: the node starts: wait ``can.connect_wait`` for a socketcand server
+        (a reopen or an activate answers at once instead)
     """
+    wait = values.get('can.connect_wait', 0.0) if at_start else 0.0
     return open_bus(values['can.interface'], values['can.channel'], values['can.bitrate'],
-                    values.get('can.host', DEFAULT_HOST), values.get('can.port', DEFAULT_PORT))
+                    values.get('can.host', DEFAULT_HOST), values.get('can.port', DEFAULT_PORT),
+                    wait)
 
 
 def is_connection_lost(err):

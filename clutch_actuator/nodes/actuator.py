@@ -36,7 +36,7 @@ voltage. The node owns the rest, the same for every backend:
   ``lockstep_resend_period``; with ``lockstep_min_subscribers`` the first
   sample waits for that many ``joint_states`` subscribers.
 * **Watchdog** (real time): no sample for ``receive_timeout`` while active
-  (before the first one after activation: :data:`STARTUP_TIMEOUT` at least),
+  (before the first one after activation: ``first_sample_timeout``, 1 s, at least),
   judged two polls ahead and only on timely polls (a stall of this process is
   counted as its own, not blamed on the device): FAULT.
 * **Safe state**: a FAULT (the watchdog, a backend failure such as bus-off or a
@@ -68,7 +68,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 STARTUP_TIMEOUT = 1.0
-"""Longest wait [s] for the first sample after activation (then receive_timeout)."""
+"""Default ``first_sample_timeout`` [s]: the longest wait for the first sample after activating."""
 
 NODE_SPECS = [
     ParamSpec('lockstep', False, 'one sample per controller answer, samples stamped n * dt '
@@ -80,6 +80,10 @@ NODE_SPECS = [
               (1e-4, 10.0)),
     ParamSpec('receive_timeout', 0.02, 'real time: no sample for this long while active: '
               '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
+    ParamSpec('first_sample_timeout', STARTUP_TIMEOUT, 'real time: the longest wait for '
+              'the first sample after activation (then receive_timeout; a device started '
+              'beside the node, as the launch file does, may need longer)', 's',
+              (1e-3, 600.0)),
     ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
               'unanswered sample is published again (covers a lost message)', 's',
               (1e-3, 10.0), read_only=True),
@@ -367,7 +371,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             self._startup_hint(now)
             return
         limit = self.cfg['receive_timeout'] if self.last_sample_at is not None else \
-            max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
+            max(self.cfg['first_sample_timeout'], self.cfg['receive_timeout'])
         self.silence.timeout = limit
         # Two polls ahead, as every watchdog of the graph (core.watchdog.watchdog_timing).
         verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD
@@ -395,13 +399,13 @@ class ActuatorNode(GuardedNode, LifecycleNode):
 
     def _startup_hint(self, now):
         if self.silence_warned or self.samples or self.activated_at is None or \
-                now - self.activated_at < STARTUP_TIMEOUT:
+                now - self.activated_at < self.cfg['first_sample_timeout']:
             return
         hint = self.backend.silence_hint()
         if hint:
             self.silence_warned = True
-            self.get_logger().warning(f'no sample from the device in {STARTUP_TIMEOUT} s; '
-                                      f'{hint}')
+            self.get_logger().warning(f'no sample from the device in '
+                                      f'{self.cfg["first_sample_timeout"]} s; {hint}')
 
     # --- publishing ---------------------------------------------------------
 

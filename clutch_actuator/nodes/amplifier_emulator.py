@@ -147,7 +147,7 @@ class AmplifierEmulatorNode(GuardedNode, Node):
         self.emulator = AmplifierEmulator(self.params, self.protocol,
                                           command_timeout=values['command_timeout'],
                                           faults=self._faults(values))
-        self.bus = open_configured_bus(values)
+        self.bus = open_configured_bus(values, at_start=True)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.sample = 0
         self.tx_errors = 0
