@@ -503,13 +503,14 @@ def build_parser():
 async def _serve(opts):
     hub = Hub(opts.channels, log=lambda line: print(f'can_hub: {line}', flush=True),
               max_queue=opts.max_queue)
-    host, port = await hub.start(opts.host, opts.port)
-    print(f'can_hub: listening on {host}:{port}, channels {" ".join(hub.channels)}',
-          flush=True)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for signum in (signal.SIGINT, signal.SIGTERM):
+        # before the line that says it listens: a stop right after it ends cleanly too
         loop.add_signal_handler(signum, stop.set)
+    host, port = await hub.start(opts.host, opts.port)
+    print(f'can_hub: listening on {host}:{port}, channels {" ".join(hub.channels)}',
+          flush=True)
     await stop.wait()
     await hub.close()
     stats = hub.stats
