@@ -243,7 +243,8 @@ def test_every_node_is_an_installed_executable_of_this_package(setup_kwargs):
     _, executables = setup_kwargs
     elements = list(ET.parse(LAUNCH).getroot().iter('node'))
     assert {e.get('exec') for e in elements} == {
-        'plant_sim', 'can_bridge', 'amplifier_emulator', 'controller', 'supervisor', 'recorder'}
+        'plant_sim', 'can_bridge', 'amplifier_emulator', 'controller', 'supervisor', 'recorder',
+        'can_hub'}
     lib = Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE
     for element in elements:
         assert element.get('pkg') == PACKAGE
@@ -311,7 +312,8 @@ def test_the_files_it_names_exist_in_the_installed_share():
     actions = describe(backend='can', emulator=True)
     share = Path(get_package_share_directory(PACKAGE))
     bridge = nodes(actions)['can_bridge']
-    assert bridge['files'] == [str(share / 'config' / 'clutch_actuator.yaml')] * 2
+    params = str(share / 'config' / 'clutch_actuator.yaml')
+    assert bridge['files'] == [params, str(share / 'config' / 'launched_together.yaml'), params]
     assert Path(bridge['params']['dbc_file']) == share / 'config' / 'clutch_actuator.dbc'
     for action in nodes(actions).values():
         for path in action['files']:
@@ -417,3 +419,95 @@ def test_what_the_launch_file_sets_wins_over_the_params_files(ros_context, tmp_p
     assert overrides['receive_timeout'] == pytest.approx(0.2)    # overrides_file
     assert overrides['realtime.priority'] == 70
     assert overrides['restart_backoff'] == pytest.approx(0.5)    # the rest of the block stays
+
+
+# -- CAN across processes: socketcand, the hub -------------------------------------------
+
+def test_socketcand_with_the_emulator_starts_a_hub_between_them():
+    launched = nodes(describe(backend='can', can_interface='socketcand', emulator=True))
+    assert set(launched) == {'can_hub', 'amplifier_emulator', 'can_bridge', 'controller',
+                             'supervisor'}
+    hub = launched['can_hub']
+    assert hub['exec'] == 'can_hub' and hub['files'] == [] and hub['params'] == {}
+    assert hub['args'] == ['--host', '127.0.0.1', '--port', '29536', '--channels', 'can0']
+    for name in ('can_bridge', 'amplifier_emulator'):
+        params = launched[name]['params']
+        assert params['can.interface'] == 'socketcand' and params['can.channel'] == 'can0'
+        assert params['can.host'] == '127.0.0.1' and params['can.port'] == 29536
+        assert launched[name]['files'][1].endswith('/config/launched_together.yaml')
+    # another port reaches the hub and both nodes
+    other = nodes(describe(backend='can', can_interface='socketcand', emulator=True,
+                           can_port=29999))
+    assert other['can_hub']['args'][3] == '29999'
+    assert {other[n]['params']['can.port'] for n in ('can_bridge', 'amplifier_emulator')} == \
+        {29999}
+
+
+def test_hub_auto_starts_none_for_a_rig_and_hub_true_or_false_decide():
+    def hub_of(**given):
+        given = {'backend': 'can', 'can_interface': 'socketcand', **given}
+        return 'can_hub' in nodes(describe(**given))
+    assert not hub_of()                         # a rig's daemon at can_host
+    assert not hub_of(emulator=True, hub='false')     # a hub of one's own runs already
+    assert hub_of(hub='true')                   # a device in another process connects to it
+    assert not hub_of(emulator=True, can_interface='socketcan')
+    rig = nodes(describe(backend='can', can_interface='socketcand', can_host='192.168.1.20'))
+    assert rig['can_bridge']['params']['can.host'] == '192.168.1.20'
+    params = str(Path(get_package_share_directory(PACKAGE)) / 'config' /
+                 'clutch_actuator.yaml')
+    assert rig['can_bridge']['files'] == [params] * 3     # nothing started beside: no waits
+
+
+@pytest.mark.parametrize('given', [{}, {'backend': 'can'}, {'backend': 'can', 'emulator': True}])
+def test_hub_true_without_socketcand_is_refused_with_a_reason(given):
+    actions = describe(hub='true', **given)
+    assert nodes(actions) == {}
+    assert [a['kind'] for a in actions] == ['log', 'shutdown']
+    assert 'can_interface:=socketcand' in actions[0]['message']
+
+
+def test_launched_together_holds_only_declared_parameters_and_overrides_file_wins(tmp_path):
+    from clutch_actuator.core.config import check_entries, effective_entries, \
+        ros_argument_entries
+    from clutch_actuator.nodes.cli import node_specs, package_parameter_names
+    config = ROOT / 'config'
+    rig = tmp_path / 'rig.yaml'
+    rig.write_text(yaml.safe_dump({'/**/can_bridge': {'ros__parameters': {
+        'first_sample_timeout': 2.0}}}))
+    bridge = nodes(describe(backend='can', can_interface='socketcand', emulator=True,
+                            overrides_file=str(rig)))['can_bridge']
+    assert [Path(f).name for f in bridge['files']] == [
+        'clutch_actuator.yaml', 'launched_together.yaml', 'rig.yaml']
+    cli = ['--ros-args', '--params-file', str(config / 'clutch_actuator.yaml'),
+           '--params-file', str(config / 'launched_together.yaml')]
+    entries = ros_argument_entries(cli)
+    for node in ('can_bridge', 'amplifier_emulator'):
+        declared = {spec.name for spec in node_specs(node)}
+        assert check_entries(entries, f'/clutch/{node}', declared,
+                             package_parameter_names) == []
+        assert effective_entries(entries, f'/clutch/{node}')['can.connect_wait'].value > 0
+    effective = effective_entries(ros_argument_entries(cli + ['--params-file', str(rig)]),
+                                  '/clutch/can_bridge')
+    assert effective['first_sample_timeout'].value == 2.0
+
+
+def test_the_hub_runs_with_the_arguments_launch_gives_it():
+    """launch_ros appends --ros-args -r __node:=... -r __ns:=... to a <node>'s arguments."""
+    import signal
+    import subprocess
+    hub = nodes(describe(backend='can', can_interface='socketcand', emulator=True,
+                         can_port='0'))['can_hub']
+    exe = Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE / hub['exec']
+    cmd = [str(exe), *hub['args'], '--ros-args', '-r', f'__node:={hub["name"]}', '-r',
+           f'__ns:={hub["namespace"]}']
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        line = proc.stdout.readline()
+        assert re.match(r'can_hub: listening on 127\.0\.0\.1:\d+, channels can0$', line), line
+        proc.send_signal(signal.SIGINT)         # what launch sends at its end
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
