@@ -241,6 +241,37 @@ def test_send_on_a_closed_connection_raises_can_operation_error_from_the_os_erro
         server.close()
 
 
+def test_a_reset_connection_raises_once_without_python_cans_traceback(caplog):
+    # the server goes away with a RST: python-can logs "Failed to receive" with a
+    # traceback and raises; the node reports BusConnectionLost in its own words
+    import struct as struct_
+
+    def script(conn, index):
+        if index:
+            handshake(conn)
+            conn.sendall(b'< frame 010 1.000000 AA >')
+            time.sleep(0.05)
+            conn.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct_.pack('ii', 1, 0))
+            conn.close()            # linger 0: RST
+    server = FakeServer(script)
+    before = can_bus.RECEIVE_FAILURES.count
+    try:
+        bus = SocketcandBus('can0', '127.0.0.1', server.port)
+        try:
+            assert recv_one(bus).arbitration_id == 0x010
+            with caplog.at_level(logging.DEBUG, logger='can.interfaces.socketcand'):
+                with pytest.raises(BusConnectionLost, match='ConnectionResetError'):
+                    deadline = time.monotonic() + WAIT
+                    while time.monotonic() < deadline:
+                        bus.recv(timeout=0.01)
+        finally:
+            bus.shutdown()
+    finally:
+        server.close()
+    assert can_bus.RECEIVE_FAILURES.count == before + 1
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
+
+
 def test_a_closed_connection_is_not_read_as_silence():
     def script(conn, index):
         if index:

@@ -79,35 +79,46 @@ SOCKETCAND_PARAMETERS = [
 
 _SOCKETCAND_LOGGER = 'can.interfaces.socketcand.socketcand'
 _INCOMPLETE = 'Got incomplete message'
+_RECEIVE_FAILED = 'Failed to receive'
 
 
 class BusConnectionLost(can.CanOperationError):
     """The connection to the socketcand server is gone: the bus must be closed and reopened."""
 
 
-class _SplitReadFilter(logging.Filter):
-    """
-    Hide python-can's "Got incomplete message" warning and count it instead.
+class _CountingFilter(logging.Filter):
+    """Hide python-can's log records that start with ``prefix`` and count them instead."""
 
-    python-can's socketcand client logs it (at WARNING, once per TCP read that
-    ended inside a frame) and keeps the partial frame for the next read: no
-    frame is lost, so at 1 kHz it is noise, not news.
-    """
-
-    def __init__(self):
+    def __init__(self, prefix):
         super().__init__()
+        self.prefix = prefix
         self.count = 0
 
     def filter(self, record):  # noqa: A003 (logging's name)
-        if record.getMessage().startswith(_INCOMPLETE):
+        if record.getMessage().startswith(self.prefix):
             self.count += 1
             return False
         return True
 
 
-SPLIT_READS = _SplitReadFilter()
-"""Counts (``SPLIT_READS.count``) the TCP reads python-can found ending inside a frame."""
-logging.getLogger(_SOCKETCAND_LOGGER).addFilter(SPLIT_READS)
+SPLIT_READS = _CountingFilter(_INCOMPLETE)
+"""
+Counts (``SPLIT_READS.count``) the TCP reads python-can found ending inside a frame.
+
+python-can's socketcand client logs "Got incomplete message" (at WARNING, once per
+TCP read that ended inside a frame) and keeps the partial frame for the next read:
+no frame is lost, so at 1 kHz it is noise, not news.
+"""
+RECEIVE_FAILURES = _CountingFilter(_RECEIVE_FAILED)
+"""
+Counts python-can's "Failed to receive: ..." records (ERROR, with a traceback).
+
+It logs one when the server goes away, then raises; :class:`SocketcandBus` turns
+the error into :class:`BusConnectionLost` with the same reason, which the node
+reports in its own words (the FAULT, the reopen): the traceback would only repeat it.
+"""
+for _filter in (SPLIT_READS, RECEIVE_FAILURES):
+    logging.getLogger(_SOCKETCAND_LOGGER).addFilter(_filter)
 
 _DEFAULT_TIMEOUT_LOCK = threading.Lock()
 
@@ -165,7 +176,10 @@ class SocketcandBus(SocketCanDaemonBus):
       sample's frames wait for delayed acknowledgements.
     * A TCP read that ends inside a frame: python-can keeps the piece and
       completes the frame on the next read, nothing is lost; its warning is
-      counted in :data:`SPLIT_READS` instead of printed.
+      counted in :data:`SPLIT_READS` instead of printed. Its "Failed to
+      receive" error (with a traceback) when the server goes away is counted
+      in :data:`RECEIVE_FAILURES`: the :class:`BusConnectionLost` raised
+      instead carries the reason.
 
     Error frames: socketcand's rawmode has no command to send one, so python-can
     sends an error frame as a data frame with the error class as identifier.
