@@ -287,6 +287,25 @@ def test_the_sensors_source_names_the_cause_of_stale_sensors_reported_late(harne
     assert h.statuses[-1][1].detail == sup.sup.detail        # what the user reads
 
 
+def test_a_reset_gives_the_sensors_the_timeout_to_come_back(harness):
+    # deactivate / activate of the bridge, then RESET at once: its samples resume after it
+    h = harness
+    sup = h.nodes[1]
+    t = run(h, 1.0, 20)
+    t = run(h, t, 120, sensors=False)
+    assert sup.sup.fault == Fault.STALE_SENSORS
+    t = run(h, t, 1000, sensors=False)          # a second without sensors
+    command(h, EngagementCommand.RESET)
+    t = run(h, t, 5, sensors=False)
+    assert sup.sup.state == State.RELEASING, sup.sup.detail
+    t = run(h, t, 50, sensors=False)            # half the sensor timeout, still none
+    assert sup.sup.state == State.RELEASING, sup.sup.detail
+    t = run(h, t, 1100)                         # back: the release ends at home
+    assert sup.sup.state == State.DISENGAGED, sup.sup.detail
+    run(h, t, 150, sensors=False)               # and away again: stale again
+    assert sup.sup.fault == Fault.STALE_SENSORS
+
+
 def test_a_second_controller_makes_both_refuse_to_drive(ros_context):
     h = make_harness(ros_context)
     second = ControllerNode('controller_2', context=ros_context, namespace='/clutch',
@@ -343,7 +362,9 @@ def test_a_command_stamped_now_is_carried_out_while_the_sensors_are_silent(harne
     reply = answer(h, count + 1)
     assert reply is not None and reply.command_accepted, 'RESET not carried out'
     assert reply.state == State.RELEASING and not sup.pending
-    # The sensors are still silent: the fault comes back, with its true reason.
+    # The sensors stay silent: the fault comes back (sensor_timeout after the RESET),
+    # with its true reason.
+    t = run(h, t, 150, sensors=False)
     assert sup.sup.state == State.FAULT and sup.sup.fault == Fault.STALE_SENSORS
     t = run(h, t, 20)                           # the plant is back
     command(h, EngagementCommand.RESET)

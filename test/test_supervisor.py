@@ -454,6 +454,24 @@ def test_a_report_explains_only_a_recent_stale_sensor_fault(case):
     assert (snapshot(sup), sup.detail, sup.fault_detail) == before
 
 
+def test_after_a_reset_the_sensors_get_the_timeout_from_the_reset():
+    # the bridge was reactivated a moment before the RESET: its first sample is on the way
+    bench = Bench()
+    bench.launch()
+    bench.run_until(1.0)
+    sup = bench.sup
+    timeout = sup.config.sensor_timeout
+    last = sup.last_measurement.time
+    assert sup.check_stale(last + timeout + 1e-3)
+    reset = last + 5.0
+    accepted, _ = sup.command(Command.RESET, t=reset)
+    assert accepted and sup.state == State.RELEASING
+    assert not sup.check_stale(reset + timeout - 1e-3)
+    assert sup.state == State.RELEASING
+    assert sup.check_stale(reset + timeout + 1e-3)        # still none: stale again
+    assert 'joint_states 5101 ms old' in sup.detail
+
+
 @pytest.mark.parametrize('lookahead', [0.01, 0.005])
 def test_stale_sensors_latch_one_check_period_ahead(lookahead):
     # The node's watchdog checks every `lookahead`: the FAULT comes within the timeout.

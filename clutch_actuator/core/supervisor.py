@@ -306,6 +306,7 @@ class Supervisor:
         self._sync_since = None
         self._track_since = None
         self._last = None
+        self._fresh_from = -math.inf    # RESET: the stale-sensor clock starts again there
         self._t = 0.0
 
     # --- commands -----------------------------------------------------------
@@ -358,6 +359,9 @@ class Supervisor:
             self.fault = Fault.NONE
             self.fault_detail = ''
             self.fault_time = None
+            # Sensors that were away (the fault's cause) get sensor_timeout from here to
+            # come back: a RESET right after the actuator's reactivation is not stale.
+            self._fresh_from = t
             self._release(t, 'fault reset')
         elif code == Command.RESET:         # Action.KEEP
             self.detail = f'reset: no fault latched ({self.state.name})'
@@ -508,6 +512,10 @@ class Supervisor:
         """
         Latch the stale-sensor fault if the last measurement is too old at time ``t``.
 
+        After a RESET the clock starts again at the RESET: the sensors, away until
+        then perhaps (the actuator reactivated a moment before), have
+        ``sensor_timeout`` from it to come back.
+
         :param t: time of the check [s]
         :param lookahead: time to the next check [s]: latch already when the measurement
             will be older than ``sensor_timeout`` by then (the watchdog's period), so the
@@ -517,7 +525,8 @@ class Supervisor:
         if not (_finite(lookahead) and lookahead > 0.0):
             lookahead = 0.0
         lookahead = min(lookahead, self.config.sensor_timeout)
-        if self._last is not None and t - self._last.time + lookahead > self.config.sensor_timeout:
+        if self._last is not None and \
+                t - max(self._last.time, self._fresh_from) + lookahead > self.config.sensor_timeout:
             ahead = f'; the watchdog acts {1e3 * lookahead:.0f} ms ahead' if lookahead else ''
             self._fault(t, Fault.STALE_SENSORS,
                         f'joint_states {1e3 * (t - self._last.time):.0f} ms old (timeout '

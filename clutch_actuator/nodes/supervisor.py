@@ -229,6 +229,9 @@ class SupervisorNode(GuardedNode, Node):
                                                 'taken until one writer remains'), msg, t)
             return
         ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
+        if ok and msg.command == EngagementCommand.RESET and not self.lockstep:
+            # as Supervisor's stale clock: the sensors get sensor_timeout from the RESET
+            self.silence.restart(self._now())
         self._answer(ok, detail, msg, t)
 
     def on_writer_conflicts(self):
