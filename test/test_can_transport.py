@@ -171,6 +171,22 @@ def test_connect_wait_waits_for_a_server_started_beside_and_then_names_how_long(
     assert waits == [0.0, 30.0]
 
 
+def test_a_server_gone_between_the_check_and_the_connect_fails_without_the_10_s_loop(
+        monkeypatch, caplog):
+    # the port check got through, then the server went away (a hub being killed)
+    port = free_port()
+    checked = []
+    monkeypatch.setattr(can_bus, 'check_server', lambda *args, **kwargs: checked.append(args))
+    with caplog.at_level(logging.DEBUG, logger='can.interfaces.socketcand'):
+        with pytest.raises(ParameterError) as err:
+            open_bus('socketcand', 'can0', 500000, '127.0.0.1', port)
+    assert len(checked) == can_bus.HANDSHAKE_ATTEMPTS
+    assert 'ConnectionRefusedError' in str(err.value)
+    # python-can's loop logs every failed try: it was not entered
+    assert not [r for r in caplog.records if 'Failed to connect' in r.getMessage()]
+    assert python_can_socketcand.connect_to_server is not can_bus._connect_once   # restored
+
+
 def test_a_server_that_never_greets_fails_within_the_handshake_timeout(monkeypatch):
     monkeypatch.setattr(can_bus, 'HANDSHAKE_TIMEOUT', 0.2)
     silent = socket.socket()

@@ -33,6 +33,7 @@ import time
 
 import can
 from can.interfaces import virtual
+from can.interfaces.socketcand import socketcand as _python_can_socketcand
 from can.interfaces.socketcand import SocketCanDaemonBus
 from clutch_actuator.can.protocol import COMMAND, ENCODER, Protocol
 from clutch_actuator.core.errors import ParameterError
@@ -129,6 +130,11 @@ def packaged_dbc_path():
     return default_config_path().parent / 'clutch_actuator.dbc'
 
 
+def _connect_once(sock, host, port):
+    """Connect ``sock`` once (python-can's ``connect_to_server`` retries for 10 s)."""
+    sock.connect((host, port))
+
+
 def check_server(host, port, timeout=PROBE_TIMEOUT, wait=0.0):
     """
     Check that a TCP server listens at ``host:port``; raise :class:`ParameterError` if not.
@@ -163,9 +169,10 @@ class SocketcandBus(SocketCanDaemonBus):
     python-can's socketcand client, with the failures a node can act on made explicit.
 
     * Before connecting, :func:`check_server` (python-can would busy-loop 10 s
-      on a refused connect); the server's greeting and answers are awaited at
-      most :data:`HANDSHAKE_TIMEOUT` each (python-can would wait forever on a
-      server that accepts and says nothing).
+      on a refused connect), then one connect only (a server gone between the
+      check and the connect fails at once); the server's greeting and answers
+      are awaited at most :data:`HANDSHAKE_TIMEOUT` each (python-can would wait
+      forever on a server that accepts and says nothing).
     * Every failure of the connection raises :class:`BusConnectionLost` (a
       ``can.CanOperationError``), raised from the original error: python-can
       raises plain ``OSError`` (``BrokenPipeError``, ``ConnectionResetError``)
@@ -206,6 +213,11 @@ class SocketcandBus(SocketCanDaemonBus):
             # default timeout is the only way to bound its blocking reads there.
             previous = socket.getdefaulttimeout()
             socket.setdefaulttimeout(HANDSHAKE_TIMEOUT)
+            # One connect: python-can's loop retries a refused one for 10 s on the same
+            # socket, which then fails with ECONNABORTED every time (a server that went
+            # away between check_server and this, e.g. a hub being killed).
+            retrying = _python_can_socketcand.connect_to_server
+            _python_can_socketcand.connect_to_server = _connect_once
             try:
                 super().__init__(channel, host, int(port), tcp_tune=True, **kwargs)
             except can.CanError as err:
@@ -217,6 +229,7 @@ class SocketcandBus(SocketCanDaemonBus):
                 raise BusConnectionLost(f'socketcand {self.endpoint}: no answer '
                                         f'({type(err).__name__}: {err})') from err
             finally:
+                _python_can_socketcand.connect_to_server = retrying
                 socket.setdefaulttimeout(previous)
         self._sock = getattr(self, '_SocketCanDaemonBus__socket')
         # Blocking again (a Python timeout would make every read wait in select
