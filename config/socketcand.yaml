@@ -15,8 +15,9 @@
       channel: can0
       host: 127.0.0.1
       port: 29536
-    # a lost connection (hub or daemon restarted) reopens the bus with back-off; the
-    # FAULT stays latched until deactivate / activate
+    # a lost connection (hub or daemon restarted) is reopened with back-off whatever this
+    # says; 'reopen' also reopens after bus-off (a daemon's error frames). The FAULT stays
+    # latched until deactivate / activate either way
     restart_policy: reopen
 /**/amplifier_emulator:
   ros__parameters:
