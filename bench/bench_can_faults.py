@@ -93,12 +93,12 @@ class Run:
         self.rig.start_hub()
         self.hub = HubWatch(load_protocol(''), self.rig.port)
         self.rig.start_emulator()
-        self._need(lambda: self.hub.encoders_after(0.0), 'the emulator\'s frames')
+        self._need(lambda: self.hub.encoders_after(0.0), "the emulator's frames")
         self.rig.start_graph()
         self.watch = GraphWatch(context)
         self._need(self.watch.ready, 'the supervisor')
         self._need(lambda: any(c.enable for c in self.hub.commands_after(0.0)),
-                   'the bridge\'s enabled frames')
+                   "the bridge's enabled frames")
 
     def _need(self, condition, what, timeout=90.0):
         value = wait_for(condition, timeout, fail_if=self._problem)
@@ -125,7 +125,7 @@ class Run:
         return STATE_NAMES.get(self.watch.latest().state)
 
     def recover(self, out):
-        """deactivate / activate the bridge; note the first enabled frame after it."""
+        """Deactivate / activate the bridge; note the first enabled frame after it."""
         t = time.monotonic()
         out['deactivate_ok'] = self.watch.lifecycle('deactivate')
         t_act = time.monotonic()

@@ -175,9 +175,9 @@ class Rig:
         return self._node('amplifier_emulator', 'amplifier_emulator')
 
     def start_graph(self):
-        """Start ``bringup --backend can --can-transport socketcand`` (bridge, controller, supervisor)."""
-        return self._node('bringup', 'bringup', ['--backend', 'can', '--can-transport',
-                                                  'socketcand'])
+        """Start ``bringup --backend can --can-transport socketcand`` (bridge, controller, ...)."""
+        return self._node('bringup', 'bringup',
+                          ['--backend', 'can', '--can-transport', 'socketcand'])
 
     def start(self, name, argv):
         """Start any command as a process of the rig (e.g. what ros2 launch would run)."""

@@ -31,7 +31,7 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / 'bench'))
 try:
-    from can_fault_rig import GraphWatch, HubWatch, NAMESPACE, Rig, wait_for, ROS2  # noqa: E402
+    from can_fault_rig import GraphWatch, HubWatch, Rig, ROS2, wait_for  # noqa: E402
 finally:
     sys.path.remove(str(ROOT / 'bench'))
 
@@ -52,7 +52,7 @@ class Bench:
     """The rig and its two observers, for one test."""
 
     def __init__(self, context, workdir, start=True):
-        """Start hub and emulator (its frames on the hub first, as a device is on), then the graph."""
+        """Start hub, emulator (its frames on the hub first, as a device), then the graph."""
         self.rig = Rig(workdir, extra_params=LOADED_MACHINE)
         self.hub = self.watch = None
         self.context = context
@@ -117,7 +117,7 @@ class Bench:
         return off
 
     def recover(self):
-        """deactivate / activate the bridge, engage --reset, engage --launch: ENGAGED."""
+        """Deactivate / activate the bridge, engage --reset, engage --launch: ENGAGED."""
         assert self.watch.lifecycle('deactivate')
         assert self.watch.bridge_state() == 'inactive'
         t = time.monotonic()

@@ -524,7 +524,7 @@ def test_activate_opens_a_closed_bus_at_once_or_fails_naming_the_server(ros_cont
         # the hub is still away: activate fails with the reason, the node stays as it was
         assert node.trigger_activate() == TransitionCallbackReturn.FAILURE
         assert node.lifecycle == 'inactive' and node.fault == fault
-        assert any(e.startswith('activate failed: parameter \'can.port\'') and
+        assert any(e.startswith("activate failed: parameter 'can.port'") and
                    f'127.0.0.1:{port}' in e and 'can_hub' in e for e in errors), errors
         hub = BackgroundHub(port=port)
         # back: activate opens the bus at once (the back-off had 60 s to go)

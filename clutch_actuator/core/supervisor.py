@@ -525,8 +525,8 @@ class Supervisor:
         if not (_finite(lookahead) and lookahead > 0.0):
             lookahead = 0.0
         lookahead = min(lookahead, self.config.sensor_timeout)
-        if self._last is not None and \
-                t - max(self._last.time, self._fresh_from) + lookahead > self.config.sensor_timeout:
+        fresh = None if self._last is None else max(self._last.time, self._fresh_from)
+        if fresh is not None and t - fresh + lookahead > self.config.sensor_timeout:
             ahead = f'; the watchdog acts {1e3 * lookahead:.0f} ms ahead' if lookahead else ''
             self._fault(t, Fault.STALE_SENSORS,
                         f'joint_states {1e3 * (t - self._last.time):.0f} ms old (timeout '
