@@ -13,9 +13,10 @@ FAULT latched with a reason naming the bridge, and the recovery to ENGAGED
 with the documented commands (``ros2 lifecycle set /clutch/can_bridge
 deactivate`` / ``activate``, here through ``lifecycle_msgs/srv/ChangeState``,
 then ``engage --reset`` and ``engage --launch``). Outcomes only: how fast the
-reactions come is ``bench/bench_can_faults.py``'s. The watchdogs run with ten
-times their shipped timeouts (:data:`LOADED_MACHINE`), in the same order, so
-that a loaded machine does not fault before the kill.
+reactions come is ``bench/bench_can_faults.py``'s. The watchdogs run with 30
+to 50 times their shipped timeouts (:data:`LOADED_MACHINE`), in the same order,
+so that a loaded machine (a process descheduled for 200 ms was seen here) does
+not fault before the kill or after the recovery.
 """
 
 from pathlib import Path
@@ -39,11 +40,11 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 LAUNCH, RESET = 1, 3
 LOADED_MACHINE = {
-    # ten times the shipped timeouts, the bridge's still the shortest of the sensor side
-    '/**/can_bridge': {'receive_timeout': 0.2},
-    '/**/amplifier_emulator': {'command_timeout': 0.2},
-    '/**/controller': {'controller': {'stale_timeout': 0.1}},
-    '/**/supervisor': {'supervisor': {'sensor_timeout': 1.0}},
+    # the shipped 20 ms / 20 ms / 10 ms / 100 ms, the bridge's still before the supervisor's
+    '/**/can_bridge': {'receive_timeout': 1.0},
+    '/**/amplifier_emulator': {'command_timeout': 1.0},
+    '/**/controller': {'controller': {'stale_timeout': 0.5}},
+    '/**/supervisor': {'supervisor': {'sensor_timeout': 3.0}},
 }
 DRIVEN_FOR = 1.0        # kill this long into the approach (the motor is driven) [s]
 
@@ -172,7 +173,7 @@ def test_killing_the_emulator_mid_engagement_gives_0_v_disabled_and_a_fault_nami
     assert fault.fault_code == int(Fault.EXTERNAL), fault
     assert fault.detail.startswith(
         'FAULT EXTERNAL: /clutch/can_bridge: no valid encoder frame for '), fault.detail
-    assert '(receive_timeout 0.2 s)' in fault.detail
+    assert '(receive_timeout 1.0 s)' in fault.detail
     off = bench.assert_latched_off(t_kill)
     # latched in the bridge: a RESET of the supervisor does not switch the amplifier on
     bench.watch.send(RESET)
