@@ -90,6 +90,7 @@ class Run:
         """Start hub, emulator (its frames first), graph; wait until the bridge is enabled."""
         self.rig = Rig(workdir)
         self.hub = self.watch = None
+        self.spurious = []          # FAULTs before a kill, their reasons
         self.rig.start_hub()
         self.hub = HubWatch(load_protocol(''), self.rig.port)
         self.rig.start_emulator()
@@ -111,21 +112,38 @@ class Run:
         return f'exited: {exited}\n{self.rig.logs()}' if exited else ''
 
     def drive(self):
-        """RESET a latched FAULT, LAUNCH; return the state once the motor is driven."""
-        if self.watch.latest().state == FAULT:
-            t = self.watch.send(RESET)
-            self._need(lambda: self.watch.first_after(t, lambda s: s.state != FAULT),
-                       'answer to RESET', WAIT)
-        t = self.watch.send(LAUNCH)
-        approach = self._need(lambda: self.watch.first_after(t, lambda s: s.state == APPROACH),
-                              'APPROACH', WAIT)
-        self._need(lambda: any(c.enable and c.voltage != 0.0 for c in
-                               self.hub.commands_after(approach.t + DRIVEN_FOR)),
-                   'driven motor', WAIT)
-        return STATE_NAMES.get(self.watch.latest().state)
+        """
+        LAUNCH; return the state once the motor is driven (1 s into the approach).
+
+        A FAULT meanwhile (the shipped timeouts on a loaded machine) is noted in
+        :attr:`spurious` and cleared as a user would (the bridge's: deactivate /
+        activate; then RESET), and the LAUNCH is tried again, three times at most
+        (then None: this kill is skipped).
+        """
+        for _ in range(3):
+            latest = self.watch.latest()
+            if latest.state == FAULT:
+                self.spurious.append(latest.detail)
+                if '/can_bridge: ' in latest.detail:
+                    self.watch.lifecycle('deactivate')
+                    self.watch.lifecycle('activate')
+                t = self.watch.send(RESET)
+                self._need(lambda: self.watch.first_after(t, lambda s: s.state != FAULT),
+                           'answer to RESET', WAIT)
+            t = self.watch.send(LAUNCH)
+            approach = self._need(lambda: self.watch.first_after(
+                t, lambda s: s.state in (APPROACH, FAULT)), 'APPROACH', WAIT)
+            if approach.state == FAULT:
+                continue
+            driven = wait_for(lambda: self.watch.latest().state == FAULT or any(
+                c.enable and c.voltage != 0.0
+                for c in self.hub.commands_after(approach.t + DRIVEN_FOR)), WAIT)
+            if driven and self.watch.latest().state != FAULT:
+                return STATE_NAMES.get(self.watch.latest().state)
+        return None
 
     def recover(self, out):
-        """Deactivate / activate the bridge; note the first enabled frame after it."""
+        """Deactivate / activate the bridge (the first enabled frame after it), RESET."""
         t = time.monotonic()
         out['deactivate_ok'] = self.watch.lifecycle('deactivate')
         t_act = time.monotonic()
@@ -134,6 +152,9 @@ class Run:
                                         None), WAIT)
         out['deactivate_activate_ms'] = ms(t_act - t)
         out['activate_to_enabled_frame_ms'] = ms(enabled.t - t_act) if enabled else None
+        t = self.watch.send(RESET)
+        out['reset_ok'] = bool(wait_for(lambda: self.watch.first_after(
+            t, lambda s: s.state != FAULT), WAIT))
 
     def _fault(self, t_kill):
         fault = wait_for(lambda: self.watch.first_after(t_kill, lambda s: s.state == FAULT),
@@ -143,6 +164,8 @@ class Run:
     def kill_emulator(self):
         """SIGKILL the emulator while driving; time 0 V, disabled, FAULT; restart, recover."""
         state = self.drive()
+        if state is None:
+            return {'case': 'emulator', 'skipped': 'no driven LAUNCH in three tries'}
         last_encoder = self.hub.encoders_after(0.0)[-1]
         t_kill = self.rig.kill('amplifier_emulator')
         wait_for(lambda: self.watch.first_after(t_kill, lambda s: s.state == FAULT) and
@@ -168,6 +191,8 @@ class Run:
     def kill_hub(self, down):
         """SIGKILL the hub while driving; FAULT, both sides' reconnect after ``down`` s."""
         state = self.drive()
+        if state is None:
+            return {'case': 'hub', 'skipped': 'no driven LAUNCH in three tries'}
         emulator = self.rig.procs['amplifier_emulator']
         t_kill_wall = time.time()
         t_kill = self.rig.kill('can_hub')
@@ -207,6 +232,9 @@ class Run:
 def print_result(r, timeouts):
     """Print one kill's figures."""
     rt = 1e3 * timeouts['receive_timeout']
+    if 'skipped' in r:
+        print(f'{r["case"]} kill skipped: {r["skipped"]}')
+        return
     if r['case'] == 'emulator':
         print(f'emulator SIGKILL in {r["state_at_kill"]} '
               f'({r["last_encoder_before_kill_ms"]} ms after its last encoder frame):')
@@ -232,7 +260,7 @@ def print_result(r, timeouts):
               f'{r["bridge_frames_disabled_before_activate"]}')
     print(f'  deactivate + activate   {r["deactivate_activate_ms"]} ms (ok: '
           f'{r["deactivate_ok"] and r["activate_ok"]}); activate -> enabled frame   '
-          f'{r["activate_to_enabled_frame_ms"]} ms')
+          f'{r["activate_to_enabled_frame_ms"]} ms; RESET cleared the FAULT: {r["reset_ok"]}')
 
 
 def _stop(signum, frame):
@@ -244,7 +272,7 @@ def print_summary(results):
     """Print min / median / max of each figure over the kills of each case, and the reasons."""
     import statistics
     for case, keys in SUMMARY.items():
-        rows = [r for r in results if r['case'] == case]
+        rows = [r for r in results if r['case'] == case and 'skipped' not in r]
         if len(rows) < 2:
             continue
         print(f'{case} kills: {len(rows)}; the FAULT named the bridge in '
@@ -286,7 +314,7 @@ def main(argv=None):
           f'restart_backoff {timeouts["restart_backoff"]} s', flush=True)
     context = Context()
     rclpy.init(context=context)
-    results, run, codes = [], None, None
+    results, run, codes, spurious = [], None, None, []
     started = time.monotonic()
     signal.signal(signal.SIGTERM, _stop)
     try:
@@ -300,6 +328,7 @@ def main(argv=None):
                 if opts.case in ('both', 'hub'):
                     results.append(run.kill_hub(opts.hub_down))
                     print_result(results[-1], timeouts)
+            spurious = run.spurious
             codes = run.close()
             run = None
     finally:
@@ -307,9 +336,12 @@ def main(argv=None):
             run.close()
         rclpy.try_shutdown(context=context)
     print_summary(results)
+    print(f'FAULTs before a kill (cleared, LAUNCH again): {len(spurious)}'
+          + ''.join(f'\n  {detail}' for detail in spurious))
     print(f'exit codes {codes}; {time.monotonic() - started:.1f} s in all')
     if opts.json:
         Path(opts.json).write_text(json.dumps({'timeouts': timeouts, 'results': results,
+                                               'spurious_faults': spurious,
                                                'exit_codes': codes}, indent=2))
     return 0
 
