@@ -5,8 +5,8 @@ The CAN fault cases across processes, timed from outside.
 
 Run ``source scripts/env.sh && python bench/bench_can_faults.py [--case both|emulator|hub]
 [--kills N] [--hub-down S] [--json FILE] [--domain-id N]`` after ``make setup``. It
-prints figures and asserts nothing; one run of the default (one emulator kill, one
-hub kill) takes 25-35 s.
+prints figures and asserts nothing; the default (one emulator kill, one hub kill)
+takes about 10 s, ``--kills 3`` 20-35 s.
 
 The rig is the one of ``test/test_can_faults.py`` (``bench/can_fault_rig.py``):
 ``can_hub``, ``amplifier_emulator`` and ``bringup --backend can --can-transport
