@@ -310,6 +310,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # interface 'socketcand': at start, wait up to this long for the server to listen (a can_hub started beside the node, as the launch file does); 0: fail at once [s, 0.0 to 60.0, read-only]
+      connect_wait: 0.0
       # raw CAN log of every frame sent and received ('': none); the extension picks python-can's writer: .blf, .asc, .log (candump), .csv, .trc, ... (a relative path is relative to the working directory) [-, read-only]
       log_file: ''
       # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
@@ -320,9 +322,9 @@
     dbc_file: ''
     # the command frame is repeated at least this often while enabled [s, 0.001 to 1.0, read-only]
     keepalive_period: 0.01
-    # on bus-off or a lost bus: 'none' (stay faulted) or 'reopen' (reopen the bus after restart_backoff) [-]
+    # on bus-off or errors in a row: 'none' (leave the bus as it is) or 'reopen' (reopen it after restart_backoff); a lost socketcand connection is always reopened; the FAULT stays latched until deactivate / activate [-]
     restart_policy: 'none'
-    # first wait before reopening the bus (doubled on each failure) [s, 0.01 to 60.0]
+    # first wait before reopening the bus (doubled on each failure, at most 256 times) [s, 0.01 to 60.0]
     restart_backoff: 0.5
 
 /**/amplifier_emulator:
@@ -338,6 +340,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # interface 'socketcand': at start, wait up to this long for the server to listen (a can_hub started beside the node, as the launch file does); 0: fail at once [s, 0.0 to 60.0, read-only]
+      connect_wait: 0.0
     # first wait before reopening a lost bus (socketcand: the hub went away; doubled on each failure) [s, 0.01 to 60.0]
     restart_backoff: 0.5
     can:

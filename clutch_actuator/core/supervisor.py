@@ -19,6 +19,10 @@ States (those of ``EngagementStatus``):
   is open (the release trajectory done, the measured position well before the
   kiss point and the measured torque below ``open_torque``) the motor is
   de-energized (``motor_off``).
+  The first fault's reason is kept, with one exception: STALE_SENSORS (silent
+  sensors, a symptom) becomes EXTERNAL with the reason the sensors' source
+  reports shortly after (:meth:`Supervisor.explain_stale`), so the user reads
+  the cause.
 
 The kiss point is detected from measured signals only: the torque-sensor onset
 (|input or output shaft torque| above ``kiss_torque_threshold`` for
@@ -289,6 +293,7 @@ class Supervisor:
         self.plan = _Plan(Quintic(0.0, 1.0, home, home), 'home')
         self.fault = Fault.NONE
         self.fault_detail = ''       # detail of the latched fault ('' when none)
+        self.fault_time = None       # time the latched fault was latched at [s]
         self.detail = 'disengaged at home'
         self.command_count = 0
         self.command_accepted = True
@@ -301,6 +306,7 @@ class Supervisor:
         self._sync_since = None
         self._track_since = None
         self._last = None
+        self._fresh_from = -math.inf    # RESET: the stale-sensor clock starts again there
         self._t = 0.0
 
     # --- commands -----------------------------------------------------------
@@ -352,6 +358,10 @@ class Supervisor:
         elif action == Action.RESET:
             self.fault = Fault.NONE
             self.fault_detail = ''
+            self.fault_time = None
+            # Sensors that were away (the fault's cause) get sensor_timeout from here to
+            # come back: a RESET right after the actuator's reactivation is not stale.
+            self._fresh_from = t
             self._release(t, 'fault reset')
         elif code == Command.RESET:         # Action.KEEP
             self.detail = f'reset: no fault latched ({self.state.name})'
@@ -452,6 +462,7 @@ class Supervisor:
             return
         self._release(t, why)
         self.fault = code
+        self.fault_time = t
         self._enter(State.FAULT, f'FAULT {code.name}: {why}')
         self.fault_detail = self.detail
 
@@ -470,9 +481,40 @@ class Supervisor:
         """
         self._fault(t, Fault(code), why)
 
+    def explain_stale(self, t, why):
+        """
+        Name the cause of a STALE_SENSORS fault: the sensors' source reported its own fault.
+
+        Silent sensors are a symptom; the node that publishes them (the CAN
+        bridge, the plant) knows why it stopped (no encoder frame, a lost
+        connection) and says so on ``safe_state``. Its watchdog is meant to act
+        first (``receive_timeout`` below ``sensor_timeout``); when its report
+        comes after this watchdog's FAULT anyway (a loaded machine, the order
+        of callbacks), within ``sensor_timeout`` of it, the latched fault becomes
+        EXTERNAL with that report as its reason, and the stale finding stays in
+        the detail. Nothing else changes (the release home runs on).
+
+        :param t: time of the report [s]
+        :param why: the report, e.g. ``/clutch/can_bridge: no valid encoder frame ...``
+        :return: True if the fault was renamed; False (nothing changed) otherwise
+        """
+        if self.state != State.FAULT or self.fault != Fault.STALE_SENSORS or \
+                self.fault_time is None or not _finite(t) or \
+                t - self.fault_time > self.config.sensor_timeout:
+            return False
+        stale = self.fault_detail[len('FAULT '):]
+        self.fault = Fault.EXTERNAL
+        self._enter(State.FAULT, f'FAULT EXTERNAL: {why}; latched first as {stale}')
+        self.fault_detail = self.detail
+        return True
+
     def check_stale(self, t, lookahead=0.0):
         """
         Latch the stale-sensor fault if the last measurement is too old at time ``t``.
+
+        After a RESET the clock starts again at the RESET: the sensors, away until
+        then perhaps (the actuator reactivated a moment before), have
+        ``sensor_timeout`` from it to come back.
 
         :param t: time of the check [s]
         :param lookahead: time to the next check [s]: latch already when the measurement
@@ -483,7 +525,8 @@ class Supervisor:
         if not (_finite(lookahead) and lookahead > 0.0):
             lookahead = 0.0
         lookahead = min(lookahead, self.config.sensor_timeout)
-        if self._last is not None and t - self._last.time + lookahead > self.config.sensor_timeout:
+        fresh = None if self._last is None else max(self._last.time, self._fresh_from)
+        if fresh is not None and t - fresh + lookahead > self.config.sensor_timeout:
             ahead = f'; the watchdog acts {1e3 * lookahead:.0f} ms ahead' if lookahead else ''
             self._fault(t, Fault.STALE_SENSORS,
                         f'joint_states {1e3 * (t - self._last.time):.0f} ms old (timeout '
