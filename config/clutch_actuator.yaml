@@ -160,6 +160,8 @@
     command_timeout: 0.02
     # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
     receive_timeout: 0.02
+    # real time: no first sample this long after activation: FAULT (0: wait for the device as long as it takes, with a warning every 10 s) [s, 0.0 to 3600.0]
+    first_sample_timeout: 0.0
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
@@ -280,6 +282,8 @@
     command_timeout: 0.02
     # real time: no sample for this long while active: 0 V, disabled, FAULT until deactivate / activate [s, 0.001 to 10.0]
     receive_timeout: 0.02
+    # real time: no first sample this long after activation: FAULT (0: wait for the device as long as it takes, with a warning every 10 s) [s, 0.0 to 3600.0]
+    first_sample_timeout: 0.0
     # lockstep: wall time after which an unanswered sample is published again (covers a lost message) [s, 0.001 to 10.0, read-only]
     lockstep_resend_period: 0.05
     # lockstep: stay at the first sample until joint_states has this many subscribers (so a recorder misses nothing) [-, 0 to 100, read-only]
@@ -296,7 +300,7 @@
       # CPUs every thread of the process may run on, in the form of taskset -c and isolcpus, e.g. '2', '2-3' or '0,2'; a string: quote a single CPU on the command line; '': leave the affinity as it is [-, read-only]
       cpu_affinity: ''
     can:
-      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), ... [-, read-only]
+      # python-can interface: virtual (emulator in this process), socketcand (a can_hub or a socketcand daemon), socketcan (can0 of this machine), replay (a recorded log, can.channel its path), ... [-, read-only]
       interface: 'virtual'
       # python-can channel (can0 on the rig and on a socketcand server) [-, read-only]
       channel: 'clutch'
@@ -306,6 +310,10 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # interface 'socketcand': at start, wait up to this long for the server to listen (a can_hub started beside the node, as the launch file does); 0: fail at once [s, 0.0 to 60.0, read-only]
+      connect_wait: 0.0
+      # raw CAN log of every frame sent and received ('': none); the extension picks python-can's writer: .blf, .asc, .log (candump), .csv, .trc, ... (a relative path is relative to the working directory) [-, read-only]
+      log_file: ''
       # YAML file mapping logical names to DBC messages and signals ('': the default mapping) [-, read-only]
       mapping_file: ''
       # period of the receive poll (real time with can.receive_thread: frames wake the node, the timer only keeps the watchdog and the keep-alive going) [s, 0.0001 to 0.1, read-only]
@@ -316,9 +324,9 @@
     dbc_file: ''
     # the command frame is repeated at least this often while enabled [s, 0.001 to 1.0, read-only]
     keepalive_period: 0.01
-    # on bus-off or a lost bus: 'none' (stay faulted) or 'reopen' (reopen the bus after restart_backoff) [-]
+    # on bus-off or errors in a row: 'none' (leave the bus as it is) or 'reopen' (reopen it after restart_backoff); a lost socketcand connection is always reopened; the FAULT stays latched until deactivate / activate [-]
     restart_policy: 'none'
-    # first wait before reopening the bus (doubled on each failure) [s, 0.01 to 60.0]
+    # first wait before reopening the bus (doubled on each failure, at most 256 times) [s, 0.01 to 60.0]
     restart_backoff: 0.5
 
 /**/amplifier_emulator:
@@ -334,6 +342,8 @@
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
       port: 29536
+      # interface 'socketcand': at start, wait up to this long for the server to listen (a can_hub started beside the node, as the launch file does); 0: fail at once [s, 0.0 to 60.0, read-only]
+      connect_wait: 0.0
     # first wait before reopening a lost bus (socketcand: the hub went away; doubled on each failure) [s, 0.01 to 60.0]
     restart_backoff: 0.5
     can:
@@ -366,5 +376,31 @@
       error_frames: 0
       # seed of the drop generator [-, 0 to 2147483647]
       seed: 0
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true
+
+/**/identification_driver:
+  ros__parameters:
+    safety:
+      actuator:
+        # actuator program: lowest encoder position allowed; below it 0 V and the run stops. A reading below the released end stop means a wrong encoder offset (source: estimated: 0.1 rad past the released stop at -3.7 rad of the default model; home is -3 rad) [rad, -10000.0 to 10000.0, read-only]
+        position_min: -3.8
+        # actuator program: highest encoder position allowed; above it 0 V and the run stops before the clutch closes (source: estimated: 0.3 rad, 43 counts, before the kiss point at 0 rad; the default program reaches -0.79 rad, -0.45 rad with every friction level 30 % off, and the motor stops within about 0.1 rad from 14 rad/s at 0 V) [rad, -10000.0 to 10000.0, read-only]
+        position_max: -0.3
+        # actuator program: largest motor current |effort| / k_t allowed; beyond it 0 V and the run stops (the CAN bridge: the amplifier's measured current) (source: estimated: the default program peaks at 3.9 A; the stall current at 12 V is 10 A) [A, 0.01 to 500.0, read-only]
+        current_limit: 6.0
+      motor:
+        # motor alone: lowest encoder position allowed, relative to the position at the first sample (source: estimated: the default program travels -11.3 to +23.1 rad over 60 PRBS seeds) [rad, -10000.0 to 0.0, read-only]
+        travel_min: -30.0
+        # motor alone: highest encoder position allowed, relative to the position at the first sample (source: estimated: see travel_min; 40 rad is under 1 s at the no-load speed of 48 rad/s) [rad, 0.0 to 10000.0, read-only]
+        travel_max: 40.0
+        # motor alone: largest motor current |effort| / k_t allowed (source: estimated: the default program peaks at 10.6 A at the reversals of its +/-8 V PRBS) [A, 0.01 to 500.0, read-only]
+        current_limit: 14.0
+      # real time: no joint_states sample for this long once samples flow gives 0 V and stops the run (a stall of this process itself is told apart for up to four timeouts) (source: estimated: 50 samples; the CAN bridge faults on its own after its receive_timeout of 20 ms) [s, 0.002 to 10.0, read-only]
+      stale_timeout: 0.05
+      # real time: no joint_states sample, or nobody subscribed to the voltage, this long after the start stops the run (source: estimated: the CAN bridge waits 1 s for its first encoder frame) [s, 0.01 to 60.0, read-only]
+      start_timeout: 2.0
+    # after a stop, 0 V is answered this long before the run ends, so the bag shows the motor come to rest (source: estimated: 40 mechanical time constants of the default motor, 5 ms each) [s, 0.0 to 10.0, read-only]
+    stop_hold_time: 0.2
     # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
     handle_exceptions: true

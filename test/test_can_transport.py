@@ -139,6 +139,54 @@ def test_a_refused_port_fails_at_once_naming_host_port_and_the_hub(monkeypatch):
     assert 'ros2 run clutch_actuator can_hub' in text and 'refused' in text.lower()
 
 
+def test_connect_wait_waits_for_a_server_started_beside_and_then_names_how_long(monkeypatch):
+    # what a launch file needs: the hub and the nodes start at the same time
+    port = free_port()
+    started = []
+
+    def start_later():
+        time.sleep(0.3)
+        started.append(BackgroundHub(port=port))
+    thread = threading.Thread(target=start_later)
+    thread.start()
+    try:
+        bus = open_bus('socketcand', 'can0', 500000, '127.0.0.1', port, connect_wait=10.0)
+        bus.shutdown()
+    finally:
+        thread.join()
+        for hub in started:
+            hub.stop()
+    with pytest.raises(ParameterError) as err:      # nobody comes: fails, saying how long
+        open_bus('socketcand', 'can0', 500000, '127.0.0.1', free_port(), connect_wait=0.25)
+    assert err.value.name == 'can.port' and 'for 0.25 s' in str(err.value)
+    waits = []
+    check = can_bus.check_server
+    monkeypatch.setattr(can_bus, 'check_server',
+                        lambda *args, wait=0.0: waits.append(wait) or check(*args))
+    values = {'can.interface': 'socketcand', 'can.channel': 'can0', 'can.bitrate': 500000,
+              'can.host': '127.0.0.1', 'can.port': free_port(), 'can.connect_wait': 30.0}
+    for at_start in (False, True):      # a reopen or an activate does not wait
+        with pytest.raises(ParameterError):
+            can_bus.open_configured_bus(values, at_start=at_start)
+    assert waits == [0.0, 30.0]
+
+
+def test_a_server_gone_between_the_check_and_the_connect_fails_without_the_10_s_loop(
+        monkeypatch, caplog):
+    # the port check got through, then the server went away (a hub being killed)
+    port = free_port()
+    checked = []
+    monkeypatch.setattr(can_bus, 'check_server', lambda *args, **kwargs: checked.append(args))
+    with caplog.at_level(logging.DEBUG, logger='can.interfaces.socketcand'):
+        with pytest.raises(ParameterError) as err:
+            open_bus('socketcand', 'can0', 500000, '127.0.0.1', port)
+    assert len(checked) == can_bus.HANDSHAKE_ATTEMPTS
+    assert 'ConnectionRefusedError' in str(err.value)
+    # python-can's loop logs every failed try: it was not entered
+    assert not [r for r in caplog.records if 'Failed to connect' in r.getMessage()]
+    assert python_can_socketcand.connect_to_server is not can_bus._connect_once   # restored
+
+
 def test_a_server_that_never_greets_fails_within_the_handshake_timeout(monkeypatch):
     monkeypatch.setattr(can_bus, 'HANDSHAKE_TIMEOUT', 0.2)
     silent = socket.socket()
@@ -207,6 +255,37 @@ def test_send_on_a_closed_connection_raises_can_operation_error_from_the_os_erro
             bus.shutdown()
     finally:
         server.close()
+
+
+def test_a_reset_connection_raises_once_without_python_cans_traceback(caplog):
+    # the server goes away with a RST: python-can logs "Failed to receive" with a
+    # traceback and raises; the node reports BusConnectionLost in its own words
+    import struct as struct_
+
+    def script(conn, index):
+        if index:
+            handshake(conn)
+            conn.sendall(b'< frame 010 1.000000 AA >')
+            time.sleep(0.05)
+            conn.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct_.pack('ii', 1, 0))
+            conn.close()            # linger 0: RST
+    server = FakeServer(script)
+    before = can_bus.RECEIVE_FAILURES.count
+    try:
+        bus = SocketcandBus('can0', '127.0.0.1', server.port)
+        try:
+            assert recv_one(bus).arbitration_id == 0x010
+            with caplog.at_level(logging.DEBUG, logger='can.interfaces.socketcand'):
+                with pytest.raises(BusConnectionLost, match='ConnectionResetError'):
+                    deadline = time.monotonic() + WAIT
+                    while time.monotonic() < deadline:
+                        bus.recv(timeout=0.01)
+        finally:
+            bus.shutdown()
+    finally:
+        server.close()
+    assert can_bus.RECEIVE_FAILURES.count == before + 1
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
 def test_a_closed_connection_is_not_read_as_silence():
@@ -391,24 +470,72 @@ def test_the_bridge_loses_the_hub_reopens_with_backoff_and_runs_again(ros_contex
 
 
 @pytest.mark.ros
-def test_a_lost_connection_with_restart_policy_none_closes_the_bus(ros_context):
+def test_a_lost_connection_is_reopened_whatever_the_restart_policy(ros_context):
+    # restart_policy 'none' (default): the connection is the transport, not the bus
     from rclpy.lifecycle import TransitionCallbackReturn
     node = None
-    with BackgroundHub() as hub:
+    hub = BackgroundHub()
+    port = hub.port
+    try:
         node = bridge_on(ros_context, **{'can.interface': 'socketcand', 'can.channel': 'can0',
-                                         'can.port': hub.port})
+                                         'can.port': port, 'restart_backoff': 0.05})
+        assert node.cfg['restart_policy'] == 'none'
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']
         assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-    try:
+        hub.stop()
         run_until(lambda: node.backend.bus is None, lambda: node.poll())
-        assert 'socketcand' in node.fault and node.backend.restart_at is None
-        assert node.backend.stats['bus_off'] == 1
+        assert 'socketcand' in node.fault and node.backend.stats['connection_lost'] == 1
+        assert node.backend.restart_at == pytest.approx(clock['t'] + 0.05)
         level, message, values = node._diagnose()
         assert message.startswith('FAULT') and values['bus'] == 'closed'
+        hub = BackgroundHub(port=port)
+        clock['t'] += 0.05
+        node.poll()
+        assert node.backend.bus is not None and node.backend.stats['restarts'] == 1
+        assert node.fault                       # latched until deactivate / activate
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
+        hub.stop()
+
+
+@pytest.mark.ros
+def test_activate_opens_a_closed_bus_at_once_or_fails_naming_the_server(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node = None
+    hub = BackgroundHub()
+    port = hub.port
+    try:
+        node = bridge_on(ros_context, **{'can.interface': 'socketcand', 'can.channel': 'can0',
+                                         'can.port': port, 'restart_backoff': 60.0})
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        errors = []
+        logger = node.get_logger()
+        node.get_logger = lambda: Recorder(errors)
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        hub.stop()
+        run_until(lambda: node.backend.bus is None, lambda: node.poll())
+        fault = node.fault
+        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        # the hub is still away: activate fails with the reason, the node stays as it was
+        assert node.trigger_activate() == TransitionCallbackReturn.FAILURE
+        assert node.lifecycle == 'inactive' and node.fault == fault
+        assert any(e.startswith("activate failed: parameter 'can.port'") and
+                   f'127.0.0.1:{port}' in e and 'can_hub' in e for e in errors), errors
+        hub = BackgroundHub(port=port)
+        # back: activate opens the bus at once (the back-off had 60 s to go)
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert node.backend.bus is not None and not node.fault
+        assert node.backend.restart_at is None and node.lifecycle == 'active'
+        node.get_logger = lambda: logger
+    finally:
+        if node is not None:
+            node.destroy_node()
+        hub.stop()
 
 
 @pytest.mark.ros
@@ -455,15 +582,20 @@ def test_the_emulator_reconnects_with_backoff(ros_context):
 
 
 class Recorder:
-    """Stands in for a node's logger: keeps the warnings."""
+    """Stands in for a node's logger: keeps the warnings (and the errors, if given a list)."""
 
-    def __init__(self):
+    def __init__(self, errors=None):
         """Start empty."""
         self.warnings = []
+        self.errors = [] if errors is None else errors
 
     def warning(self, text, **kwargs):
         """Keep a warning."""
         self.warnings.append(text)
+
+    def error(self, text, **kwargs):
+        """Keep an error."""
+        self.errors.append(text)
 
     def __getattr__(self, name):
         """Accept every other level."""
@@ -471,9 +603,11 @@ class Recorder:
 
 
 @pytest.mark.ros
-def test_a_bridge_alone_on_virtual_says_why_and_names_socketcand(ros_context):
+def test_a_bridge_alone_on_virtual_waits_for_its_device_and_says_why(ros_context):
     from rclpy.lifecycle import TransitionCallbackReturn
-    node = bridge_on(ros_context, own_process=True, **{'can.channel': f'alone-{uuid.uuid4()}'})
+    channel = f'alone-{uuid.uuid4()}'
+    node = bridge_on(ros_context, own_process=True, **{'can.channel': channel})
+    device_bus = None
     try:
         logger = Recorder()
         node.get_logger = lambda: logger
@@ -482,14 +616,92 @@ def test_a_bridge_alone_on_virtual_says_why_and_names_socketcand(ros_context):
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']
         assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        while clock['t'] < 12.0:
+            clock['t'] += DT
+            node.poll()
+        # No device yet: waited for (the watchdog arms at the first sample), not a FAULT;
+        # the warning after 1 s and 10 s later names why nothing may come.
+        assert not node.fault
+        waiting = [w for w in logger.warnings if w.startswith('waiting for the device')]
+        assert len(waiting) == 2 and 'no valid encoder frame since activation 1.0 s' in \
+            waiting[0] and "'virtual' reaches only buses in the same process" in waiting[0]
+        assert "can.interface 'socketcand'" in waiting[0] and 'can_hub' in waiting[0]
+        level, message, _ = node._diagnose()
+        assert level == b'\x01' and message.startswith('waiting for the device')
+        # The device comes: samples flow, and the watchdog is armed from then on.
+        device_bus = can.Bus(interface='virtual', channel=channel)
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
+        joints = []
+        node.pub_js.publish = joints.append
+        for _ in range(50):
+            clock['t'] += DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            node.poll()
+        assert len(joints) >= 49 and not node.fault
+        for _ in range(30):
+            clock['t'] += DT
+            node.poll()
+        assert node.fault.startswith('no valid encoder frame for')
+    finally:
+        node.destroy_node()
+        if device_bus is not None:
+            device_bus.shutdown()
+
+
+def test_a_first_sample_timeout_makes_a_device_that_never_answers_a_fault(ros_context):
+    from rclpy.lifecycle import TransitionCallbackReturn
+    node = bridge_on(ros_context, own_process=True, first_sample_timeout=1.0,
+                     **{'can.channel': f'alone-{uuid.uuid4()}'})
+    try:
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
         while not node.fault and clock['t'] < 5.0:
             clock['t'] += DT
             node.poll()
-        assert node.fault.startswith('no valid encoder frame')
+        assert clock['t'] == pytest.approx(1.0, abs=2 * DT)
+        assert node.fault.startswith('no valid encoder frame since activation')
+        assert 'first_sample_timeout 1.0 s' in node.fault
         assert "'virtual' reaches only buses in the same process" in node.fault
-        assert "can.interface 'socketcand'" in node.fault and 'can_hub' in node.fault
     finally:
         node.destroy_node()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('first_sample_timeout', [1.0, 5.0])
+def test_first_sample_timeout_is_the_wait_for_a_device_that_starts_after_the_bridge(
+        ros_context, first_sample_timeout):
+    # the launch file starts the emulator beside the bridge: it may come seconds later
+    from rclpy.lifecycle import TransitionCallbackReturn
+    channel = f'late-{uuid.uuid4()}'
+    device = can.Bus(interface='virtual', channel=channel)
+    node = bridge_on(ros_context, **{'can.channel': channel,
+                                     'first_sample_timeout': first_sample_timeout})
+    try:
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        joints = []
+        node.pub_js.publish = joints.append
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        emu = AmplifierEmulator(node.params, node.backend.protocol)
+        while not node.fault and clock['t'] < 3.0:      # the device starts at 3 s
+            clock['t'] += DT
+            node.poll()
+        if first_sample_timeout < 3.0:
+            assert node.fault.startswith('no valid encoder frame since activation 1.0')
+            assert clock['t'] == pytest.approx(1.0, abs=2e-3)   # made-up time
+            return
+        assert not node.fault
+        for _ in range(50):
+            clock['t'] += DT
+            emu.run_on_bus(device, clock['t'], DT)
+            node.poll()
+        assert not node.fault and len(joints) >= 45
+    finally:
+        node.destroy_node()
+        device.shutdown()
 
 
 @pytest.mark.ros
@@ -497,7 +709,7 @@ def test_a_bridge_with_its_device_in_the_process_gets_no_such_hint(ros_context):
     from rclpy.lifecycle import TransitionCallbackReturn
     channel = f'pair-{uuid.uuid4()}'
     device = can.Bus(interface='virtual', channel=channel)
-    node = bridge_on(ros_context, **{'can.channel': channel})
+    node = bridge_on(ros_context, first_sample_timeout=1.0, **{'can.channel': channel})
     try:
         clock = {'t': 0.0}
         node.time_source = lambda: clock['t']

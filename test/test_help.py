@@ -34,9 +34,12 @@ NODE_EXECUTABLES = {
     'bringup': ('clutch_actuator.nodes.bringup', ['plant_sim', 'controller', 'supervisor',
                                                   'can_bridge', 'amplifier_emulator',
                                                   'recorder']),
+    'identification': ('clutch_actuator.nodes.identification', [
+        'identification_driver', 'plant_sim', 'can_bridge', 'amplifier_emulator', 'recorder']),
 }
 TOOLS = {
     'engage': ('clutch_actuator.tools.engage', 'accepted'),
+    'lifecycle': ('clutch_actuator.tools.lifecycle', 'accepted'),
     'demo': ('clutch_actuator.tools.demo', 'none'),
     'design': ('clutch_actuator.tools.design', 'none'),
     'identify': ('clutch_actuator.tools.identify', 'none'),
@@ -172,7 +175,8 @@ def test_an_abbreviated_option_is_a_usage_error_not_another_option(monkeypatch, 
     monkeypatch.setattr(rclpy, 'init', lambda *a, **k: pytest.fail(f'{exe} started rclpy'))
     module = (NODE_EXECUTABLES.get(exe) or TOOLS[exe])[0]
     main = importlib.import_module(module).main
-    required = {'engage': ['--reset'], 'analyze': ['some.bag']}.get(exe, [])
+    required = {'engage': ['--reset'], 'analyze': ['some.bag'],
+                'lifecycle': ['nodes']}.get(exe, [])
     argv = ['--hel'] if exe in ('design', 'identify') else [exe, *required, '--hel']
     try:
         code = main(argv)

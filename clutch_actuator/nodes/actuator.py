@@ -45,13 +45,17 @@ voltage. The node owns the rest, the same for every backend:
   subscriber. An unanswered sample is published again after
   ``lockstep_resend_period``; with ``lockstep_min_subscribers`` the first
   sample waits for that many ``joint_states`` subscribers.
-* **Watchdog** (real time): no sample for ``receive_timeout`` while active
-  (before the first one after activation: :data:`STARTUP_TIMEOUT` at least),
+* **Watchdog** (real time): no sample for ``receive_timeout`` while active,
   judged two timer periods ahead and only on timely polls (a stall of this
   process is counted as its own, not blamed on the device): FAULT. A poll
   takes every frame queued meanwhile (polled from the bus, or queued by the
   reader thread) before it judges, so frames that arrived during a stall of
-  the node's own polls count as arrived.
+  the node's own polls count as arrived. It arms at the first
+  sample after activation, as the supervisor's does: a device switched on after
+  the graph (another terminal, an amplifier powered later) is waited for, with
+  a warning after :data:`WAITING_WARNING` and then every
+  :data:`WAITING_REPEAT` and a WARN on ``/diagnostics``; ``first_sample_timeout`` > 0
+  makes a device that never answers a FAULT after that long.
 * **Safe state**: a FAULT (the watchdog, a backend failure such as bus-off or a
   lost connection, a callback exception) commands 0 V, disabled, announces
   itself on ``safe_state`` (the supervisor latches FAULT EXTERNAL naming this
@@ -81,8 +85,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-STARTUP_TIMEOUT = 1.0
-"""Longest wait [s] for the first sample after activation (then receive_timeout)."""
+WAITING_WARNING = 1.0
+"""Wait [s] for the first sample after activation before the first warning."""
+WAITING_REPEAT = 10.0
+"""Period [s] of the warning while no sample has come since activation."""
 WAKE_CHECKS_PER_TIMEOUT = 20
 """Timer polls per ``receive_timeout`` while the backend wakes the node on arrival (1 ms at
 20 ms, half the polls of the 0.5 ms poll): the watchdog acts two periods ahead, at 90 % of
@@ -98,6 +104,9 @@ NODE_SPECS = [
               (1e-4, 10.0)),
     ParamSpec('receive_timeout', 0.02, 'real time: no sample for this long while active: '
               '0 V, disabled, FAULT until deactivate / activate', 's', (1e-3, 10.0)),
+    ParamSpec('first_sample_timeout', 0.0, 'real time: no first sample this long after '
+              'activation: FAULT (0: wait for the device as long as it takes, with a '
+              'warning every 10 s)', 's', (0.0, 3600.0)),
     ParamSpec('lockstep_resend_period', 0.05, 'lockstep: wall time after which an '
               'unanswered sample is published again (covers a lost message)', 's',
               (1e-3, 10.0), read_only=True),
@@ -241,7 +250,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.waiting_ns = None       # lockstep: stamp of the sample awaiting its answer
         self.published_at = None
         self.has_drivetrain = False
-        self.silence_warned = False
+        self.next_waiting_warning = WAITING_WARNING
 
     # --- lifecycle ----------------------------------------------------------
 
@@ -268,10 +277,14 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state):
-        """Enable the backend and start publishing (lockstep sim: the first sample)."""
+        """Enable the backend and start publishing (FAILURE with the reason if it cannot)."""
         now = self.time_source()
+        try:
+            self.backend.activate(now)      # can: reopens a closed bus
+        except ParameterError as err:
+            self.get_logger().error(f'activate failed: {" ".join(str(err).split())}')
+            return TransitionCallbackReturn.FAILURE
         self._reset_run_state()
-        self.backend.activate(now)
         self.active = True
         self.activated_at = now
         self.silence.restart(now)
@@ -411,12 +424,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             clock_ns = None if self.lockstep else self.get_clock().now().nanoseconds
             for reading in readings:
                 self._publish(reading, now, clock_ns)
-        if self.lockstep:
-            self._startup_hint(now)
+        if self.last_sample_at is None:
+            self._waiting(now)
             return
-        limit = self.cfg['receive_timeout'] if self.last_sample_at is not None else \
-            max(STARTUP_TIMEOUT, self.cfg['receive_timeout'])
-        self.silence.timeout = limit
+        if self.lockstep:
+            return
+        self.silence.timeout = self.cfg['receive_timeout']
         # Two timer periods ahead, as every watchdog of the graph
         # (core.watchdog.watchdog_timing).
         verdict = self.silence.check(now, lookahead=WATCHDOG_TICKS_AHEAD * self.check_period)
@@ -441,15 +454,23 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.backend.write(self.voltage, True, now, new=False)
         self._check_backend()
 
-    def _startup_hint(self, now):
-        if self.silence_warned or self.samples or self.activated_at is None or \
-                now - self.activated_at < STARTUP_TIMEOUT:
+    def _waiting(self, now):
+        """No sample since activation: warn now and then; FAULT after ``first_sample_timeout``."""
+        waited = now - self.activated_at
+        limit = self.cfg['first_sample_timeout']
+        if limit > 0.0 and waited >= limit and not self.lockstep and not self.fault:
+            self.stats['timeouts'] += 1
+            hint = self.backend.silence_hint()
+            self.enter_safe_state(f'{self.backend.SILENCE} since activation {waited:.3f} s '
+                                  f'ago (first_sample_timeout {limit} s)'
+                                  + (f'; {hint}' if hint else ''))
             return
+        if waited < self.next_waiting_warning:
+            return
+        self.next_waiting_warning = waited + WAITING_REPEAT
         hint = self.backend.silence_hint()
-        if hint:
-            self.silence_warned = True
-            self.get_logger().warning(f'no sample from the device in {STARTUP_TIMEOUT} s; '
-                                      f'{hint}')
+        self.get_logger().warning(f'waiting for the device: {self.backend.SILENCE} since '
+                                  f'activation {waited:.1f} s ago' + (f'; {hint}' if hint else ''))
 
     # --- publishing ---------------------------------------------------------
 
@@ -545,6 +566,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             return DiagnosticsPublisher.ERROR, f'configure failed: {self.config_error}', values
         if self.lifecycle != 'active':
             return DiagnosticsPublisher.WARN, self.lifecycle, values
+        if self.last_sample_at is None and self.activated_at is not None:
+            waited = self.time_source() - self.activated_at
+            hint = self.backend.silence_hint()
+            return DiagnosticsPublisher.WARN, (
+                f'waiting for the device: {self.backend.SILENCE} since activation '
+                f'{waited:.1f} s ago' + (f'; {hint}' if hint else '')), values
         if warning:
             return DiagnosticsPublisher.WARN, warning, values
         return DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time', values
