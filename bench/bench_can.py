@@ -7,7 +7,10 @@ Run: ``.venv/bin/python bench/bench_can.py [--duration S]`` after
 ``source scripts/env.sh``. Prints figures; asserts nothing.
 
 1. Real time, each backend in turn (``build_graph(backend=...)`` in one
-   EventsExecutor with a probe node): joint_states rate. For 'can' also the
+   EventsExecutor with a probe node): joint_states rate (every sample
+   published: the probe keeps them all, ``MONITOR_QOS``; the controller's
+   ``CONTROL_QOS`` keeps the newest only, so the command frame rate below
+   is lower when samples come in bursts). For 'can' also the
    rates of the Encoder and AmplifierCommand frames and the latency from an
    Encoder frame to the next AmplifierCommand frame, read by a monitor bus on
    the same virtual channel (p50 / p99): bridge receive poll, joint_states,
@@ -36,7 +39,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 import can  # noqa: E402
 from clutch_actuator.core.config import default_config_path  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
-from clutch_actuator.nodes.common import CONTROL_QOS, make_executor  # noqa: E402
+from clutch_actuator.nodes.common import make_executor, MONITOR_QOS  # noqa: E402
 from clutch_actuator.scenarios import run_scenario  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -45,7 +48,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 
-def real_time(backend, duration, log_file=''):
+def real_time(backend, duration, warmup=1.0, log_file=''):
     """Run the graph in real time; return (joint_states rate, latencies in s, frame rates)."""
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
@@ -62,18 +65,27 @@ def real_time(backend, duration, log_file=''):
         nodes = build_graph(context, parameter_overrides=overrides, backend=backend)
         probe = rclpy.create_node('bench_probe', namespace=DEFAULT_NAMESPACE, context=context)
         probe.create_subscription(JointState, 'joint_states',
-                                  lambda _: count.__setitem__(0, count[0] + 1), CONTROL_QOS)
+                                  lambda _: count.__setitem__(0, count[0] + 1), MONITOR_QOS)
         nodes.append(probe)
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
         ids = None
         if monitor is not None:
-            protocol = nodes[0].protocol
+            protocol = nodes[0].backend.protocol
             ids = (protocol.frame_id('encoder'), protocol.frame_id('amplifier_command'))
         encoder_at = None
-        end = time.monotonic() + duration
+        # Counted after a warm-up: the executor's first round (entities, matching) stalls
+        # the graph for a few hundred ms, which a device's clock then skips as an overrun.
+        start = time.monotonic() + warmup
+        end = start + duration
+        counting = False
         while time.monotonic() < end:
+            if not counting and time.monotonic() >= start:
+                counting = True
+                count[0] = 0
+                latencies.clear()
+                frames.update(encoder=0, command=0)
             executor.spin_once(timeout_sec=0.001)
             while monitor is not None:
                 msg = monitor.recv(timeout=0.0)
@@ -103,9 +115,12 @@ def main():
     """Print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=5.0, help='real-time phase [s]')
+    parser.add_argument('--warmup', type=float, default=1.0,
+                        help='real time: seconds run before counting')
     parser.add_argument('--runs', type=int, default=1,
                         help='lockstep scenario runs per backend (median reported; 0: none)')
     parser.add_argument('--skip-real-time', action='store_true', help='lockstep phase only')
+    parser.add_argument('--skip-lockstep', action='store_true', help='real-time phase only')
     parser.add_argument('--can-log', metavar='EXT', help="also the real-time 'can' phase with "
                         'the raw CAN log in this format (.blf, .asc, .log, ...)')
     opts = parser.parse_args()
@@ -114,7 +129,7 @@ def main():
         phases = [('sim', ''), ('can', '')] + ([('can', opts.can_log)] if opts.can_log else [])
         for backend, log in phases:
             with tempfile.TemporaryDirectory() as folder:
-                rate, lat, frames = real_time(backend, opts.duration,
+                rate, lat, frames = real_time(backend, opts.duration, opts.warmup,
                                               str(Path(folder) / f'run{log}') if log else '')
             line = f'  {backend + log:8s} joint_states {rate:7.1f} Hz'
             if lat.size:
@@ -123,7 +138,7 @@ def main():
                          f'p50 {1e3 * np.percentile(lat, 50):.3f} ms, '
                          f'p99 {1e3 * np.percentile(lat, 99):.3f} ms ({lat.size} samples)')
             print(line, flush=True)
-    if opts.runs < 1:
+    if opts.skip_lockstep or opts.runs < 1:
         return
     print('lockstep launch scenario (10 s simulated):', flush=True)
     factors = {'sim': [], 'can': []}

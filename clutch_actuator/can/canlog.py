@@ -27,6 +27,7 @@ ones (``mismatches``). At the end of the log ``recv`` returns None and
 from collections import deque
 import logging
 from pathlib import Path
+import threading
 import time
 
 import can
@@ -236,6 +237,9 @@ class LoggingBus(can.BusABC):
         self._channel = _log_channel(channel, _suffixes(path)[0] in _NUMBERED)
         self._write = writer.on_message_received
         self._clock = time.time
+        # python-can's writers are not thread-safe; a bridge's reader thread receives
+        # while its executor sends.
+        self._lock = threading.Lock()
         super().__init__(channel=getattr(bus, 'channel_info', None) or channel)
         self.channel_info = f'{getattr(bus, "channel_info", channel)} (logged to {path})'
 
@@ -265,12 +269,13 @@ class LoggingBus(can.BusABC):
         return self.recv(timeout), True
 
     def _log(self, msg):
-        try:
-            self._write(msg)
-        except Exception as err:  # noqa: B902 (a log never stops the bus)
-            self._failed(err)
-        else:
-            self.frames_logged += 1
+        with self._lock:
+            try:
+                self._write(msg)
+            except Exception as err:  # noqa: B902 (a log never stops the bus)
+                self._failed(err)
+            else:
+                self.frames_logged += 1
 
     def _failed(self, err, what='writing'):
         self.write_errors += 1
@@ -310,10 +315,11 @@ class LoggingBus(can.BusABC):
         try:
             self.wrapped.shutdown()
         finally:
-            try:
-                self.writer.stop()
-            except Exception as err:  # noqa: B902 (closing a log never raises)
-                self._failed(err, 'closing')
+            with self._lock:
+                try:
+                    self.writer.stop()
+                except Exception as err:  # noqa: B902 (closing a log never raises)
+                    self._failed(err, 'closing')
             super().shutdown()
 
 
