@@ -7,8 +7,9 @@ import random
 import uuid
 
 import can
+from can_helpers import commands, drain
 from clutch_actuator.can.emulator import AmplifierEmulator, COMMAND, error_frame
-from clutch_actuator.can.protocol import FrameError, Protocol, Sender, wrap_count
+from clutch_actuator.can.protocol import Protocol, Sender, wrap_count
 from clutch_actuator.nodes.can_bridge import CanBridgeNode
 from clutch_actuator.scenarios import run_scenario
 import pytest
@@ -31,28 +32,6 @@ def bridge_node(context, channel, **params):
                  Parameter('can.channel', value=channel)]
     overrides += [Parameter(name, value=value) for name, value in params.items()]
     return CanBridgeNode(context=context, parameter_overrides=overrides)
-
-
-def commands(protocol, frames):
-    """Decode the valid amplifier_command frames among ``frames`` (others are skipped)."""
-    out = []
-    for msg in frames:
-        if msg.arbitration_id == protocol.frame_id(COMMAND) and not msg.is_error_frame:
-            try:
-                out.append(protocol.decode(msg, expect=COMMAND))
-            except FrameError:
-                continue
-    return out
-
-
-def drain(bus):
-    """Return every frame waiting on ``bus``."""
-    out = []
-    while True:
-        msg = bus.recv(timeout=0.0)
-        if msg is None:
-            return out
-        out.append(msg)
 
 
 def test_launch_over_can_matches_plant_sim():

@@ -17,8 +17,8 @@ import time
 import uuid
 
 import can
-from clutch_actuator.can.emulator import AmplifierEmulator, COMMAND
-from clutch_actuator.can.protocol import FrameError
+from can_helpers import commands, drain
+from clutch_actuator.can.emulator import AmplifierEmulator
 from clutch_actuator.nodes.can_bridge import CanBridgeNode
 from clutch_actuator.nodes.common import DIAGNOSTICS_QOS
 from clutch_actuator.nodes.guard import SAFE_STATE_QOS
@@ -94,14 +94,7 @@ class Bench:
 
     def commands(self):
         """Decode the amplifier_command frames the bridge sent since the last call."""
-        protocol, out = self.node.backend.protocol, []
-        while (msg := self.monitor.recv(timeout=0.0)) is not None:
-            if msg.arbitration_id == protocol.frame_id(COMMAND) and not msg.is_error_frame:
-                try:
-                    out.append(protocol.decode(msg, expect=COMMAND))
-                except FrameError:
-                    continue
-        return out
+        return commands(self.node.backend.protocol, drain(self.monitor))
 
     def close(self):
         """Destroy the client and the bridge, shut the buses down."""

@@ -39,14 +39,13 @@ import os
 import sys
 import time
 
-from clutch_actuator.core.errors import ConfigError
-from clutch_actuator.nodes.cli import non_ros_args, tool_text
-from clutch_actuator.nodes.common import COMMAND_QOS, init_rclpy, STATUS_QOS
+from clutch_actuator.nodes.cli import tool_text
+from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
+from clutch_actuator.tools.client import run_client, UsageError
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
 import rclpy
-from rclpy.context import Context
 from rclpy.exceptions import NameValidationException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 
 EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT, EXIT_LOST = 0, 1, 2, 3, 4, 5
 
@@ -369,6 +368,13 @@ def supervisor_lost(client, silence):
             'sensors it steps on, stopped')
 
 
+def _make_client(context, opts):
+    try:
+        return EngageClient(context, opts.namespace)
+    except NameValidationException as err:
+        raise UsageError(f'--namespace {opts.namespace!r}: {err}') from err
+
+
 def main(args=None):
     """
     Run ``engage``; return the exit code.
@@ -376,28 +382,7 @@ def main(args=None):
     :param args: full command line including the program name, ROS arguments
         allowed (None: ``sys.argv``)
     """
-    args = list(sys.argv if args is None else args)
-    opts = parse_args(non_ros_args(args)[1:])
-    context = Context()
-    try:
-        init_rclpy(args, context=context)
-    except ConfigError as err:
-        print(f'engage: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
-    client = None
-    try:
-        try:
-            client = EngageClient(context, opts.namespace)
-        except NameValidationException as err:
-            print(f'engage: error: --namespace {opts.namespace!r}: {err}', file=sys.stderr)
-            return EXIT_USAGE
-        return run(client, opts)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        if client is not None:
-            client.destroy()
-        rclpy.try_shutdown(context=context)
+    return run_client('engage', args, parse_args, _make_client, run)
 
 
 if __name__ == '__main__':

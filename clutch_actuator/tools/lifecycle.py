@@ -41,13 +41,11 @@ import os
 import sys
 import time
 
-from clutch_actuator.core.errors import ConfigError
-from clutch_actuator.nodes.cli import non_ros_args, tool_text
-from clutch_actuator.nodes.common import init_rclpy
+from clutch_actuator.nodes.cli import tool_text
+from clutch_actuator.tools.client import run_client
 from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
 import rclpy
-from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NOT_FOUND, EXIT_INVALID, EXIT_NO_ANSWER = range(6)
 EXIT_CODES = {
@@ -599,24 +597,8 @@ def main(args=None):
     :param args: full command line including the program name, ROS arguments
         allowed (None: ``sys.argv``)
     """
-    args = list(sys.argv if args is None else args)
-    opts = parse_args(non_ros_args(args)[1:])
-    context = Context()
-    try:
-        init_rclpy(args, context=context)
-    except ConfigError as err:
-        print(f'lifecycle: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
-    client = None
-    try:
-        client = LifecycleClient(context)
-        return run(client, opts)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        if client is not None:
-            client.destroy()
-        rclpy.try_shutdown(context=context)
+    return run_client('lifecycle', args, parse_args,
+                      lambda context, opts: LifecycleClient(context), run)
 
 
 if __name__ == '__main__':
