@@ -130,7 +130,9 @@ class Bench:
         assert code == 0, out
         code, out = self.rig.run_tool(['engage', '--launch', '--timeout', '90'], timeout=150)
         assert code == 0 and 'ENGAGED' in out, f'{out}\n{self.rig.logs()}'
-        assert self.watch.latest().state == State.ENGAGED
+        # engage saw ENGAGED; this process's own subscription may get it a little later
+        assert wait_for(lambda: self.watch.latest().state == State.ENGAGED, 30), \
+            self.watch.latest()
 
     def close(self):
         """End the observers and every process; print the logs (shown for a failure)."""
