@@ -3,6 +3,7 @@
 """The shared ``main`` of the command-line clients that talk to a running graph."""
 
 import sys
+import time
 
 from clutch_actuator.core.errors import ConfigError
 from clutch_actuator.nodes.cli import non_ros_args
@@ -54,3 +55,19 @@ def run_client(prog, args, parse_args, make_client, run):
         if client is not None:
             client.destroy()
         rclpy.try_shutdown(context=context)
+
+
+def spin_until(executor, done, deadline, period):
+    """
+    Spin ``executor`` until ``done()`` or the monotonic ``deadline``; return ``done()``.
+
+    :param done: callable checked before each ``spin_once``
+    :param deadline: ``time.monotonic()`` value to give up at
+    :param period: longest single wait [s]
+    """
+    while not done():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            return done()
+        executor.spin_once(timeout_sec=min(period, remaining))
+    return True

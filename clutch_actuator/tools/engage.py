@@ -41,7 +41,7 @@ import time
 
 from clutch_actuator.nodes.cli import tool_text
 from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
-from clutch_actuator.tools.client import run_client, UsageError
+from clutch_actuator.tools.client import run_client, spin_until, UsageError
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
 import rclpy
 from rclpy.exceptions import NameValidationException
@@ -251,12 +251,7 @@ class EngageClient:
         :param done: callable checked before each spin_once
         :param deadline: ``time.monotonic()`` value to give up at
         """
-        while not done():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                return done()
-            self.executor.spin_once(timeout_sec=min(SPIN_PERIOD, remaining))
-        return True
+        return spin_until(self.executor, done, deadline, SPIN_PERIOD)
 
     def send(self, command, torque, engage_time):
         """

@@ -42,7 +42,7 @@ import sys
 import time
 
 from clutch_actuator.nodes.cli import tool_text
-from clutch_actuator.tools.client import run_client
+from clutch_actuator.tools.client import run_client, spin_until
 from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -274,12 +274,7 @@ class LifecycleClient:
         :param done: callable checked before each spin_once
         :param deadline: ``time.monotonic()`` value to give up at
         """
-        while not done():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                return done()
-            self.executor.spin_once(timeout_sec=min(SPIN_PERIOD, remaining))
-        return True
+        return spin_until(self.executor, done, deadline, SPIN_PERIOD)
 
     def graph(self, include_hidden=False):
         """
