@@ -13,6 +13,8 @@ bridge process.
 
 import gc
 import io
+import itertools
+import os
 import time
 import uuid
 
@@ -47,6 +49,31 @@ def no_destroyed_nodes_in_the_graph():
     alive until the cyclic garbage collector runs.
     """
     gc.collect()
+
+
+_DOMAINS = itertools.count()
+
+
+@pytest.fixture
+def ros_context(monkeypatch):
+    """
+    Provide a Context on a ROS domain of the test's own (processes it starts inherit it).
+
+    Lifecycle nodes destroyed by earlier tests of this pytest process (and by other
+    test files) may linger in their domain's graph; the tool lists every lifecycle
+    node it finds, so each test here starts from an empty graph.
+    """
+    import rclpy
+    from rclpy.context import Context
+    base = int(os.environ['ROS_DOMAIN_ID'])
+    domain = (base + 50 + next(_DOMAINS) % 40) % 100 + 1
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 def unique_namespace():
