@@ -83,9 +83,10 @@ def build(context):
 
     def overrun():
         # A 1 kHz control timer that overruns every period: the executor is never idle.
-        start = time.perf_counter()
-        while time.perf_counter() - start < 0.002:
-            pass
+        # (Sleeping, not spinning: a pure-Python spin kept the GIL from the signal
+        # watcher's thread for seconds on a loaded machine, which is not what this
+        # test is about.)
+        time.sleep(0.002)
         if node.shut:
             print('timer after shutdown', file=sys.stderr, flush=True)
 
