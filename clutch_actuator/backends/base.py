@@ -174,6 +174,18 @@ class ActuatorBackend(ABC):
     def on_change(self, changes):
         """Take changed parameter values (the node's ``cfg`` holds them already)."""
 
+    def opened_text(self):
+        """Return the log line of a configured backend, or ''."""
+        return ''
+
+    def configure_warning(self, own_process):
+        """
+        Return a warning about the configuration, or ''.
+
+        :param own_process: the node is alone in its process (its executable)
+        """
+        return ''
+
     def silence_hint(self):
         """Return a hint for a FAULT on silence (why nothing may arrive), or ''."""
         return ''

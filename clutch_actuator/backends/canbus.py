@@ -434,6 +434,13 @@ class CanBackend(ActuatorBackend):
 
     # --- diagnostics --------------------------------------------------------
 
+    def configure_warning(self, own_process):
+        """Return why a bridge alone in its process on 'virtual' meets no device, or ''."""
+        if own_process and self.cfg['can.interface'] == 'virtual':
+            return (f'runs as its own process on virtual channel '
+                    f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
+        return ''
+
     def silence_hint(self):
         """Return the 'virtual reaches only this process' text if nobody here shares the bus."""
         if self.bus is not None and virtual_peers(self.bus) == 0:

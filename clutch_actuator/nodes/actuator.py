@@ -266,14 +266,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self._reset_run_state()
         self.config_error = ''
         self.lifecycle = 'inactive'
-        opened = getattr(self.backend, 'opened_text', None)
-        if opened is not None:
-            self.get_logger().info(opened())
-        if self.own_process and self.cfg.get('can.interface') == 'virtual':
-            from clutch_actuator.can.bus import VIRTUAL_ONLY_IN_PROCESS
-            self.get_logger().warning(
-                f'{self.get_name()} runs as its own process on virtual channel '
-                f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
+        opened = self.backend.opened_text()
+        if opened:
+            self.get_logger().info(opened)
+        warning = self.backend.configure_warning(self.own_process)
+        if warning:
+            self.get_logger().warning(f'{self.get_name()} {warning}')
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state):
