@@ -64,11 +64,12 @@ from clutch_actuator.can.protocol import Protocol  # noqa: E402
 import numpy as np  # noqa: E402
 
 PERIOD = 1e-3
+LAYOUTS = ('bringup', 'nodes', 'relay')
 CONFIG = ROOT / 'config' / 'clutch_actuator.yaml'
 DIAGNOSTIC_KEYS = {
     'amplifier_emulator': ('samples', 'clock.late_calls', 'clock.caught_up', 'clock.overruns',
                            'clock.skipped', 'timeouts'),
-    'can_bridge': ('samples', 'fault', 'own_stalls', 'longest_own_stall_ms',
+    'can_bridge': ('samples', 'fault', 'own_stalls', 'longest_own_stall_ms', 'timer_polls_skipped',
                    'receiving_on_arrival', 'reader.wakes', 'reader.frames', 'lost_frames',
                    'rate.tx_frames'),
     'controller': ('overruns', 'faults', 'max_period'),
@@ -105,6 +106,10 @@ class Diagnostics:
     def _spin(self):
         while not self.stop_flag.is_set():
             self.executor.spin_once(timeout_sec=0.1)
+
+    def clear(self):
+        """Forget what came so far (before a phase: a relay publishes no diagnostics)."""
+        self.latest = {}
 
     def lines(self):
         """Return one line per node of :data:`DIAGNOSTIC_KEYS`: its message and values."""
@@ -227,6 +232,17 @@ def start_node(module, args, overlays, domain_id, profile=None, ros_args=()):
     return proc
 
 
+def start_script(path, args, domain_id):
+    """Start a bench script as its own process (its own session), as :func:`start_node`."""
+    env = dict(os.environ, PYTHONPATH=f'{ROOT}:{os.environ.get("PYTHONPATH", "")}',
+               ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    log = tempfile.TemporaryFile()
+    proc = subprocess.Popen([sys.executable, str(path), *args], cwd=str(ROOT), env=env,
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc.log = log
+    return proc
+
+
 def stop(proc, timeout=15.0):
     """SIGINT the process's session, SIGKILL after ``timeout``; return its output tail."""
     if proc.poll() is None:
@@ -267,6 +283,8 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
         overlays[-1].write_text('/**/can_bridge:\n  ros__parameters:\n'
                                 f'    receive_timeout: {float(receive_timeout)!r}\n')
     prof = {k: Path(profile) / f'{k}.prof' if profile else None for k in ('emulator', 'graph')}
+    if diagnostics is not None:
+        diagnostics.clear()
     procs = {'emulator': start_node('clutch_actuator.nodes.amplifier_emulator', (), overlays,
                                     domain_id, prof['emulator'], emulator_args)}
     out = {}
@@ -275,7 +293,10 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
         if not wait_for_frame(monitor, encoder_id, procs):
             out['error'] = 'no encoder frame from the emulator within 60 s'
         else:
-            if layout == 'nodes':
+            if layout == 'relay':
+                procs['graph'] = start_script(ROOT / 'bench' / 'rclpy_relay.py',
+                                              ['--port', str(port)], domain_id)
+            elif layout == 'nodes':
                 for name in ('controller', 'supervisor'):
                     procs[name] = start_node(f'clutch_actuator.nodes.{name}', (), overlays,
                                              domain_id, None, graph_args)
@@ -312,8 +333,11 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
     commands = [s for i, s, _ in frames if i == command_id]
     latencies = []
     encoder_at = None
+    unanswered = 0
     for ident, stamp, _ in frames:
         if ident == encoder_id:
+            if encoder_at is not None:
+                unanswered += 1     # a second encoder frame before any command
             encoder_at = stamp
         elif ident == command_id and encoder_at is not None:
             latencies.append(stamp - encoder_at)
@@ -321,6 +345,7 @@ def graph_phase(port, duration, warmup, monitor, domain_id, emulator_args=(), pr
     span = duration
     out.update(encoder_rate=len(encoders) / span, command_rate=len(commands) / span,
                encoder_missed=missed_cycles(encoders), command_missed=missed_cycles(commands),
+               unanswered=unanswered,
                latency=np.array(latencies), duration=span)
     return out
 
@@ -343,7 +368,8 @@ def graph_line(graphs):
             'command_rate': sum(g['command_rate'] * g['duration'] for g in graphs) / span,
             'encoder_rate': sum(g['encoder_rate'] * g['duration'] for g in graphs) / span,
             'command_missed': sum(g['command_missed'] for g in graphs),
-            'encoder_missed': sum(g['encoder_missed'] for g in graphs)}
+            'encoder_missed': sum(g['encoder_missed'] for g in graphs),
+            'unanswered': sum(g['unanswered'] for g in graphs)}
 
 
 def main():
@@ -363,10 +389,12 @@ def main():
     parser.add_argument('--logs', action='store_true', help="print the processes' output")
     parser.add_argument('--profile', metavar='DIR', help='run the emulator and the graph under '
                         'cProfile, writing DIR/emulator.prof and DIR/graph.prof (last round)')
-    parser.add_argument('--layout', choices=('bringup', 'nodes'), default='bringup',
-                        help='the graph as one bringup process (can_bridge, controller, '
-                        'supervisor) or each node its own process (can_bridge, controller, '
-                        'supervisor)')
+    parser.add_argument('--layout', type=layouts, default=['relay', 'bringup'],
+                        metavar='L[,L...]',
+                        help='the graph phases of each round, in order (default relay,bringup): '
+                        'bringup (can_bridge, controller, supervisor in one bringup process), '
+                        'nodes (each its own process), relay (bench/rclpy_relay.py: the '
+                        "graph's messages with callbacks that do nothing, rclpy's floor)")
     parser.add_argument('--receive-timeout', type=float, metavar='S',
                         help="can_bridge's receive_timeout (default: the params file's, 0.02 "
                         's); a longer one keeps a loaded machine from faulting the bridge')
@@ -381,19 +409,20 @@ def main():
     hub, port = bench_can_hub.start_hub()
     hub_cpu0 = bench_can_hub.cpu_seconds(hub.pid)
     wall0 = time.monotonic()
-    floors, graphs = [], []
+    floors, phases = [], {layout: [] for layout in opts.layout}
     load = [os.getloadavg()[0]]
     try:
         monitor = Monitor(port)
         for _ in range(opts.rounds):
             if not opts.skip_floor:
                 floors.append(floor_phase(port, opts.duration, monitor))
-            graphs.append(graph_phase(port, opts.duration, opts.warmup, monitor,
-                                      opts.domain_id, opts.emulator_args, opts.profile,
-                                      diagnostics, opts.graph_args, opts.receive_timeout,
-                                      opts.layout))
+            for layout in opts.layout:
+                phases[layout].append(graph_phase(
+                    port, opts.duration, opts.warmup, monitor, opts.domain_id,
+                    opts.emulator_args, opts.profile, diagnostics, opts.graph_args,
+                    opts.receive_timeout, layout))
             load.append(os.getloadavg()[0])
-            if 'latency' not in graphs[-1]:
+            if any('latency' not in runs[-1] for runs in phases.values()):
                 break
         monitor.close()
     finally:
@@ -402,21 +431,25 @@ def main():
         hub.communicate(timeout=10)
         diagnostics.close()
     print(f'CAN across processes through one can_hub, {1 / PERIOD:.0f} Hz, {opts.rounds} '
-          f'rounds of floor then graph, {opts.duration:g} s each (hub {100 * hub_cpu:.1f} % '
-          f'of a core overall; load average {" ".join(f"{x:.1f}" for x in load)})')
-    bad = [g for g in graphs if 'latency' not in g]
-    if bad:
-        print(f'  graph: {bad[0].get("error", "no figures")}')
-        for name, log in bad[0]['logs'].items():
-            print(f'--- {name} ---\n{log}')
-        return 1
+          f'rounds of floor then {", ".join(opts.layout)}, {opts.duration:g} s each (hub '
+          f'{100 * hub_cpu:.1f} % of a core overall; load average '
+          f'{" ".join(f"{x:.1f}" for x in load)})')
+    for layout, graphs in phases.items():
+        bad = [g for g in graphs if 'latency' not in g]
+        if bad:
+            print(f'  {layout}: {bad[0].get("error", "no figures")}')
+            for name, log in bad[0]['logs'].items():
+                print(f'--- {name} ---\n{log}')
+            return 1
     if opts.dump:
-        np.save(opts.dump, np.array([g['raw'] for g in graphs], dtype=object), allow_pickle=True)
-    rows = [(f'round {k + 1}', floors[k:k + 1], graphs[k:k + 1]) for k in range(len(graphs))]
-    if len(graphs) > 1:
-        rows.append(('all', floors, graphs))
-    for label, floor, graph in rows:
-        g = graph_line(graph)
+        np.save(opts.dump, np.array([g['raw'] for graphs in phases.values() for g in graphs],
+                                    dtype=object), allow_pickle=True)
+    rounds = len(next(iter(phases.values())))
+    rows = [(f'round {k + 1}', floors[k:k + 1], {n: g[k:k + 1] for n, g in phases.items()})
+            for k in range(rounds)]
+    if rounds > 1:
+        rows.append(('all', floors, phases))
+    for label, floor, graph_runs in rows:
         print(f'  {label}:')
         f = None
         if floor:
@@ -424,32 +457,49 @@ def main():
             print(f'    floor  (bare ping-pong, 5-frame answers): pings {f["pings"]}, lost '
                   f'{f["lost"]}, sent late {f["late"]}, missed cycles {f["missed"]}; round '
                   f'trip {percentiles_ms(f["rtt"])}; hub to hub {percentiles_ms(f["hub_rtt"])}')
-        print(f'    graph  (emulator | {opts.layout}): command frames {g["command_rate"]:.1f} Hz, '
-              f'encoder frames {g["encoder_rate"]:.1f} Hz; missed cycles: command '
-              f'{g["command_missed"]}, encoder {g["encoder_missed"]}; encoder -> command '
-              f'{percentiles_ms(g["latency"])}')
-        if f is not None and f['rtt'].size and g['latency'].size:
-            ratio = np.percentile(g['latency'], 99) / np.percentile(f['rtt'], 99)
-            missed = (f'{g["command_missed"] / f["missed"]:.2f}' if f['missed']
-                      else f'{g["command_missed"]} against 0')
-            print(f'    ratios: p99 graph / floor {ratio:.2f} (target <= 1.5); missed cycles '
-                  f'graph / floor {missed} (target <= 1); command rate '
-                  f'{g["command_rate"]:.1f} Hz (target >= 995)')
-    last = graphs[-1]
-    cpu = ', '.join(f'{k} {100 * v:.1f}' for k, v in last['cpu'].items())
-    print(f'  last graph: CPU % of a core: {cpu}')
-    for line in last.get('diagnostics', []):
-        print(f'    {line}')
-    for k, graph in enumerate(graphs):
-        faults = [line for log in graph['logs'].values() for line in log.splitlines()
-                  if 'FAULT' in line]
-        if faults:
-            print(f'  round {k + 1}: the graph faulted (these figures include a faulted '
-                  f'graph): {faults[0].strip()}')
-    if opts.logs:
-        for name, log in last['logs'].items():
-            print(f'--- {name} ---\n{log}')
+        for layout, graph in graph_runs.items():
+            print_graph(layout, graph_line(graph), f)
+    for layout, graphs in phases.items():
+        last = graphs[-1]
+        cpu = ', '.join(f'{k} {100 * v:.1f}' for k, v in last['cpu'].items())
+        print(f'  last {layout}: CPU % of a core: {cpu}')
+        for line in last.get('diagnostics', []):
+            print(f'    {line}')
+        for k, graph in enumerate(graphs):
+            faults = [line for log in graph['logs'].values() for line in log.splitlines()
+                      if 'FAULT' in line]
+            if faults:
+                print(f'  round {k + 1}: {layout} faulted (these figures include a faulted '
+                      f'graph): {faults[0].strip()}')
+        if opts.logs:
+            for name, log in last['logs'].items():
+                print(f'--- {layout}: {name} ---\n{log}')
     return 0
+
+
+def print_graph(layout, g, f):
+    """Print the figures of one layout's graph phases, beside the floor's ``f`` (or None)."""
+    print(f'    {layout:7s}(emulator | {layout}): command frames {g["command_rate"]:.1f} Hz, '
+          f'encoder frames {g["encoder_rate"]:.1f} Hz; missed cycles: command '
+          f'{g["command_missed"]}, encoder {g["encoder_missed"]}; unanswered encoder frames '
+          f'{g["unanswered"]}; encoder -> command '
+          f'{percentiles_ms(g["latency"])}')
+    if f is not None and f['rtt'].size and g['latency'].size:
+        ratio = np.percentile(g['latency'], 99) / np.percentile(f['rtt'], 99)
+        missed = (f'{g["command_missed"] / f["missed"]:.2f}' if f['missed']
+                  else f'{g["command_missed"]} against 0')
+        print(f'      ratios: p99 / floor {ratio:.2f} (target <= 1.5); missed cycles / floor '
+              f'{missed} (target <= 1); command rate {g["command_rate"]:.1f} Hz '
+              '(target >= 995)')
+
+
+def layouts(text):
+    """Parse ``--layout``: comma-separated names of graph layouts."""
+    names = [name.strip() for name in text.split(',') if name.strip()]
+    bad = [name for name in names if name not in LAYOUTS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f'{text!r}: one or more of {", ".join(LAYOUTS)}')
+    return names
 
 
 if __name__ == '__main__':

@@ -361,3 +361,60 @@ def test_frames_queued_from_a_bus_closed_since_are_dropped(ros_context):
     finally:
         node.destroy_node()
         device_bus.shutdown()
+
+
+class RunningReader(FrameReader):
+    """A reader whose queue the test fills with :meth:`pump`, as the running thread would."""
+
+    @property
+    def running(self):
+        return True
+
+
+def test_the_timer_poll_is_skipped_just_after_an_arrival_and_still_catches_silence(ros_context):
+    """
+    Made-up time, woken on arrival: the timer's poll within half a check period is skipped.
+
+    Arrivals poll the node at 1 kHz; the timer (every check period) then finds a
+    poll that just ran and returns without reading, counted in
+    ``timer_polls_skipped``. Once the device is silent, no arrival polls: the
+    timer's polls alone run the watchdog, and the bridge faults within
+    2 x receive_timeout.
+    """
+    channel = f'skip-{uuid.uuid4()}'
+    device_bus = can.Bus(interface='virtual', channel=channel)
+    timeout = 0.02
+    node = bridge(ros_context, channel, receive_timeout=timeout)
+    try:
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        start(node)
+        backend = node.backend
+        reader = backend.reader = RunningReader(lambda: backend.bus, lambda: None)
+        node._apply_check_period()
+        assert backend.receiving and node.check_period == timeout / WAKE_CHECKS_PER_TIMEOUT
+        emu = AmplifierEmulator(node.params, backend.protocol)
+        for _ in range(40):
+            clock['t'] += DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            while reader.pump(0.0) == 'frame':
+                pass
+            node.poll()                         # the arrival's poll
+            clock['t'] += 0.1 * node.check_period
+            samples = node.samples
+            node._on_timer()                    # the timer, just after it
+            assert node.samples == samples
+        assert node.stats['timer_polls_skipped'] == 40
+        assert node._diagnose()[2]['timer_polls_skipped'] == 40
+        assert node.samples >= 39 and not node.fault
+        emu.set_faults(silent=True)
+        silenced_at = clock['t']
+        while not node.fault and clock['t'] - silenced_at < 1.0:
+            clock['t'] += node.check_period
+            node._on_timer()
+        assert node.fault and 'encoder' in node.fault
+        assert clock['t'] - silenced_at <= 2 * timeout
+        assert node.stats['timer_polls_skipped'] == 40
+    finally:
+        node.destroy_node()
+        device_bus.shutdown()

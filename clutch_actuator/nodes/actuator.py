@@ -193,7 +193,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             self.create_subscription(Float64, topics['motor_voltage'], self._on_voltage, qos)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = self.backend.poll_period
-        self.timer = self.create_timer(period, self.poll, clock=steady) if period else None
+        self.timer = self.create_timer(period, self._on_timer, clock=steady) if period else None
         self._on_wake = self.guarded(self.poll, 'poll on frame arrival')
         if self.lockstep:
             self.create_timer(values['lockstep_resend_period'], self._resend, clock=steady)
@@ -249,6 +249,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.samples = 0
         self.waiting_ns = None       # lockstep: stamp of the sample awaiting its answer
         self.published_at = None
+        self.polled_at = None        # steady time of the latest poll
         self.has_drivetrain = False
         self.next_waiting_warning = WAITING_WARNING
 
@@ -402,6 +403,22 @@ class ActuatorNode(GuardedNode, LifecycleNode):
 
     # --- the poll -----------------------------------------------------------
 
+    def _on_timer(self):
+        """
+        Poll on the timer; woken on arrival, not within half a check period of the last poll.
+
+        While the backend wakes the node at each arrival, the timer is only the
+        watchdog's and the keep-alive's clock for a silent device: a poll that an
+        arrival ran just now did both already (at 1 kHz arrivals the timer's polls
+        would otherwise double the bridge's work per sample).
+        """
+        now = self.time_source()
+        if self.backend.receiving and self.polled_at is not None and \
+                now - self.polled_at < 0.5 * self.check_period:
+            self.stats['timer_polls_skipped'] += 1
+            return
+        self.poll(now)
+
     def poll(self, now=None):
         """
         Read the backend, publish its samples; real time: watchdog and keep-alive.
@@ -411,6 +428,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         now = self.time_source() if now is None else now
         if self.lifecycle == 'unconfigured' or self.lifecycle == 'finalized':
             return
+        self.polled_at = now
         if self.active and not self.lockstep:
             self._keepalive(now)
         readings = self.backend.read(now)
