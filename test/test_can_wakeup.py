@@ -373,10 +373,10 @@ class RunningReader(FrameReader):
 
 def test_the_timer_poll_is_skipped_just_after_an_arrival_and_still_catches_silence(ros_context):
     """
-    Made-up time, woken on arrival: the timer's poll within half a check period is skipped.
+    Made-up time, woken on arrival: the timer skips its poll after an arrival's within a period.
 
-    Arrivals poll the node at 1 kHz; the timer (every check period) then finds a
-    poll that just ran and returns without reading, counted in
+    Arrivals poll the node at 1 kHz; the timer (every check period) then finds an
+    arrival's poll within the last period and returns without reading, counted in
     ``timer_polls_skipped``. Once the device is silent, no arrival polls: the
     timer's polls alone run the watchdog, and the bridge faults within
     2 x receive_timeout.
@@ -399,8 +399,8 @@ def test_the_timer_poll_is_skipped_just_after_an_arrival_and_still_catches_silen
             emu.run_on_bus(device_bus, clock['t'], DT)
             while reader.pump(0.0) == 'frame':
                 pass
-            node.poll()                         # the arrival's poll
-            clock['t'] += 0.1 * node.check_period
+            node._arrival_poll()                # the arrival's poll
+            clock['t'] += 0.9 * node.check_period
             samples = node.samples
             node._on_timer()                    # the timer, just after it
             assert node.samples == samples

@@ -194,7 +194,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = self.backend.poll_period
         self.timer = self.create_timer(period, self._on_timer, clock=steady) if period else None
-        self._on_wake = self.guarded(self.poll, 'poll on frame arrival')
+        self._on_wake = self.guarded(self._arrival_poll, 'poll on frame arrival')
         if self.lockstep:
             self.create_timer(values['lockstep_resend_period'], self._resend, clock=steady)
         # A second commander or a second actuator: 0 V meanwhile.
@@ -249,7 +249,7 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         self.samples = 0
         self.waiting_ns = None       # lockstep: stamp of the sample awaiting its answer
         self.published_at = None
-        self.polled_at = None        # steady time of the latest poll
+        self.arrival_polled_at = None    # steady time of the latest poll an arrival ran
         self.has_drivetrain = False
         self.next_waiting_warning = WAITING_WARNING
 
@@ -405,18 +405,27 @@ class ActuatorNode(GuardedNode, LifecycleNode):
 
     def _on_timer(self):
         """
-        Poll on the timer; woken on arrival, not within half a check period of the last poll.
+        Poll on the timer; woken on arrival, only if no arrival polled within a check period.
 
         While the backend wakes the node at each arrival, the timer is only the
         watchdog's and the keep-alive's clock for a silent device: a poll that an
-        arrival ran just now did both already (at 1 kHz arrivals the timer's polls
-        would otherwise double the bridge's work per sample).
+        arrival ran within the last period did both already (at 1 kHz arrivals the
+        timer's polls would otherwise double the bridge's work per sample). Once
+        arrivals stop, the timer polls every period again: the watchdog's checks are
+        then at most one period later than with every tick polled, still within
+        ``receive_timeout`` (it acts two periods ahead).
         """
         now = self.time_source()
-        if self.backend.receiving and self.polled_at is not None and \
-                now - self.polled_at < 0.5 * self.check_period:
+        if self.backend.receiving and self.arrival_polled_at is not None and \
+                now - self.arrival_polled_at < self.check_period:
             self.stats['timer_polls_skipped'] += 1
             return
+        self.poll(now)
+
+    def _arrival_poll(self):
+        """Poll because the backend's reader has frames waiting."""
+        now = self.time_source()
+        self.arrival_polled_at = now
         self.poll(now)
 
     def poll(self, now=None):
@@ -428,7 +437,6 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         now = self.time_source() if now is None else now
         if self.lifecycle == 'unconfigured' or self.lifecycle == 'finalized':
             return
-        self.polled_at = now
         if self.active and not self.lockstep:
             self._keepalive(now)
         readings = self.backend.read(now)
