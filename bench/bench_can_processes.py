@@ -35,6 +35,15 @@ overruns) are read at the end of each graph phase.
    only its 100 Hz keep-alive); ``--graph-args`` / ``--emulator-args`` pass
    ROS arguments to the two processes.
 
+3. Relay (``--layout``, default ``relay,bringup``: the graph phases of each
+   round in order): ``bench/rclpy_relay.py`` in the graph's place, the graph's
+   message pattern with callbacks that do nothing, the least any rclpy graph
+   costs on this machine. ``nodes`` runs can_bridge, controller and supervisor
+   as processes of their own.
+
+Unanswered encoder frames (each graph phase): an encoder frame followed by
+another before any command frame, the graph's own share of the missed cycles.
+
 Missed cycles of a stream of frames (floor: the pings, graph: the command
 frames; the device's own stream beside it): the sample periods in the gaps
 between consecutive frames, ``sum(max(0, round(gap / T) - 1))``, a 2.2 ms gap
