@@ -449,6 +449,14 @@ def _warn_namesakes(client, name, err):
               'answer', file=err)
 
 
+def _find(client, opts, err):
+    """Return the full name of the node ``opts.node`` names, or None (the problem printed)."""
+    name, problem = client.find(opts.node, opts.timeout, opts.include_hidden)
+    if name is None:
+        print(f'lifecycle: {problem}', file=err)
+    return name
+
+
 def _nodes(client, opts, out, err):
     found = client.discover(time.monotonic() + opts.timeout, opts.include_hidden)
     if opts.count_nodes:
@@ -475,9 +483,8 @@ def _get(client, opts, out, err):
         if not found:
             _none_found(client, opts.timeout, err)
         return code
-    name, problem = client.find(opts.node, opts.timeout, opts.include_hidden)
+    name = _find(client, opts, err)
     if name is None:
-        print(f'lifecycle: {problem}', file=err)
         return EXIT_NOT_FOUND
     state = client.get_state(name, time.monotonic() + opts.timeout)
     if state is None:
@@ -488,9 +495,8 @@ def _get(client, opts, out, err):
 
 
 def _list(client, opts, out, err):
-    name, problem = client.find(opts.node, opts.timeout, opts.include_hidden)
+    name = _find(client, opts, err)
     if name is None:
-        print(f'lifecycle: {problem}', file=err)
         return EXIT_NOT_FOUND
     available = client.transitions(name, time.monotonic() + opts.timeout, every=opts.all)
     if available is None:
@@ -526,9 +532,8 @@ def invalid_transition_text(requested, name, state, available):
 
 
 def _set(client, opts, out, err):
-    name, problem = client.find(opts.node, opts.timeout, opts.include_hidden)
+    name = _find(client, opts, err)
     if name is None:
-        print(f'lifecycle: {problem}', file=err)
         return EXIT_NOT_FOUND
     before = client.get_state(name, time.monotonic() + opts.timeout)
     if before is None:
