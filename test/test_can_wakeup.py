@@ -9,8 +9,10 @@ itself only for what it must guarantee: it starts with the node in real
 time, stops with it, and never holds a shutdown.
 """
 
+import contextlib
 import threading
 import time
+import types
 import uuid
 
 import can
@@ -56,6 +58,40 @@ def hub_bus(hub):
 def start(node):
     assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
     assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+
+
+@contextlib.contextmanager
+def made_up_bridge(context, prefix, reader_cls, timeout):
+    """
+    Yield a started bridge on made-up time with a device on its virtual channel.
+
+    The bridge's reader (``reader_cls``, never started) is filled by
+    ``rig.sample(poll)``: one device sample, the reader's ``pump`` as its thread
+    would, then ``poll()`` unless None. ``rig.clock['t']`` is the time.
+    """
+    channel = f'{prefix}-{uuid.uuid4()}'
+    device_bus = can.Bus(interface='virtual', channel=channel)
+    node = bridge(context, channel, receive_timeout=timeout)
+    try:
+        clock = {'t': 0.0}
+        node.time_source = lambda: clock['t']
+        start(node)
+        backend = node.backend
+        reader = backend.reader = reader_cls(lambda: backend.bus, lambda: None)
+        emu = AmplifierEmulator(node.params, backend.protocol)
+
+        def sample(poll):
+            clock['t'] += DT
+            emu.run_on_bus(device_bus, clock['t'], DT)
+            while reader.pump(0.0) == 'frame':     # what the thread does meanwhile
+                pass
+            if poll is not None:
+                poll()
+        yield types.SimpleNamespace(node=node, clock=clock, reader=reader, emu=emu,
+                                    sample=sample)
+    finally:
+        node.destroy_node()
+        device_bus.shutdown()
 
 
 class BlockingBus:
@@ -270,25 +306,13 @@ def test_a_stall_of_the_bridges_polls_with_frames_queued_is_not_a_silent_device(
     as the node's own. Then a device that goes silent while the polls are on
     time: FAULT within 2 x receive_timeout.
     """
-    channel = f'stall-{uuid.uuid4()}'
-    device_bus = can.Bus(interface='virtual', channel=channel)
     timeout = 0.02
-    node = bridge(ros_context, channel, receive_timeout=timeout)
-    try:
-        clock = {'t': 0.0}
-        node.time_source = lambda: clock['t']
-        start(node)
+    with made_up_bridge(ros_context, 'stall', FrameReader, timeout) as rig:
+        node, clock, reader, emu = rig.node, rig.clock, rig.reader, rig.emu
         backend = node.backend
-        reader = backend.reader = FrameReader(lambda: backend.bus, lambda: None)
-        emu = AmplifierEmulator(node.params, backend.protocol)
 
         def sample(poll=True):
-            clock['t'] += DT
-            emu.run_on_bus(device_bus, clock['t'], DT)
-            while reader.pump(0.0) == 'frame':     # what the thread does meanwhile
-                pass
-            if poll:
-                node.poll()
+            rig.sample(node.poll if poll else None)
         for _ in range(30):
             sample()
         before = node.samples
@@ -310,9 +334,6 @@ def test_a_stall_of_the_bridges_polls_with_frames_queued_is_not_a_silent_device(
             sample()
         assert node.fault and 'encoder' in node.fault
         assert clock['t'] - silenced_at <= 2 * timeout
-    finally:
-        node.destroy_node()
-        device_bus.shutdown()
 
 
 def test_a_stall_with_nothing_queued_is_deferred_then_judged_on_timely_polls(ros_context):
@@ -381,25 +402,14 @@ def test_the_timer_poll_is_skipped_just_after_an_arrival_and_still_catches_silen
     timer's polls alone run the watchdog, and the bridge faults within
     2 x receive_timeout.
     """
-    channel = f'skip-{uuid.uuid4()}'
-    device_bus = can.Bus(interface='virtual', channel=channel)
     timeout = 0.02
-    node = bridge(ros_context, channel, receive_timeout=timeout)
-    try:
-        clock = {'t': 0.0}
-        node.time_source = lambda: clock['t']
-        start(node)
-        backend = node.backend
-        reader = backend.reader = RunningReader(lambda: backend.bus, lambda: None)
+    with made_up_bridge(ros_context, 'skip', RunningReader, timeout) as rig:
+        node, clock, emu = rig.node, rig.clock, rig.emu
         node._apply_check_period()
-        assert backend.receiving and node.check_period == timeout / WAKE_CHECKS_PER_TIMEOUT
-        emu = AmplifierEmulator(node.params, backend.protocol)
+        assert node.backend.receiving
+        assert node.check_period == timeout / WAKE_CHECKS_PER_TIMEOUT
         for _ in range(40):
-            clock['t'] += DT
-            emu.run_on_bus(device_bus, clock['t'], DT)
-            while reader.pump(0.0) == 'frame':
-                pass
-            node._arrival_poll()                # the arrival's poll
+            rig.sample(node._arrival_poll)      # the arrival's poll
             clock['t'] += 0.9 * node.check_period
             samples = node.samples
             node._on_timer()                    # the timer, just after it
@@ -415,6 +425,3 @@ def test_the_timer_poll_is_skipped_just_after_an_arrival_and_still_catches_silen
         assert node.fault and 'encoder' in node.fault
         assert clock['t'] - silenced_at <= 2 * timeout
         assert node.stats['timer_polls_skipped'] == 40
-    finally:
-        node.destroy_node()
-        device_bus.shutdown()
