@@ -75,6 +75,7 @@ from clutch_actuator.core.config import to_yaml
 from clutch_actuator.core.errors import ClutchActuatorError
 from clutch_actuator.core.params import ModelParams
 from clutch_actuator.core.plant import ClutchPlant
+from clutch_actuator.identification import uncertainty as unc
 from clutch_actuator.identification.excitation import motor_bench_params, \
     motor_referred_coulomb
 from numba import njit
@@ -105,6 +106,12 @@ MIN_SAMPLES = 500
 MIN_ENGAGEMENT_SAMPLES = 20
 
 TABLE = 'clutch.normal_force_points'
+#: Relative uncertainty (one standard deviation) of the hub inertia J_o, for the model error.
+HUB_INERTIA_SIGMA = 0.5
+#: Savitzky-Golay window of the output's acceleration [samples].
+ACCELERATION_WINDOW = 51
+#: |correlation| above which the report names the parameters a fit cannot tell apart.
+HIGH_CORRELATION = 0.95
 
 
 class IdentificationError(ClutchActuatorError, ValueError):
@@ -244,22 +251,27 @@ class EngagementRecord:
     :param torque: clutch torque measured at each sample [N*m]
     :param slip: slip speed of each sample [rad/s], or None when all samples slip
     :param name: label for messages
+    :param output_speed: speed of the output shaft at each sample, one sample
+        period apart [rad/s], or None (the hub's inertia is then not corrected for)
     """
 
     stroke: np.ndarray
     torque: np.ndarray
     slip: object = None
     name: str = 'engagement'
+    output_speed: object = None
 
 
-def make_engagement(stroke, torque, slip=None, name='engagement'):
+def make_engagement(stroke, torque, slip=None, name='engagement', output_speed=None):
     """
     Check and build an :class:`EngagementRecord`; raise IdentificationError if unusable.
 
-    :param stroke: axial stroke x_p [m]
-    :param torque: clutch torque from the torque transducer [N*m]
+    :param stroke: axial stroke x_p [m], one sample per sample period, in time order
+    :param torque: torque of the transducer on the output shaft [N*m]
     :param slip: slip speed [rad/s] (None: every sample is taken as slipping)
     :param name: label for messages
+    :param output_speed: output shaft speed [rad/s] (None: no correction for the
+        hub's inertia between the clutch face and the transducer)
     """
     stroke = _array(f'{name}: stroke', stroke)
     if stroke.size == 0:
@@ -267,7 +279,9 @@ def make_engagement(stroke, torque, slip=None, name='engagement'):
     torque = _array(f'{name}: torque', torque, stroke.size)
     if slip is not None:
         slip = _array(f'{name}: slip', slip, stroke.size)
-    return EngagementRecord(stroke, torque, slip, name)
+    if output_speed is not None:
+        output_speed = _array(f'{name}: output_speed', output_speed, stroke.size)
+    return EngagementRecord(stroke, torque, slip, name, output_speed)
 
 
 def stroke_from_encoder(position, motor_torque, params):
@@ -321,6 +335,14 @@ class Estimate:
     note: str = ''
 
     @property
+    def status(self):
+        """Return ``identified``, ``weakly identifiable`` or ``not identifiable``."""
+        if self.identified:
+            return 'identified'
+        return 'weakly identifiable' if 'weakly identifiable' in self.note else \
+            'not identifiable'
+
+    @property
     def relative_half_width(self):
         """Return the 95 % half-width over the magnitude of the value (inf for 0)."""
         return self.half_width / abs(self.value) if self.value else math.inf
@@ -343,6 +365,7 @@ class Stage:
     evaluations: int
     wall_time: float
     correlation: np.ndarray
+    uncertainty: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -364,6 +387,35 @@ class Identification:
     table_samples: int = 0
     wall_time: float = 0.0
     sources: tuple = ()
+    methods: dict = field(default_factory=dict)
+
+    def uncertainty(self):
+        """Return per fit how its intervals were computed (method and settings)."""
+        out = {st.name: st.uncertainty for st in self.stages if st.uncertainty}
+        out.update(self.methods)
+        return out
+
+    def summary(self):
+        """
+        Return the estimates, their 95 % intervals and the interval methods, as plain data.
+
+        For JSON: per parameter ``value``, ``start``, ``half_width`` and
+        ``interval`` (null when no record informs it), ``status`` (``identified``,
+        ``weakly identifiable`` or ``not identifiable``), ``source`` and ``note``;
+        ``uncertainty``: per fit the method and its settings.
+        """
+        params = {}
+        for e in self.estimates.values():
+            finite = math.isfinite(e.half_width)
+            params[e.name] = {
+                'symbol': e.symbol, 'value': e.value, 'start': e.start,
+                'half_width': e.half_width if finite else None,
+                'interval': list(e.interval) if finite else None,
+                'relative_half_width': e.relative_half_width
+                if math.isfinite(e.relative_half_width) else None,
+                'status': e.status, 'source': e.source, 'note': e.note}
+        return {'level': 0.95, 'parameters': params, 'uncertainty': self.uncertainty(),
+                'sources': list(self.sources)}
 
     def identified(self):
         """Return the names of the parameters the data determined."""
@@ -372,6 +424,11 @@ class Identification:
     def weak(self):
         """Return the names of the parameters not claimed (the data do not determine them)."""
         return [name for name, e in self.estimates.items() if not e.identified]
+
+    def weakly_identifiable(self):
+        """Return the names the data move but do not determine to the threshold, or link."""
+        return [name for name, e in self.estimates.items()
+                if e.status == 'weakly identifiable' or 'correlated with' in e.note]
 
     def report(self):
         """Return a text report: one line per estimate, then the fits and derived values."""
@@ -395,7 +452,25 @@ class Identification:
                          f'RMS normal-force error {self.table_rms:.1f} N')
         for key, value in self.derived.items():
             lines.append(f'{key}: {value:.6g}')
+        lines.extend(self._uncertainty_lines())
+        weak = [self.estimates[n] for n in self.weakly_identifiable()]
+        if weak:
+            lines.append('weakly identifiable (estimate not claimed, or claimed only as a '
+                         'combination):')
+            lines.extend(f'  {e.symbol}: {e.note}' for e in weak)
         return '\n'.join(lines)
+
+    def _uncertainty_lines(self):
+        lines = []
+        for name, u in self.uncertainty().items():
+            text = (f'95 % intervals of "{name}": {u["method"]}; blocks of '
+                    f'{u["block_length_samples"]} samples ({u["blocks"]} blocks, residual '
+                    f'autocorrelation time {u["autocorrelation_time_samples"]:g} samples), '
+                    f't quantile {u["t_quantile"]:.3f}')
+            if u.get('model_error'):
+                text += f'; model error: {u["model_error"]}'
+            lines.append(text + '; deterministic (no resampling, no seed)')
+        return lines
 
     def params_yaml(self, header=''):
         """
@@ -411,9 +486,10 @@ class Identification:
         head.append('# Estimates with 95 % confidence half-widths; "not claimed": the data do '
                     'not determine it to the threshold:')
         for e in self.estimates.values():
-            state = 'identified' if e.identified else 'not claimed'
+            state = 'identified' if e.identified else 'not claimed, ' + e.status
             head.append(f'#   {e.name} ({e.symbol}) = {e.value!r} +/- {e.half_width:.3g} '
                         f'[{state}]')
+        head.extend('# ' + line for line in self._uncertainty_lines())
         body = '/**:\n  ros__parameters:\n    model:\n' + to_yaml(self.params, indent=6)
         return '\n'.join(head) + '\n' + body
 
@@ -444,25 +520,6 @@ def _range(name):
     return type(obj).__dataclass_fields__[parts[-1]].metadata['range']
 
 
-def _robust_covariance(jac, res, blocks):
-    """
-    Return the cluster-robust covariance (J^T J)^-1 S (J^T J)^-1 of the parameters.
-
-    S sums g_b g_b^T over the blocks b with g_b = J_b^T r_b; for independent
-    residuals it tends to s^2 J^T J, and the result to (J^T J)^-1 s^2.
-
-    :param jac: Jacobian of the residuals
-    :param res: residuals at the solution
-    :param blocks: block index of every residual row
-    """
-    bread = np.linalg.pinv(jac.T @ jac)
-    scores = np.zeros((int(blocks.max()) + 1, jac.shape[1]))
-    np.add.at(scores, blocks, jac * res[:, None])
-    used = int(np.any(scores != 0.0, axis=1).sum())
-    meat = scores.T @ scores
-    return used / max(used - 1, 1) * bread @ meat @ bread
-
-
 class _Problem:
     """
     Residuals of records for parameters scaled by their starting values, z = p / p_start.
@@ -490,19 +547,34 @@ class _Problem:
         self.velocity_weight = float(options['velocity_weight'])
         self.prior_sigma = float(options['prior_sigma'])
         self.evaluations = 0
-        self.blocks = self._block_ids()
+        self.block_length = self.window
+        self.blocks = self.block_ids(self.window)
 
-    def _block_ids(self):
+    def block_ids(self, length):
+        """Return the block of every data residual row: runs of ``length`` samples per record."""
         ids, offset = [], 0
         for rec in self.records:
             n = rec.position.size - 1
-            pos_blocks = np.arange(n) // self.window
+            count = max(1, n // length)
+            pos_blocks = np.minimum(np.arange(n) // length, count - 1)
             ids.append(offset + pos_blocks)
             if self.velocity_weight > 0.0:
                 m = n // self.v_window
-                ids.append(offset + (np.arange(m) * self.v_window) // self.window)
-            offset += int(pos_blocks.max()) + 1
+                ids.append(offset + np.minimum((np.arange(m) * self.v_window) // length,
+                                               count - 1))
+            offset += count
         return np.concatenate(ids)
+
+    def position_series(self, res):
+        """Split data residual rows into each record's position residuals, in time order."""
+        out, offset = [], 0
+        for rec in self.records:
+            n = rec.position.size - 1
+            out.append(res[offset:offset + n])
+            offset += n
+            if self.velocity_weight > 0.0:
+                offset += n // self.v_window
+        return out
 
     def z_of(self, params):
         return np.array([_lookup(params, name) for name in self.names]) / self.scale
@@ -587,25 +659,38 @@ def _posterior(prob, z, lo, hi, steps):
     each relative step in ``steps``; each parameter keeps the wider variance
     (the correlations come from the widest step).
 
+    The blocks of the sandwich (:mod:`~clutch_actuator.identification.uncertainty`)
+    are ``BLOCK_FACTOR`` times the residuals' autocorrelation time long, at
+    least one position window; the t quantile has G - 1 degrees of freedom.
+
     :return: (posterior covariance, data share of each parameter's information:
-        1 - posterior variance / prior variance)
+        1 - posterior variance / prior variance, t quantile, dict of the settings)
     """
     res = prob.data_residuals(z)
-    variances, cov_d = None, None
+    series = prob.position_series(res)
+    tau = unc.autocorrelation_time(series)
+    length = unc.block_length(series, min_length=prob.window)
+    prob.block_length = length
+    prob.blocks = prob.block_ids(length)
+    variances, cov_d, used = None, None, 0
     for step in steps:
-        cov_d = _robust_covariance(prob.central_jacobian(z, step, lo, hi), res, prob.blocks)
+        cov_d, used = unc.sandwich(prob.central_jacobian(z, step, lo, hi), res, prob.blocks)
         var = np.abs(np.diag(cov_d))
         variances = var if variances is None else np.maximum(variances, var)
-    std = np.sqrt(np.abs(np.diag(cov_d)))
-    with np.errstate(divide='ignore', invalid='ignore'):
-        corr = np.where(np.outer(std, std) > 0.0, cov_d / np.outer(std, std), 0.0)
-    np.fill_diagonal(corr, 1.0)
+    corr = unc.correlation(cov_d)
     cov_d = corr * np.sqrt(np.outer(variances, variances))
     info = np.linalg.pinv(cov_d, hermitian=True)
     prior = np.eye(z.size) / prob.prior_sigma ** 2
     post = np.linalg.pinv(info + prior, hermitian=True)
     share = 1.0 - np.diag(post) * prob.prior_sigma ** 2
-    return post, share
+    q = unc.quantile(used)
+    settings = {'method': 'block sandwich on the least-squares Jacobian (cluster-robust), '
+                          'Student t, widest of the central-difference steps',
+                'block_length_samples': int(length),
+                'autocorrelation_time_samples': round(tau, 2), 'blocks': int(used),
+                't_quantile': round(q, 4), 'jacobian_steps': list(steps),
+                'prior_sigma': prob.prior_sigma, 'deterministic': True}
+    return post, share, q, settings
 
 
 def _fit_stage(stage_name, records, current, start, names, options):
@@ -621,10 +706,10 @@ def _fit_stage(stage_name, records, current, start, names, options):
     sol = least_squares(prob.residuals, z0, bounds=(lo, hi), method='trf',
                         diff_step=options['diff_step'], x_scale=1.0,
                         max_nfev=options['max_nfev'])
-    post, share = _posterior(prob, sol.x, lo, hi, options['ci_steps'])
+    post, share, q, settings = _posterior(prob, sol.x, lo, hi, options['ci_steps'])
     std = np.sqrt(np.abs(np.diag(post)))
     value = sol.x * prob.scale
-    half = 1.96 * std * np.abs(prob.scale)
+    half = q * std * np.abs(prob.scale)
     with np.errstate(divide='ignore', invalid='ignore'):
         rel = np.where(value != 0.0, half / np.abs(value), np.inf)
         corr = post / np.outer(std, std)
@@ -638,11 +723,16 @@ def _fit_stage(stage_name, records, current, start, names, options):
                     f'{1.0 - share[i]:.0%} of the estimate)')
         elif not ok:
             note = (f'weakly identifiable from the {stage_name} records: 95 % half-width '
-                    f'{rel[i]:.0%} of the value (the estimate of the fit, not claimed)')
+                    f'{rel[i]:.0%} of the value, above {options["max_relative_ci"]:.0%} '
+                    '(the estimate of the fit, not claimed)')
+        linked = _correlation_note(list(names), i, corr)
+        if linked:
+            note = note + '; ' + linked if note else linked
         out[name] = (float(value[i]), float(half[i]), ok, note)
+    settings['correlation'] = {'parameters': list(names), 'matrix': np.round(corr, 4).tolist()}
     stage = Stage(stage_name, tuple(r.name for r in records), tuple(names),
                   tuple(n for n in names if not out[n][2]), prob.rms_position(sol.x),
-                  prob.evaluations, time.perf_counter() - t0, corr)
+                  prob.evaluations, time.perf_counter() - t0, corr, settings)
     return prob.params(sol.x), out, stage
 
 
@@ -717,9 +807,10 @@ def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **option
             value, half, ok, note = raw[name]
             source = sources[name]
             if ok and source == 'actuator, lumped':
-                note = ('includes the share of the worm shaft referred to the motor (the worm '
-                        'shaft keeps its starting values); a motor-alone record separates '
-                        'them')
+                lumped = ('includes the share of the worm shaft referred to the motor (the '
+                          'worm shaft keeps its starting values); a motor-alone record '
+                          'separates them')
+                note = note + '; ' + lumped if note else lumped
             results[name] = Estimate(name, SYMBOLS[name], value, start, half, ok,
                                      source if ok else '', note)
             continue
@@ -754,39 +845,77 @@ def _basis(stroke, xs):
     return phi
 
 
+def _output_acceleration(speed, dt):
+    """Return d(speed)/dt from a Savitzky-Golay filter (cubic, about 51 ms) [rad/s^2]."""
+    from scipy.signal import savgol_filter
+    n = min(ACCELERATION_WINDOW, speed.size if speed.size % 2 else speed.size - 1)
+    if n < 5:
+        return np.gradient(speed, dt) if speed.size > 1 else np.zeros_like(speed)
+    return savgol_filter(speed, n, 3, deriv=1, delta=dt, mode='interp')
+
+
 def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.05,
-                     min_samples=MIN_ENGAGEMENT_SAMPLES):
+                     min_samples=MIN_ENGAGEMENT_SAMPLES, hub_inertia_sigma=HUB_INERTIA_SIGMA):
     """
     Fit the normal-force table F_n(x_p) at the table's stroke points from engagement data.
 
     Samples past the kiss point (x_p > 0) with |slip| >= ``min_slip`` give
     F_n = |T_c| / (mu R_c) (eq. 11 with the configured mu and R_c); the table
     values are the linear least-squares solution of F_n(x_p) = sum_k f_k
-    phi_k(x_p) with f_0 = 0 at the kiss point. A point without enough data
-    next to it, or whose 95 % half-width exceeds ``max_relative_ci`` of its
-    value, is held at its starting value.
+    phi_k(x_p) with f_0 = 0 at the kiss point.
+
+    **The hub's inertia.** The transducer sits on the output shaft behind the
+    clutch hub, so it reads T_c - J_o dw_o/dt (``drivetrain.output_inertia``);
+    when the output speed is recorded the clutch torque is taken as the
+    reading plus J_o times the output's acceleration (Savitzky-Golay
+    derivative). In a launch that is 1 % of the torque, 80 half-widths of the
+    old interval.
+
+    **Intervals** (:mod:`~clutch_actuator.identification.uncertainty`): the
+    block sandwich over blocks of the residuals' own correlation length, with
+    Student's t quantile, plus a model-error term: J_o is an estimated
+    parameter, believed within ``hub_inertia_sigma`` (one standard deviation,
+    relative), so each value's variance includes (sigma * delta)^2, delta being
+    what the inertia correction moved it. A point without enough data next to
+    it, or whose 95 % half-width exceeds ``max_relative_ci`` of its value, is
+    held at its starting value and reported weakly identifiable.
 
     :param engagements: list of :class:`EngagementRecord`
-    :param params: :class:`ModelParams` (stroke points, mu, R_c, starting table)
+    :param params: :class:`ModelParams` (stroke points, mu, R_c, J_o, starting table)
     :param min_slip: smallest slip speed taken as slipping [rad/s]
     :param max_relative_ci: see above
     :param min_samples: fewest usable samples
+    :param hub_inertia_sigma: relative uncertainty of ``drivetrain.output_inertia``
     :return: (parameters with the table replaced, dict name -> :class:`Estimate`,
-        RMS normal-force error [N], number of samples used)
+        RMS normal-force error [N], number of samples used, dict describing the
+        interval method and its settings)
     """
     params = params or ModelParams()
     c = params.clutch
     xs = np.asarray(c.stroke_points, float)
     start = np.asarray(c.normal_force_points, float)
-    strokes, forces = [], []
+    g1 = c.friction_coefficient * c.radius
+    j_hub = params.drivetrain.output_inertia
+    dt = params.sensors.sample_period
+    strokes, forces, shifts, lengths = [], [], [], []
+    corrected = 0
     for eng in engagements:
         keep = eng.stroke > 0.0
         if eng.slip is not None:
             keep &= np.abs(eng.slip) >= min_slip
+        measured = np.abs(eng.torque) / g1
+        force = measured
+        if eng.output_speed is not None and j_hub > 0.0:
+            clutch = eng.torque + j_hub * _output_acceleration(eng.output_speed, dt)
+            force = np.abs(clutch) / g1
+            corrected += 1
         strokes.append(eng.stroke[keep])
-        forces.append(np.abs(eng.torque[keep]) / (c.friction_coefficient * c.radius))
+        forces.append(force[keep])
+        shifts.append((force - measured)[keep])
+        lengths.append(int(keep.sum()))
     x = np.concatenate(strokes) if strokes else np.zeros(0)
     f = np.concatenate(forces) if forces else np.zeros(0)
+    shift = np.concatenate(shifts) if shifts else np.zeros(0)
     if x.size < min_samples:
         raise IdentificationError(
             f'engagement data: {x.size} slipping samples past the kiss point, at least '
@@ -798,19 +927,34 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
     half = np.full(xs.size, math.inf)
     half[0] = 0.0
     rms = math.nan
+    info = {}
+    corr = np.eye(0)
     while free:
         fixed = [k for k in range(xs.size) if k not in free]
         rhs = f - phi[:, fixed] @ values[fixed]
         a = phi[:, free]
         sol, *_ = np.linalg.lstsq(a, rhs, rcond=None)
         resid = rhs - a @ sol
-        dof = max(x.size - len(free), 1)
-        s2 = float(resid @ resid) / dof
-        cov = s2 * np.linalg.pinv(a.T @ a)
-        hw = 1.96 * np.sqrt(np.abs(np.diag(cov)))
+        pieces = np.split(resid, np.cumsum(lengths)[:-1])
+        length = unc.block_length(pieces)
+        blocks = unc.block_ids(lengths, length)
+        cov, used = unc.sandwich(a, resid, blocks)
+        moved, *_ = np.linalg.lstsq(a, shift, rcond=None)
+        q = unc.quantile(used)
+        hw = np.sqrt((q ** 2) * np.abs(np.diag(cov)) +
+                     (1.96 * hub_inertia_sigma * moved) ** 2)
         values[free] = sol
         half[free] = hw
         rms = math.sqrt(float(resid @ resid) / x.size)
+        corr = unc.correlation(cov)
+        info = {'method': 'block sandwich (cluster-robust least squares), Student t',
+                'block_length_samples': int(length),
+                'autocorrelation_time_samples': round(unc.autocorrelation_time(pieces), 2),
+                'blocks': int(used), 't_quantile': round(q, 4),
+                'model_error': (f'hub inertia correction ({corrected} of '
+                                f'{len(engagements)} engagement(s)), J_o believed within '
+                                f'{hub_inertia_sigma:.0%}'),
+                'deterministic': True}
         with np.errstate(divide='ignore', invalid='ignore'):
             rel = np.where(sol != 0.0, hw / np.abs(sol), np.inf)
         worst = int(np.argmax(rel))
@@ -819,18 +963,21 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
         k = free.pop(worst)
         held[k] = float(rel[worst])
         values[k] = start[k]
+    names = [f'{TABLE}[{k}]' for k in free]
     estimates = {}
     for k in range(1, xs.size):
         name = f'{TABLE}[{k}]'
         symbol = f'F_n({xs[k] * 1e3:g} mm)'
         if k in held:
-            why = ('no slipping data near this stroke' if math.isinf(held[k]) else
-                   f'95 % half-width {held[k]:.0%} of the value')
+            why = ('not identifiable: no slipping data near this stroke' if math.isinf(held[k])
+                   else f'weakly identifiable: 95 % half-width {held[k]:.0%} of the value')
             estimates[name] = Estimate(name, symbol, float(start[k]), float(start[k]),
                                        math.inf, False, '', why + ': held at the start value')
         else:
+            i = free.index(k)
+            note = _correlation_note(names, i, corr)
             estimates[name] = Estimate(name, symbol, float(values[k]), float(start[k]),
-                                       float(half[k]), True, 'engagement')
+                                       float(half[k]), True, 'engagement', note)
     if np.any(np.diff(values) <= 0.0):
         k = int(np.flatnonzero(np.diff(values) <= 0.0)[0]) + 1
         raise IdentificationError(
@@ -838,7 +985,22 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
             f'({values[k - 1]:.1f} N at {xs[k - 1] * 1e3:g} mm, {values[k]:.1f} N at '
             f'{xs[k] * 1e3:g} mm); check the stroke and torque signals')
     new = params.with_changes(**{TABLE: tuple(float(v) for v in values)})
-    return new, estimates, rms, int(x.size)
+    info['correlation'] = {'parameters': names, 'matrix': np.round(corr, 4).tolist()}
+    return new, estimates, rms, int(x.size), info
+
+
+def _correlation_note(names, i, corr, limit=None):
+    """Return a note naming the parameters correlated with ``names[i]`` beyond ``limit``."""
+    limit = HIGH_CORRELATION if limit is None else limit
+    if corr.size == 0:
+        return ''
+    others = [(names[j], corr[i, j]) for j in range(len(names))
+              if j != i and abs(corr[i, j]) > limit]
+    if not others:
+        return ''
+    text = ', '.join(f'{SYMBOLS.get(n, n)} ({r:+.2f})' for n, r in others)
+    return (f'correlated with {text}: the data determine a combination; the interval '
+            'accounts for it')
 
 
 # -- everything ------------------------------------------------------------------
@@ -863,15 +1025,16 @@ def identify(records=(), engagements=(), params=None, names=FREE_MOTION_PARAMETE
     if not records and not engagements:
         raise IdentificationError('nothing to identify from: no free-motion record and no '
                                   'engagement data')
-    estimates, stages = {}, []
+    estimates, stages, methods = {}, [], {}
     current = params
     if records:
         current, estimates, stages = fit_free_motion(records, current, names, **options)
     table_rms, table_n = None, 0
     if engagements:
-        current, table, table_rms, table_n = fit_clutch_table(
+        current, table, table_rms, table_n, table_info = fit_clutch_table(
             engagements, current, min_slip, options.get('max_relative_ci', 0.05))
         estimates.update(table)
+        methods['clutch characteristic'] = table_info
     derived = {}
     if records:
         c_pos, c_neg = motor_referred_coulomb(current)
@@ -885,7 +1048,7 @@ def identify(records=(), engagements=(), params=None, names=FREE_MOTION_PARAMETE
                                                      current.plate.friction.viscous / ng ** 2),
         }
     return Identification(current, estimates, stages, derived, table_rms, table_n,
-                          time.perf_counter() - t0, tuple(sources))
+                          time.perf_counter() - t0, tuple(sources), methods)
 
 
 def _as_record(data, setup, name, sample_period):

@@ -30,13 +30,18 @@ and fits the parameters with :mod:`clutch_actuator.identification.fit`:
 
 Known parameters and starting values come from ``--params`` (default: the
 packaged config). The report lists every estimate with its 95 % confidence
-half-width and whether the data determine it; ``--out`` writes a params file
+half-width (a block sandwich over the residuals' correlation length with a
+model-error term, :mod:`clutch_actuator.identification.uncertainty`; the
+method and its settings are printed and written), whether the data determine
+it, and which parameters are weakly identifiable and why; ``--json`` writes
+all of it as JSON; ``--out`` writes a params file
 (``/**: ros__parameters: model:``) with the identified values that the graph
 loads (``--ros-args --params-file FILE``). Exit 0 on success, 2 on bad input
 (unreadable bag, missing topic, too little or non-finite data).
 """
 
 import argparse
+import json
 from pathlib import Path
 import sys
 
@@ -319,7 +324,7 @@ def records_from_bag(path, params, setup=None, namespace=None):
     else:
         stroke = stroke_from_encoder(pos[i_js], eff[i_js], params)
     return 'engagement', make_engagement(stroke, torque[i_dr], w_in[i_dr] - w_out[i_dr],
-                                         name)
+                                         name, output_speed=w_out[i_dr])
 
 
 def main(args=None):
@@ -335,6 +340,9 @@ def main(args=None):
                         help='a bag of the motor alone, uncoupled from the screw (repeatable)')
     parser.add_argument('--out', metavar='FILE.yaml',
                         help='write the identified parameters as a params file')
+    parser.add_argument('--json', metavar='FILE.json',
+                        help='write every estimate with its 95 %% interval, status and the '
+                             'interval method with its settings as JSON')
     parser.add_argument('--params', metavar='FILE',
                         help='known parameters and starting values (default: the packaged '
                              'config)')
@@ -381,6 +389,14 @@ def main(args=None):
             print(f'identify: error: cannot write {opts.out}: {err.strerror}', file=sys.stderr)
             return 2
         print(f'wrote {opts.out}')
+    if opts.json:
+        try:
+            Path(opts.json).write_text(json.dumps(result.summary(), indent=2) + '\n')
+        except OSError as err:
+            print(f'identify: error: cannot write {opts.json}: {err.strerror}',
+                  file=sys.stderr)
+            return 2
+        print(f'wrote {opts.json}')
     return 0
 
 
