@@ -253,6 +253,8 @@ class EngagementRecord:
     :param name: label for messages
     :param output_speed: speed of the output shaft at each sample, one sample
         period apart [rad/s], or None (the hub's inertia is then not corrected for)
+    :param stroke_error: bound of a systematic error of the stroke [m] (0 for a
+        measured stroke; :func:`stroke_error_from_encoder` for one from the encoder)
     """
 
     stroke: np.ndarray
@@ -260,9 +262,11 @@ class EngagementRecord:
     slip: object = None
     name: str = 'engagement'
     output_speed: object = None
+    stroke_error: float = 0.0
 
 
-def make_engagement(stroke, torque, slip=None, name='engagement', output_speed=None):
+def make_engagement(stroke, torque, slip=None, name='engagement', output_speed=None,
+                    stroke_error=0.0):
     """
     Check and build an :class:`EngagementRecord`; raise IdentificationError if unusable.
 
@@ -272,7 +276,12 @@ def make_engagement(stroke, torque, slip=None, name='engagement', output_speed=N
     :param name: label for messages
     :param output_speed: output shaft speed [rad/s] (None: no correction for the
         hub's inertia between the clutch face and the transducer)
+    :param stroke_error: bound of the stroke's systematic error [m], >= 0
     """
+    if not (isinstance(stroke_error, (int, float)) and math.isfinite(stroke_error)
+            and stroke_error >= 0.0):
+        raise IdentificationError(f'{name}: stroke_error {stroke_error!r}: expected a finite '
+                                  'number >= 0 [m]')
     stroke = _array(f'{name}: stroke', stroke)
     if stroke.size == 0:
         raise IdentificationError(f'{name}: no samples')
@@ -281,7 +290,23 @@ def make_engagement(stroke, torque, slip=None, name='engagement', output_speed=N
         slip = _array(f'{name}: slip', slip, stroke.size)
     if output_speed is not None:
         output_speed = _array(f'{name}: output_speed', output_speed, stroke.size)
-    return EngagementRecord(stroke, torque, slip, name, output_speed)
+    return EngagementRecord(stroke, torque, slip, name, output_speed, float(stroke_error))
+
+
+def stroke_error_from_encoder(params):
+    """
+    Return the bound of the error of :func:`stroke_from_encoder` [m].
+
+    The quasi-static link torque N_g k_t i_m omits the torque the motor's own
+    friction takes before the link, at most its breakaway T_fsm; the stroke is
+    then off by up to gamma_2 N_g T_fsm / k_a (2.5 um with the defaults, 0.2 %
+    of F_n at 1 mm).
+
+    :param params: :class:`ModelParams`
+    """
+    kin = params.kinematics
+    return float(params.gamma2 * kin.conversion_ratio * abs(params.motor.friction.breakaway)
+                 / kin.link_stiffness)
 
 
 def stroke_from_encoder(position, motor_torque, params):
@@ -463,10 +488,13 @@ class Identification:
     def _uncertainty_lines(self):
         lines = []
         for name, u in self.uncertainty().items():
+            q = u['t_quantile']
+            q_text = f'{q:.3f}' if not isinstance(q, dict) else \
+                f'{min(q.values()):.3f} to {max(q.values()):.3f}'
             text = (f'95 % intervals of "{name}": {u["method"]}; blocks of '
                     f'{u["block_length_samples"]} samples ({u["blocks"]} blocks, residual '
                     f'autocorrelation time {u["autocorrelation_time_samples"]:g} samples), '
-                    f't quantile {u["t_quantile"]:.3f}')
+                    f't quantile {q_text}')
             if u.get('model_error'):
                 text += f'; model error: {u["model_error"]}'
             lines.append(text + '; deterministic (no resampling, no seed)')
@@ -672,23 +700,29 @@ def _posterior(prob, z, lo, hi, steps):
     length = unc.block_length(series, min_length=prob.window)
     prob.block_length = length
     prob.blocks = prob.block_ids(length)
-    variances, cov_d, used = None, None, 0
+    variances, cov_d, used, dof = None, None, 0, None
     for step in steps:
-        cov_d, used = unc.sandwich(prob.central_jacobian(z, step, lo, hi), res, prob.blocks)
+        jac = prob.central_jacobian(z, step, lo, hi)
+        cov_d, used = unc.sandwich(jac, res, prob.blocks)
         var = np.abs(np.diag(cov_d))
         variances = var if variances is None else np.maximum(variances, var)
+        eff = unc.effective_blocks(jac, prob.blocks)
+        dof = eff if dof is None else np.minimum(dof, eff)
     corr = unc.correlation(cov_d)
     cov_d = corr * np.sqrt(np.outer(variances, variances))
     info = np.linalg.pinv(cov_d, hermitian=True)
     prior = np.eye(z.size) / prob.prior_sigma ** 2
     post = np.linalg.pinv(info + prior, hermitian=True)
     share = 1.0 - np.diag(post) * prob.prior_sigma ** 2
-    q = unc.quantile(used)
+    q = unc.quantile(dof)
     settings = {'method': 'block sandwich on the least-squares Jacobian (cluster-robust), '
-                          'Student t, widest of the central-difference steps',
+                          'Student t on the blocks informing each parameter, widest of the '
+                          'central-difference steps',
                 'block_length_samples': int(length),
                 'autocorrelation_time_samples': round(tau, 2), 'blocks': int(used),
-                't_quantile': round(q, 4), 'jacobian_steps': list(steps),
+                'effective_blocks': {n: round(float(g), 1) for n, g in zip(prob.names, dof)},
+                't_quantile': {n: round(float(v), 4) for n, v in zip(prob.names, q)},
+                'jacobian_steps': list(steps),
                 'prior_sigma': prob.prior_sigma, 'deterministic': True}
     return post, share, q, settings
 
@@ -707,6 +741,7 @@ def _fit_stage(stage_name, records, current, start, names, options):
                         diff_step=options['diff_step'], x_scale=1.0,
                         max_nfev=options['max_nfev'])
     post, share, q, settings = _posterior(prob, sol.x, lo, hi, options['ci_steps'])
+    dof = np.array([settings['effective_blocks'][n] for n in names])
     std = np.sqrt(np.abs(np.diag(post)))
     value = sol.x * prob.scale
     half = q * std * np.abs(prob.scale)
@@ -715,9 +750,16 @@ def _fit_stage(stage_name, records, current, start, names, options):
         corr = post / np.outer(std, std)
     out = {}
     for i, name in enumerate(names):
-        ok = bool(rel[i] <= options['max_relative_ci'])
+        narrow = bool(rel[i] <= options['max_relative_ci'])
+        ok = narrow and dof[i] >= options['min_effective_blocks']
         note = ''
-        if not ok and share[i] < 0.5:
+        if narrow and not ok:
+            note = (f'weakly identifiable from the {stage_name} records: about {dof[i]:.0f} '
+                    f'independent stretches of {prob.block_length} samples inform it (at '
+                    f'least {options["min_effective_blocks"]:g} needed), so the interval '
+                    'from the local derivatives is not trusted (the estimate of the fit, '
+                    'not claimed)')
+        elif not ok and share[i] < 0.5:
             note = (f'not identifiable from the {stage_name} records: they hardly inform it '
                     f'(the starting value, believed within +/-{prob.prior_sigma:.0%}, sets '
                     f'{1.0 - share[i]:.0%} of the estimate)')
@@ -738,7 +780,8 @@ def _fit_stage(stage_name, records, current, start, names, options):
 
 DEFAULT_OPTIONS = {'max_relative_ci': 0.05, 'prior_sigma': 0.5, 'position_window': 200,
                    'velocity_window': 10, 'velocity_weight': 0.0, 'diff_step': 1e-2,
-                   'ci_steps': (0.02, 0.05, 0.2), 'max_nfev': 60, 'joint': True}
+                   'ci_steps': (0.02, 0.05, 0.2), 'max_nfev': 60, 'joint': True,
+                   'min_effective_blocks': 20.0}
 
 
 def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **options):
@@ -873,10 +916,12 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
 
     **Intervals** (:mod:`~clutch_actuator.identification.uncertainty`): the
     block sandwich over blocks of the residuals' own correlation length, with
-    Student's t quantile, plus a model-error term: J_o is an estimated
+    Student's t quantile, plus model-error terms: J_o is an estimated
     parameter, believed within ``hub_inertia_sigma`` (one standard deviation,
     relative), so each value's variance includes (sigma * delta)^2, delta being
-    what the inertia correction moved it. A point without enough data next to
+    what the inertia correction moved it; and a stroke with a systematic error
+    bound (``stroke_error``, from the encoder) adds what the fit moves when
+    every stroke is at that bound, in full, to the half-width (in quadrature). A point without enough data next to
     it, or whose 95 % half-width exceeds ``max_relative_ci`` of its value, is
     held at its starting value and reported weakly identifiable.
 
@@ -897,7 +942,7 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
     g1 = c.friction_coefficient * c.radius
     j_hub = params.drivetrain.output_inertia
     dt = params.sensors.sample_period
-    strokes, forces, shifts, lengths = [], [], [], []
+    strokes, shifted, forces, shifts, lengths = [], [], [], [], []
     corrected = 0
     for eng in engagements:
         keep = eng.stroke > 0.0
@@ -910,12 +955,15 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
             force = np.abs(clutch) / g1
             corrected += 1
         strokes.append(eng.stroke[keep])
+        shifted.append(eng.stroke[keep] + eng.stroke_error)
         forces.append(force[keep])
         shifts.append((force - measured)[keep])
         lengths.append(int(keep.sum()))
     x = np.concatenate(strokes) if strokes else np.zeros(0)
     f = np.concatenate(forces) if forces else np.zeros(0)
     shift = np.concatenate(shifts) if shifts else np.zeros(0)
+    x_shifted = np.concatenate(shifted) if shifted else np.zeros(0)
+    max_stroke_error = max((e.stroke_error for e in engagements), default=0.0)
     if x.size < min_samples:
         raise IdentificationError(
             f'engagement data: {x.size} slipping samples past the kiss point, at least '
@@ -940,20 +988,30 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
         blocks = unc.block_ids(lengths, length)
         cov, used = unc.sandwich(a, resid, blocks)
         moved, *_ = np.linalg.lstsq(a, shift, rcond=None)
-        q = unc.quantile(used)
+        dof = unc.effective_blocks(a, blocks)
+        q = unc.quantile(dof)
+        # The same data with every stroke at the end of its error bound.
+        phi_s = _basis(x_shifted, xs)
+        sol_s, *_ = np.linalg.lstsq(phi_s[:, free], f - phi_s[:, fixed] @ values[fixed],
+                                    rcond=None)
         hw = np.sqrt((q ** 2) * np.abs(np.diag(cov)) +
-                     (1.96 * hub_inertia_sigma * moved) ** 2)
+                     (1.96 * hub_inertia_sigma * moved) ** 2 + (sol_s - sol) ** 2)
         values[free] = sol
         half[free] = hw
         rms = math.sqrt(float(resid @ resid) / x.size)
         corr = unc.correlation(cov)
-        info = {'method': 'block sandwich (cluster-robust least squares), Student t',
+        table_names = [f'{TABLE}[{k}]' for k in free]
+        info = {'method': 'block sandwich (cluster-robust least squares), Student t on the '
+                          'blocks informing each point',
                 'block_length_samples': int(length),
                 'autocorrelation_time_samples': round(unc.autocorrelation_time(pieces), 2),
-                'blocks': int(used), 't_quantile': round(q, 4),
+                'blocks': int(used),
+                'effective_blocks': {n: round(float(g), 1) for n, g in zip(table_names, dof)},
+                't_quantile': {n: round(float(v), 4) for n, v in zip(table_names, q)},
                 'model_error': (f'hub inertia correction ({corrected} of '
                                 f'{len(engagements)} engagement(s)), J_o believed within '
-                                f'{hub_inertia_sigma:.0%}'),
+                                f'{hub_inertia_sigma:.0%}; stroke error bound up to '
+                                f'{max_stroke_error * 1e6:.2f} um added in full'),
                 'deterministic': True}
         with np.errstate(divide='ignore', invalid='ignore'):
             rel = np.where(sol != 0.0, hw / np.abs(sol), np.inf)
@@ -1070,7 +1128,8 @@ def _as_engagement(data, name):
     if isinstance(data, EngagementRecord):
         return data
     if isinstance(data, dict):
-        return make_engagement(data.get('stroke'), data.get('torque'), data.get('slip'), name)
+        return make_engagement(data.get('stroke'), data.get('torque'), data.get('slip'), name,
+                               data.get('output_speed'), data.get('stroke_error', 0.0))
     try:
         stroke, torque, *rest = data
     except (TypeError, ValueError):
@@ -1114,4 +1173,4 @@ __all__ = ['EngagementRecord', 'Estimate', 'FREE_MOTION_PARAMETERS', 'Identifica
            'IdentificationError', 'MOTOR_PARAMETERS', 'Record', 'SETUPS', 'SYMBOLS', 'Stage',
            'WORM_PARAMETERS', 'fit_clutch_table', 'fit_free_motion', 'identify',
            'identify_from_arrays', 'make_engagement', 'make_record', 'simulate_positions',
-           'stroke_from_encoder']
+           'stroke_error_from_encoder', 'stroke_from_encoder']

@@ -19,9 +19,11 @@ against the true 1800 N). Here:
   (J^T J)^-1 (sum_b J_b^T r_b r_b^T J_b) (J^T J)^-1 times G / (G - 1) for G
   blocks (non-overlapping batch means; for white residuals the usual
   (J^T J)^-1 s^2);
-* the **quantile** is Student's t with G - 1 degrees of freedom instead of
-  1.96: with few independent blocks the variance itself is uncertain, and the
-  interval widens honestly (12.7 at two blocks, 2.0 at sixty).
+* the **quantile** is Student's t with G_j - 1 degrees of freedom instead of
+  1.96, G_j the number of blocks that effectively inform parameter j
+  (:func:`effective_blocks`, Satterthwaite): with few independent blocks the
+  variance itself is uncertain, and the interval widens honestly (12.7 at two
+  blocks, 2.0 at sixty).
 
 It is deterministic (no resampling, no seed): the same data give the same
 intervals. A bootstrap would need a fit per resample (several seconds per
@@ -128,16 +130,45 @@ def sandwich(jac, res, blocks):
     return used / max(used - 1, 1) * bread @ meat @ bread, used
 
 
+def effective_blocks(jac, blocks):
+    """
+    Return per parameter how many independent blocks inform it (Satterthwaite).
+
+    The sandwich's variance of parameter j is a sum over blocks of (a_b^T r_b)^2
+    with a_b the block's rows of J (J^T J)^-1; for residuals of equal variance
+    block b contributes v_bj = ||a_bj||^2 to it, and the sum has about
+    (sum_b v_bj)^2 / sum_b v_bj^2 degrees of freedom: G when every block informs
+    j alike, 1 when one block does. A parameter that rests on a few events
+    (a breakaway, the stretch of stroke next to a table point) gets few, its
+    variance estimate is itself uncertain, and its t quantile wide.
+
+    :param jac: Jacobian of the residuals
+    :param blocks: block index of every row
+    :return: array of degrees of freedom, one per parameter (>= 1)
+    """
+    jac = np.asarray(jac, float)
+    lever = jac @ np.linalg.pinv(jac.T @ jac)
+    v = np.zeros((int(blocks.max()) + 1, jac.shape[1]))
+    np.add.at(v, blocks, lever ** 2)
+    total = v.sum(axis=0)
+    square = (v ** 2).sum(axis=0)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        dof = np.where(square > 0.0, total ** 2 / square, 1.0)
+    return np.maximum(dof, 1.0)
+
+
 def quantile(blocks_used, level=LEVEL):
     """
     Return the two-sided ``level`` quantile of Student's t with G - 1 degrees of freedom.
 
-    :param blocks_used: G, the number of informative blocks (at least 2 for a finite value)
+    :param blocks_used: G, the number of (effective) informative blocks; an
+        array gives one quantile per entry; below 2: inf
     :param level: confidence level
     """
-    if blocks_used < 2:
-        return math.inf
-    return float(student_t.ppf(0.5 + level / 2.0, blocks_used - 1))
+    g = np.asarray(blocks_used, float)
+    out = np.where(g >= 2.0, student_t.ppf(0.5 + level / 2.0, np.maximum(g - 1.0, 1.0)),
+                   np.inf)
+    return float(out) if out.ndim == 0 else out
 
 
 def correlation(cov):
@@ -150,4 +181,4 @@ def correlation(cov):
 
 
 __all__ = ['BLOCK_FACTOR', 'LEVEL', 'autocorrelation_time', 'block_ids', 'block_length',
-           'correlation', 'quantile', 'sandwich']
+           'correlation', 'effective_blocks', 'quantile', 'sandwich']

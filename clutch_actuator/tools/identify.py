@@ -284,7 +284,7 @@ def records_from_bag(path, params, setup=None, namespace=None):
     :return: (kind, record) with kind ``free`` or ``engagement``
     """
     from clutch_actuator.identification.fit import make_engagement, make_record, \
-        stroke_from_encoder
+        stroke_error_from_encoder, stroke_from_encoder
     data = read_bag(path, namespace)
     stamp, log, pos, vel, eff = data['joints']
     stamp, log, pos, vel, eff = _unique_by_stamp(stamp, log, pos, vel, eff)
@@ -321,10 +321,12 @@ def records_from_bag(path, params, setup=None, namespace=None):
         common2, j, k = np.intersect1d(common, t_stamp, return_indices=True)
         stroke = stroke_all[k]
         i_dr = i_dr[j]
+        error = 0.0
     else:
         stroke = stroke_from_encoder(pos[i_js], eff[i_js], params)
+        error = stroke_error_from_encoder(params)
     return 'engagement', make_engagement(stroke, torque[i_dr], w_in[i_dr] - w_out[i_dr],
-                                         name, output_speed=w_out[i_dr])
+                                         name, output_speed=w_out[i_dr], stroke_error=error)
 
 
 def main(args=None):
