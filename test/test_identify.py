@@ -101,10 +101,14 @@ def recordings():
 
 
 def _engagement(press):
-    from clutch_actuator.identification.fit import stroke_from_encoder
+    """The engagement as ``identify`` takes it from a bag without ground truth."""
+    from clutch_actuator.identification.fit import stroke_error_from_encoder, \
+        stroke_from_encoder
     stroke = stroke_from_encoder(press['position'], press['effort'], DEFAULTS)
     return {'stroke': stroke, 'torque': press['output_torque'],
-            'slip': press['input_speed'] - press['output_speed']}
+            'slip': press['input_speed'] - press['output_speed'],
+            'output_speed': press['output_speed'],
+            'stroke_error': stroke_error_from_encoder(DEFAULTS)}
 
 
 @pytest.fixture(scope='module')
@@ -194,17 +198,21 @@ def _within(value, truth, tol=0.05):
 
 
 def test_recovers_the_truth_from_motor_alone_and_actuator_tests(full):
-    # Everything but b_a is determined; b_a reaches the motor as b_a / N_g^2,
-    # half a percent of the back-EMF damping.
-    must = set(FREE_MOTION_PARAMETERS) - {'plate.friction.viscous'}
+    # Everything but b_a and the breakaways is determined; b_a reaches the motor
+    # as b_a / N_g^2, half a percent of the back-EMF damping; a breakaway rests on
+    # a few stick events, too few independent stretches for a trusted interval.
+    weak = {'plate.friction.viscous', 'motor.friction.breakaway', 'plate.friction.breakaway'}
+    must = set(FREE_MOTION_PARAMETERS) - weak
     assert must <= set(full.identified()), full.report()
+    assert 'weakly identifiable' in full.report()
     for name in FREE_MOTION_PARAMETERS:
         e = full.estimates[name]
         if e.identified:
             assert _within(e.value, TRUE_FREE[name]), (name, e.value, TRUE_FREE[name])
             assert e.relative_half_width <= 0.05 and e.source
         else:
-            assert e.relative_half_width > 0.05 and 'identifiable' in e.note
+            assert 'identifiable' in e.note and e.status != 'identified'
+            assert e.relative_half_width > 0.05 or 'independent stretches' in e.note
     assert 'not claimed' in full.report() or not full.weak()
 
 
@@ -374,9 +382,11 @@ def bags(recordings, tmp_path_factory):
 
 def test_identify_from_bags_equals_the_arrays(bags, full, tmp_path, capsys):
     from clutch_actuator.tools.identify import main
+    import json
     out = tmp_path / 'identified.yaml'
+    summary = tmp_path / 'identified.json'
     code = main([str(bags / 'actuator'), str(bags / 'press'), '--motor', str(bags / 'motor'),
-                 '--out', str(out)])
+                 '--out', str(out), '--json', str(summary)])
     text = capsys.readouterr().out
     assert code == 0, text
     assert 'free motion' in text and 'engagement' in text and 'motor alone' in text
@@ -385,6 +395,29 @@ def test_identify_from_bags_equals_the_arrays(bags, full, tmp_path, capsys):
         assert _lookup(loaded, name) == pytest.approx(_lookup(full.params, name), rel=1e-9)
     assert loaded.clutch.normal_force_points == pytest.approx(
         full.params.clutch.normal_force_points, rel=1e-9)
+    # The intervals, their method and its settings: in the report, the params file and
+    # the JSON, the same as from the arrays (deterministic: no resampling, no seed).
+    assert '95 % intervals of "joint": block sandwich' in text
+    assert '95 % intervals of "clutch characteristic"' in text and 'model error' in text
+    assert 'weakly identifiable' in text
+    head = out.read_text()
+    assert '# 95 % intervals of "joint"' in head and 'deterministic' in head
+    data = json.loads(summary.read_text())
+    want = full.summary()
+    for name, entry in want['parameters'].items():
+        got = data['parameters'][name]
+        assert got['status'] == entry['status'], name
+        if entry['half_width'] is None:
+            assert got['half_width'] is None
+        else:
+            assert got['half_width'] == pytest.approx(entry['half_width'], rel=1e-9)
+            assert got['interval'] == pytest.approx(entry['interval'], rel=1e-9)
+    for fit_name in ('motor alone', 'actuator', 'joint', 'clutch characteristic'):
+        settings = data['uncertainty'][fit_name]
+        assert settings['block_length_samples'] >= 1 and settings['deterministic']
+        assert settings['t_quantile'] == want['uncertainty'][fit_name]['t_quantile']
+    assert data['uncertainty']['clutch characteristic']['model_error'].startswith(
+        'hub inertia')
 
 
 @pytest.mark.parametrize('case, match', [

@@ -40,24 +40,34 @@ starting values believed within ``prior_sigma`` (50 %, one standard
 deviation): residual rows (p / p_start - 1) / 0.5, which keep a parameter the
 data do not inform near where it started instead of letting it wander. The
 95 % half-widths come from the posterior covariance (I_data + I_prior)^-1,
-whose data part is the Jacobian's (J^T J)^-1 s^2 made robust to simulation
-errors correlated within a window: (J^T J)^-1 S (J^T J)^-1 with S summing
-J_b^T r_b r_b^T J_b over the windows b (for white residuals the same thing).
-The Jacobian is taken by central differences over 2 %, 5 % and 20 % of each
-value and each parameter keeps its widest variance, because a small step can
-land on the roughness of stick-slip events and make a parameter look
-determined. A parameter is *identified* (claimed) when its half-width is at
-most ``max_relative_ci`` (5 %) of its value; otherwise the report calls it
-weakly identifiable (the data move it; the estimate is written, not claimed)
-or not identifiable (the prior sets most of it). The intervals are
-statistical: against the simulated truth (``test_identify``) the claimed
-values land within about 1 % (friction levels of the worm shaft within 3 %),
-sometimes outside their interval.
+whose data part is the block sandwich of
+:mod:`~clutch_actuator.identification.uncertainty`: (J^T J)^-1 S (J^T J)^-1
+with S summing J_b^T r_b r_b^T J_b over blocks b as long as five times the
+residuals' autocorrelation time, at least one position window; Student's t
+with the degrees of freedom of the blocks that inform each parameter; and, in
+quadrature, the Gauss-Newton step still left at the solution (what the
+optimizer, stopped after ``max_nfev``, did not finish). The Jacobian is taken
+by central differences over 2 %, 5 % and 20 % of each value and each
+parameter keeps its widest variance, because a small step can land on the
+roughness of stick-slip events and make a parameter look determined. A
+parameter is *identified* (claimed) when its half-width is at most
+``max_relative_ci`` (5 %) of its value and at least ``min_effective_blocks``
+(15) independent blocks inform it (the sandwich's variance then has 14 degrees
+of freedom or more, and the half-width itself is known to about 20 %: sqrt(2 /
+14) / 2); otherwise the report calls it weakly identifiable (the
+data move it; the estimate is written, not claimed: the breakaways, which a
+few stick events inform) or not identifiable (the prior sets most of it), and
+names parameters the fit cannot tell apart (|correlation| above 0.95).
+``test_identification_coverage`` checks over 20 seeded perturbed truths that
+each claimed interval contains the truth in at least 90 % of the cases.
 
 **Clutch characteristic.** From engagement data (stroke x_p and clutch torque
 while the clutch slips, Fig. 14) :func:`fit_clutch_table` fits the
 normal-force table F_n = T_c / (mu R_c) at the table's stroke points by
-linear least squares (F_n is linear in the table values, Assumption 2).
+linear least squares (F_n is linear in the table values, Assumption 2), the
+transducer's reading corrected for the hub's inertia, with the block
+sandwich's intervals and model-error terms for that correction and for a
+stroke computed from the encoder.
 
 **Cost.** One simulated 1 ms sample costs about 0.3 us here (the kernel is
 looped in compiled code), so a 17 s record is one evaluation of about 5 ms;
@@ -701,8 +711,14 @@ def _posterior(prob, z, lo, hi, steps):
     prob.block_length = length
     prob.blocks = prob.block_ids(length)
     variances, cov_d, used, dof = None, None, 0, None
+    newton = np.zeros(z.size)
+    prior_info = np.eye(z.size) / prob.prior_sigma ** 2
     for step in steps:
         jac = prob.central_jacobian(z, step, lo, hi)
+        # The Gauss-Newton step left from the solution: what the optimizer did not finish.
+        grad = jac.T @ res + prior_info @ (z - 1.0)
+        left = -np.linalg.pinv(jac.T @ jac + prior_info, hermitian=True) @ grad
+        newton = np.maximum(newton, np.abs(left))
         cov_d, used = unc.sandwich(jac, res, prob.blocks)
         var = np.abs(np.diag(cov_d))
         variances = var if variances is None else np.maximum(variances, var)
@@ -724,6 +740,7 @@ def _posterior(prob, z, lo, hi, steps):
                 't_quantile': {n: round(float(v), 4) for n, v in zip(prob.names, q)},
                 'jacobian_steps': list(steps),
                 'prior_sigma': prob.prior_sigma, 'deterministic': True}
+    settings['unconverged_step'] = {n: float(v) for n, v in zip(prob.names, newton)}
     return post, share, q, settings
 
 
@@ -742,9 +759,11 @@ def _fit_stage(stage_name, records, current, start, names, options):
                         max_nfev=options['max_nfev'])
     post, share, q, settings = _posterior(prob, sol.x, lo, hi, options['ci_steps'])
     dof = np.array([settings['effective_blocks'][n] for n in names])
+    left = np.array([settings['unconverged_step'][n] for n in names])
     std = np.sqrt(np.abs(np.diag(post)))
     value = sol.x * prob.scale
-    half = q * std * np.abs(prob.scale)
+    # The statistical half-width and, in quadrature, the step the fit left undone.
+    half = np.sqrt((q * std) ** 2 + left ** 2) * np.abs(prob.scale)
     with np.errstate(divide='ignore', invalid='ignore'):
         rel = np.where(value != 0.0, half / np.abs(value), np.inf)
         corr = post / np.outer(std, std)
@@ -781,7 +800,7 @@ def _fit_stage(stage_name, records, current, start, names, options):
 DEFAULT_OPTIONS = {'max_relative_ci': 0.05, 'prior_sigma': 0.5, 'position_window': 200,
                    'velocity_window': 10, 'velocity_weight': 0.0, 'diff_step': 1e-2,
                    'ci_steps': (0.02, 0.05, 0.2), 'max_nfev': 60, 'joint': True,
-                   'min_effective_blocks': 20.0}
+                   'min_effective_blocks': 15.0}
 
 
 def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **options):
@@ -803,7 +822,9 @@ def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **option
         the starting values are believed within 50 %, one standard deviation),
         ``position_window`` (200 samples), ``velocity_window`` (10),
         ``velocity_weight`` (0: positions only), ``diff_step`` (0.01),
-        ``ci_steps`` ((0.02, 0.05, 0.2)), ``max_nfev`` (60 per fit), ``joint`` (True)
+        ``ci_steps`` ((0.02, 0.05, 0.2)), ``max_nfev`` (60 per fit), ``joint`` (True),
+        ``min_effective_blocks`` (15: claim only a parameter that many independent
+        blocks inform)
     :return: (parameters, dict name -> :class:`Estimate`, list of :class:`Stage`)
     """
     opts = dict(DEFAULT_OPTIONS)
@@ -971,6 +992,7 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
     phi = _basis(x, xs)
     free = [k for k in range(1, xs.size) if np.count_nonzero(phi[:, k] > 0.05) >= 5]
     held = {k: math.inf for k in range(1, xs.size) if k not in free}
+    nodata = set(held)
     values = start.copy()
     half = np.full(xs.size, math.inf)
     half[0] = 0.0
@@ -1027,8 +1049,15 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
         name = f'{TABLE}[{k}]'
         symbol = f'F_n({xs[k] * 1e3:g} mm)'
         if k in held:
-            why = ('not identifiable: no slipping data near this stroke' if math.isinf(held[k])
-                   else f'weakly identifiable: 95 % half-width {held[k]:.0%} of the value')
+            if k in nodata:
+                why = 'not identifiable: no slipping data near this stroke'
+            elif math.isinf(held[k]):
+                why = (f'weakly identifiable: the residuals are correlated over '
+                       f'{info["block_length_samples"]} samples, too few independent blocks '
+                       'for an interval')
+            else:
+                why = (f'weakly identifiable: 95 % half-width {held[k]:.0%} of the value, '
+                       f'above {max_relative_ci:.0%}')
             estimates[name] = Estimate(name, symbol, float(start[k]), float(start[k]),
                                        math.inf, False, '', why + ': held at the start value')
         else:
