@@ -196,7 +196,7 @@ def free_motion_records(truth, actuator_s=None, motor_s=None):
 def test_free_motion_intervals_cover_the_truth():
     cases = 20
     inside = {name: [] for name in fit.FREE_MOTION_PARAMETERS}
-    weak = {name: 0 for name in fit.FREE_MOTION_PARAMETERS}
+    weak = dict.fromkeys(fit.FREE_MOTION_PARAMETERS, 0)
     for seed in range(cases):
         rng = np.random.default_rng(seed)
         changes = {name: _lookup(DEFAULTS, name) * rng.uniform(0.8, 1.2)

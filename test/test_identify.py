@@ -101,7 +101,7 @@ def recordings():
 
 
 def _engagement(press):
-    """The engagement as ``identify`` takes it from a bag without ground truth."""
+    """Return the engagement as ``identify`` takes it from a bag without ground truth."""
     from clutch_actuator.identification.fit import stroke_error_from_encoder, \
         stroke_from_encoder
     stroke = stroke_from_encoder(press['position'], press['effort'], DEFAULTS)

@@ -942,9 +942,10 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
     relative), so each value's variance includes (sigma * delta)^2, delta being
     what the inertia correction moved it; and a stroke with a systematic error
     bound (``stroke_error``, from the encoder) adds what the fit moves when
-    every stroke is at that bound, in full, to the half-width (in quadrature). A point without enough data next to
-    it, or whose 95 % half-width exceeds ``max_relative_ci`` of its value, is
-    held at its starting value and reported weakly identifiable.
+    every stroke is at that bound, in full, to the half-width (in quadrature).
+    A point without enough data next to it, or whose 95 % half-width exceeds
+    ``max_relative_ci`` of its value, is held at its starting value and
+    reported weakly identifiable.
 
     :param engagements: list of :class:`EngagementRecord`
     :param params: :class:`ModelParams` (stroke points, mu, R_c, J_o, starting table)
