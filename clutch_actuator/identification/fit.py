@@ -1033,8 +1033,10 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
                 't_quantile': {n: round(float(v), 4) for n, v in zip(table_names, q)},
                 'model_error': (f'hub inertia correction ({corrected} of '
                                 f'{len(engagements)} engagement(s)), J_o believed within '
-                                f'{hub_inertia_sigma:.0%}; stroke error bound up to '
-                                f'{max_stroke_error * 1e6:.2f} um added in full'),
+                                f'{hub_inertia_sigma:.0%}; ' + (
+                                    f'stroke error bound up to {max_stroke_error * 1e6:.2f} '
+                                    'um (stroke from the encoder) added in full'
+                                    if max_stroke_error > 0.0 else 'stroke measured')),
                 'deterministic': True}
         with np.errstate(divide='ignore', invalid='ignore'):
             rel = np.where(sol != 0.0, hw / np.abs(sol), np.inf)
