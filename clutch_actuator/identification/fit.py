@@ -40,24 +40,34 @@ starting values believed within ``prior_sigma`` (50 %, one standard
 deviation): residual rows (p / p_start - 1) / 0.5, which keep a parameter the
 data do not inform near where it started instead of letting it wander. The
 95 % half-widths come from the posterior covariance (I_data + I_prior)^-1,
-whose data part is the Jacobian's (J^T J)^-1 s^2 made robust to simulation
-errors correlated within a window: (J^T J)^-1 S (J^T J)^-1 with S summing
-J_b^T r_b r_b^T J_b over the windows b (for white residuals the same thing).
-The Jacobian is taken by central differences over 2 %, 5 % and 20 % of each
-value and each parameter keeps its widest variance, because a small step can
-land on the roughness of stick-slip events and make a parameter look
-determined. A parameter is *identified* (claimed) when its half-width is at
-most ``max_relative_ci`` (5 %) of its value; otherwise the report calls it
-weakly identifiable (the data move it; the estimate is written, not claimed)
-or not identifiable (the prior sets most of it). The intervals are
-statistical: against the simulated truth (``test_identify``) the claimed
-values land within about 1 % (friction levels of the worm shaft within 3 %),
-sometimes outside their interval.
+whose data part is the block sandwich of
+:mod:`~clutch_actuator.identification.uncertainty`: (J^T J)^-1 S (J^T J)^-1
+with S summing J_b^T r_b r_b^T J_b over blocks b as long as five times the
+residuals' autocorrelation time, at least one position window; Student's t
+with the degrees of freedom of the blocks that inform each parameter; and, in
+quadrature, the Gauss-Newton step still left at the solution (what the
+optimizer, stopped after ``max_nfev``, did not finish). The Jacobian is taken
+by central differences over 2 %, 5 % and 20 % of each value and each
+parameter keeps its widest variance, because a small step can land on the
+roughness of stick-slip events and make a parameter look determined. A
+parameter is *identified* (claimed) when its half-width is at most
+``max_relative_ci`` (5 %) of its value and at least ``min_effective_blocks``
+(15) independent blocks inform it (the sandwich's variance then has 14 degrees
+of freedom or more, and the half-width itself is known to about 20 %: sqrt(2 /
+14) / 2); otherwise the report calls it weakly identifiable (the
+data move it; the estimate is written, not claimed: the breakaways, which a
+few stick events inform) or not identifiable (the prior sets most of it), and
+names parameters the fit cannot tell apart (|correlation| above 0.95).
+``test_identification_coverage`` checks over 20 seeded perturbed truths that
+each claimed interval contains the truth in at least 90 % of the cases.
 
 **Clutch characteristic.** From engagement data (stroke x_p and clutch torque
 while the clutch slips, Fig. 14) :func:`fit_clutch_table` fits the
 normal-force table F_n = T_c / (mu R_c) at the table's stroke points by
-linear least squares (F_n is linear in the table values, Assumption 2).
+linear least squares (F_n is linear in the table values, Assumption 2), the
+transducer's reading corrected for the hub's inertia, with the block
+sandwich's intervals and model-error terms for that correction and for a
+stroke computed from the encoder.
 
 **Cost.** One simulated 1 ms sample costs about 0.3 us here (the kernel is
 looped in compiled code), so a 17 s record is one evaluation of about 5 ms;
@@ -75,6 +85,7 @@ from clutch_actuator.core.config import to_yaml
 from clutch_actuator.core.errors import ClutchActuatorError
 from clutch_actuator.core.params import ModelParams
 from clutch_actuator.core.plant import ClutchPlant
+from clutch_actuator.identification import uncertainty as unc
 from clutch_actuator.identification.excitation import motor_bench_params, \
     motor_referred_coulomb
 from numba import njit
@@ -105,6 +116,12 @@ MIN_SAMPLES = 500
 MIN_ENGAGEMENT_SAMPLES = 20
 
 TABLE = 'clutch.normal_force_points'
+#: Relative uncertainty (one standard deviation) of the hub inertia J_o, for the model error.
+HUB_INERTIA_SIGMA = 0.5
+#: Savitzky-Golay window of the output's acceleration [samples].
+ACCELERATION_WINDOW = 51
+#: |correlation| above which the report names the parameters a fit cannot tell apart.
+HIGH_CORRELATION = 0.95
 
 
 class IdentificationError(ClutchActuatorError, ValueError):
@@ -244,30 +261,62 @@ class EngagementRecord:
     :param torque: clutch torque measured at each sample [N*m]
     :param slip: slip speed of each sample [rad/s], or None when all samples slip
     :param name: label for messages
+    :param output_speed: speed of the output shaft at each sample, one sample
+        period apart [rad/s], or None (the hub's inertia is then not corrected for)
+    :param stroke_error: bound of a systematic error of the stroke [m] (0 for a
+        measured stroke; :func:`stroke_error_from_encoder` for one from the encoder)
     """
 
     stroke: np.ndarray
     torque: np.ndarray
     slip: object = None
     name: str = 'engagement'
+    output_speed: object = None
+    stroke_error: float = 0.0
 
 
-def make_engagement(stroke, torque, slip=None, name='engagement'):
+def make_engagement(stroke, torque, slip=None, name='engagement', output_speed=None,
+                    stroke_error=0.0):
     """
     Check and build an :class:`EngagementRecord`; raise IdentificationError if unusable.
 
-    :param stroke: axial stroke x_p [m]
-    :param torque: clutch torque from the torque transducer [N*m]
+    :param stroke: axial stroke x_p [m], one sample per sample period, in time order
+    :param torque: torque of the transducer on the output shaft [N*m]
     :param slip: slip speed [rad/s] (None: every sample is taken as slipping)
     :param name: label for messages
+    :param output_speed: output shaft speed [rad/s] (None: no correction for the
+        hub's inertia between the clutch face and the transducer)
+    :param stroke_error: bound of the stroke's systematic error [m], >= 0
     """
+    if not (isinstance(stroke_error, (int, float)) and math.isfinite(stroke_error)
+            and stroke_error >= 0.0):
+        raise IdentificationError(f'{name}: stroke_error {stroke_error!r}: expected a finite '
+                                  'number >= 0 [m]')
     stroke = _array(f'{name}: stroke', stroke)
     if stroke.size == 0:
         raise IdentificationError(f'{name}: no samples')
     torque = _array(f'{name}: torque', torque, stroke.size)
     if slip is not None:
         slip = _array(f'{name}: slip', slip, stroke.size)
-    return EngagementRecord(stroke, torque, slip, name)
+    if output_speed is not None:
+        output_speed = _array(f'{name}: output_speed', output_speed, stroke.size)
+    return EngagementRecord(stroke, torque, slip, name, output_speed, float(stroke_error))
+
+
+def stroke_error_from_encoder(params):
+    """
+    Return the bound of the error of :func:`stroke_from_encoder` [m].
+
+    The quasi-static link torque N_g k_t i_m omits the torque the motor's own
+    friction takes before the link, at most its breakaway T_fsm; the stroke is
+    then off by up to gamma_2 N_g T_fsm / k_a (2.5 um with the defaults, 0.2 %
+    of F_n at 1 mm).
+
+    :param params: :class:`ModelParams`
+    """
+    kin = params.kinematics
+    return float(params.gamma2 * kin.conversion_ratio * abs(params.motor.friction.breakaway)
+                 / kin.link_stiffness)
 
 
 def stroke_from_encoder(position, motor_torque, params):
@@ -321,6 +370,14 @@ class Estimate:
     note: str = ''
 
     @property
+    def status(self):
+        """Return ``identified``, ``weakly identifiable`` or ``not identifiable``."""
+        if self.identified:
+            return 'identified'
+        return 'weakly identifiable' if 'weakly identifiable' in self.note else \
+            'not identifiable'
+
+    @property
     def relative_half_width(self):
         """Return the 95 % half-width over the magnitude of the value (inf for 0)."""
         return self.half_width / abs(self.value) if self.value else math.inf
@@ -343,6 +400,7 @@ class Stage:
     evaluations: int
     wall_time: float
     correlation: np.ndarray
+    uncertainty: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -364,6 +422,35 @@ class Identification:
     table_samples: int = 0
     wall_time: float = 0.0
     sources: tuple = ()
+    methods: dict = field(default_factory=dict)
+
+    def uncertainty(self):
+        """Return per fit how its intervals were computed (method and settings)."""
+        out = {st.name: st.uncertainty for st in self.stages if st.uncertainty}
+        out.update(self.methods)
+        return out
+
+    def summary(self):
+        """
+        Return the estimates, their 95 % intervals and the interval methods, as plain data.
+
+        For JSON: per parameter ``value``, ``start``, ``half_width`` and
+        ``interval`` (null when no record informs it), ``status`` (``identified``,
+        ``weakly identifiable`` or ``not identifiable``), ``source`` and ``note``;
+        ``uncertainty``: per fit the method and its settings.
+        """
+        params = {}
+        for e in self.estimates.values():
+            finite = math.isfinite(e.half_width)
+            params[e.name] = {
+                'symbol': e.symbol, 'value': e.value, 'start': e.start,
+                'half_width': e.half_width if finite else None,
+                'interval': list(e.interval) if finite else None,
+                'relative_half_width': e.relative_half_width
+                if math.isfinite(e.relative_half_width) else None,
+                'status': e.status, 'source': e.source, 'note': e.note}
+        return {'level': 0.95, 'parameters': params, 'uncertainty': self.uncertainty(),
+                'sources': list(self.sources)}
 
     def identified(self):
         """Return the names of the parameters the data determined."""
@@ -372,6 +459,11 @@ class Identification:
     def weak(self):
         """Return the names of the parameters not claimed (the data do not determine them)."""
         return [name for name, e in self.estimates.items() if not e.identified]
+
+    def weakly_identifiable(self):
+        """Return the names the data move but do not determine to the threshold, or link."""
+        return [name for name, e in self.estimates.items()
+                if e.status == 'weakly identifiable' or 'correlated with' in e.note]
 
     def report(self):
         """Return a text report: one line per estimate, then the fits and derived values."""
@@ -395,7 +487,28 @@ class Identification:
                          f'RMS normal-force error {self.table_rms:.1f} N')
         for key, value in self.derived.items():
             lines.append(f'{key}: {value:.6g}')
+        lines.extend(self._uncertainty_lines())
+        weak = [self.estimates[n] for n in self.weakly_identifiable()]
+        if weak:
+            lines.append('weakly identifiable (estimate not claimed, or claimed only as a '
+                         'combination):')
+            lines.extend(f'  {e.symbol}: {e.note}' for e in weak)
         return '\n'.join(lines)
+
+    def _uncertainty_lines(self):
+        lines = []
+        for name, u in self.uncertainty().items():
+            q = u['t_quantile']
+            q_text = f'{q:.3f}' if not isinstance(q, dict) else \
+                f'{min(q.values()):.3f} to {max(q.values()):.3f}'
+            text = (f'95 % intervals of "{name}": {u["method"]}; blocks of '
+                    f'{u["block_length_samples"]} samples ({u["blocks"]} blocks, residual '
+                    f'autocorrelation time {u["autocorrelation_time_samples"]:g} samples), '
+                    f't quantile {q_text}')
+            if u.get('model_error'):
+                text += f'; model error: {u["model_error"]}'
+            lines.append(text + '; deterministic (no resampling, no seed)')
+        return lines
 
     def params_yaml(self, header=''):
         """
@@ -411,9 +524,10 @@ class Identification:
         head.append('# Estimates with 95 % confidence half-widths; "not claimed": the data do '
                     'not determine it to the threshold:')
         for e in self.estimates.values():
-            state = 'identified' if e.identified else 'not claimed'
+            state = 'identified' if e.identified else 'not claimed, ' + e.status
             head.append(f'#   {e.name} ({e.symbol}) = {e.value!r} +/- {e.half_width:.3g} '
                         f'[{state}]')
+        head.extend('# ' + line for line in self._uncertainty_lines())
         body = '/**:\n  ros__parameters:\n    model:\n' + to_yaml(self.params, indent=6)
         return '\n'.join(head) + '\n' + body
 
@@ -444,25 +558,6 @@ def _range(name):
     return type(obj).__dataclass_fields__[parts[-1]].metadata['range']
 
 
-def _robust_covariance(jac, res, blocks):
-    """
-    Return the cluster-robust covariance (J^T J)^-1 S (J^T J)^-1 of the parameters.
-
-    S sums g_b g_b^T over the blocks b with g_b = J_b^T r_b; for independent
-    residuals it tends to s^2 J^T J, and the result to (J^T J)^-1 s^2.
-
-    :param jac: Jacobian of the residuals
-    :param res: residuals at the solution
-    :param blocks: block index of every residual row
-    """
-    bread = np.linalg.pinv(jac.T @ jac)
-    scores = np.zeros((int(blocks.max()) + 1, jac.shape[1]))
-    np.add.at(scores, blocks, jac * res[:, None])
-    used = int(np.any(scores != 0.0, axis=1).sum())
-    meat = scores.T @ scores
-    return used / max(used - 1, 1) * bread @ meat @ bread
-
-
 class _Problem:
     """
     Residuals of records for parameters scaled by their starting values, z = p / p_start.
@@ -490,19 +585,34 @@ class _Problem:
         self.velocity_weight = float(options['velocity_weight'])
         self.prior_sigma = float(options['prior_sigma'])
         self.evaluations = 0
-        self.blocks = self._block_ids()
+        self.block_length = self.window
+        self.blocks = self.block_ids(self.window)
 
-    def _block_ids(self):
+    def block_ids(self, length):
+        """Return the block of every data residual row: runs of ``length`` samples per record."""
         ids, offset = [], 0
         for rec in self.records:
             n = rec.position.size - 1
-            pos_blocks = np.arange(n) // self.window
+            count = max(1, n // length)
+            pos_blocks = np.minimum(np.arange(n) // length, count - 1)
             ids.append(offset + pos_blocks)
             if self.velocity_weight > 0.0:
                 m = n // self.v_window
-                ids.append(offset + (np.arange(m) * self.v_window) // self.window)
-            offset += int(pos_blocks.max()) + 1
+                ids.append(offset + np.minimum((np.arange(m) * self.v_window) // length,
+                                               count - 1))
+            offset += count
         return np.concatenate(ids)
+
+    def position_series(self, res):
+        """Split data residual rows into each record's position residuals, in time order."""
+        out, offset = [], 0
+        for rec in self.records:
+            n = rec.position.size - 1
+            out.append(res[offset:offset + n])
+            offset += n
+            if self.velocity_weight > 0.0:
+                offset += n // self.v_window
+        return out
 
     def z_of(self, params):
         return np.array([_lookup(params, name) for name in self.names]) / self.scale
@@ -587,25 +697,51 @@ def _posterior(prob, z, lo, hi, steps):
     each relative step in ``steps``; each parameter keeps the wider variance
     (the correlations come from the widest step).
 
+    The blocks of the sandwich (:mod:`~clutch_actuator.identification.uncertainty`)
+    are ``BLOCK_FACTOR`` times the residuals' autocorrelation time long, at
+    least one position window; the t quantile has G - 1 degrees of freedom.
+
     :return: (posterior covariance, data share of each parameter's information:
-        1 - posterior variance / prior variance)
+        1 - posterior variance / prior variance, t quantile, dict of the settings)
     """
     res = prob.data_residuals(z)
-    variances, cov_d = None, None
+    series = prob.position_series(res)
+    tau = unc.autocorrelation_time(series)
+    length = unc.block_length(series, min_length=prob.window)
+    prob.block_length = length
+    prob.blocks = prob.block_ids(length)
+    variances, cov_d, used, dof = None, None, 0, None
+    newton = np.zeros(z.size)
+    prior_info = np.eye(z.size) / prob.prior_sigma ** 2
     for step in steps:
-        cov_d = _robust_covariance(prob.central_jacobian(z, step, lo, hi), res, prob.blocks)
+        jac = prob.central_jacobian(z, step, lo, hi)
+        # The Gauss-Newton step left from the solution: what the optimizer did not finish.
+        grad = jac.T @ res + prior_info @ (z - 1.0)
+        left = -np.linalg.pinv(jac.T @ jac + prior_info, hermitian=True) @ grad
+        newton = np.maximum(newton, np.abs(left))
+        cov_d, used = unc.sandwich(jac, res, prob.blocks)
         var = np.abs(np.diag(cov_d))
         variances = var if variances is None else np.maximum(variances, var)
-    std = np.sqrt(np.abs(np.diag(cov_d)))
-    with np.errstate(divide='ignore', invalid='ignore'):
-        corr = np.where(np.outer(std, std) > 0.0, cov_d / np.outer(std, std), 0.0)
-    np.fill_diagonal(corr, 1.0)
+        eff = unc.effective_blocks(jac, prob.blocks)
+        dof = eff if dof is None else np.minimum(dof, eff)
+    corr = unc.correlation(cov_d)
     cov_d = corr * np.sqrt(np.outer(variances, variances))
     info = np.linalg.pinv(cov_d, hermitian=True)
     prior = np.eye(z.size) / prob.prior_sigma ** 2
     post = np.linalg.pinv(info + prior, hermitian=True)
     share = 1.0 - np.diag(post) * prob.prior_sigma ** 2
-    return post, share
+    q = unc.quantile(dof)
+    settings = {'method': 'block sandwich on the least-squares Jacobian (cluster-robust), '
+                          'Student t on the blocks informing each parameter, widest of the '
+                          'central-difference steps',
+                'block_length_samples': int(length),
+                'autocorrelation_time_samples': round(tau, 2), 'blocks': int(used),
+                'effective_blocks': {n: round(float(g), 1) for n, g in zip(prob.names, dof)},
+                't_quantile': {n: round(float(v), 4) for n, v in zip(prob.names, q)},
+                'jacobian_steps': list(steps),
+                'prior_sigma': prob.prior_sigma, 'deterministic': True}
+    settings['unconverged_step'] = {n: float(v) for n, v in zip(prob.names, newton)}
+    return post, share, q, settings
 
 
 def _fit_stage(stage_name, records, current, start, names, options):
@@ -621,34 +757,50 @@ def _fit_stage(stage_name, records, current, start, names, options):
     sol = least_squares(prob.residuals, z0, bounds=(lo, hi), method='trf',
                         diff_step=options['diff_step'], x_scale=1.0,
                         max_nfev=options['max_nfev'])
-    post, share = _posterior(prob, sol.x, lo, hi, options['ci_steps'])
+    post, share, q, settings = _posterior(prob, sol.x, lo, hi, options['ci_steps'])
+    dof = np.array([settings['effective_blocks'][n] for n in names])
+    left = np.array([settings['unconverged_step'][n] for n in names])
     std = np.sqrt(np.abs(np.diag(post)))
     value = sol.x * prob.scale
-    half = 1.96 * std * np.abs(prob.scale)
+    # The statistical half-width and, in quadrature, the step the fit left undone.
+    half = np.sqrt((q * std) ** 2 + left ** 2) * np.abs(prob.scale)
     with np.errstate(divide='ignore', invalid='ignore'):
         rel = np.where(value != 0.0, half / np.abs(value), np.inf)
         corr = post / np.outer(std, std)
     out = {}
     for i, name in enumerate(names):
-        ok = bool(rel[i] <= options['max_relative_ci'])
+        narrow = bool(rel[i] <= options['max_relative_ci'])
+        ok = narrow and dof[i] >= options['min_effective_blocks']
         note = ''
-        if not ok and share[i] < 0.5:
+        if narrow and not ok:
+            note = (f'weakly identifiable from the {stage_name} records: about {dof[i]:.0f} '
+                    f'independent stretches of {prob.block_length} samples inform it (at '
+                    f'least {options["min_effective_blocks"]:g} needed), so the interval '
+                    'from the local derivatives is not trusted (the estimate of the fit, '
+                    'not claimed)')
+        elif not ok and share[i] < 0.5:
             note = (f'not identifiable from the {stage_name} records: they hardly inform it '
                     f'(the starting value, believed within +/-{prob.prior_sigma:.0%}, sets '
                     f'{1.0 - share[i]:.0%} of the estimate)')
         elif not ok:
             note = (f'weakly identifiable from the {stage_name} records: 95 % half-width '
-                    f'{rel[i]:.0%} of the value (the estimate of the fit, not claimed)')
+                    f'{rel[i]:.0%} of the value, above {options["max_relative_ci"]:.0%} '
+                    '(the estimate of the fit, not claimed)')
+        linked = _correlation_note(list(names), i, corr)
+        if linked:
+            note = note + '; ' + linked if note else linked
         out[name] = (float(value[i]), float(half[i]), ok, note)
+    settings['correlation'] = {'parameters': list(names), 'matrix': np.round(corr, 4).tolist()}
     stage = Stage(stage_name, tuple(r.name for r in records), tuple(names),
                   tuple(n for n in names if not out[n][2]), prob.rms_position(sol.x),
-                  prob.evaluations, time.perf_counter() - t0, corr)
+                  prob.evaluations, time.perf_counter() - t0, corr, settings)
     return prob.params(sol.x), out, stage
 
 
 DEFAULT_OPTIONS = {'max_relative_ci': 0.05, 'prior_sigma': 0.5, 'position_window': 200,
                    'velocity_window': 10, 'velocity_weight': 0.0, 'diff_step': 1e-2,
-                   'ci_steps': (0.02, 0.05, 0.2), 'max_nfev': 60, 'joint': True}
+                   'ci_steps': (0.02, 0.05, 0.2), 'max_nfev': 60, 'joint': True,
+                   'min_effective_blocks': 15.0}
 
 
 def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **options):
@@ -670,7 +822,9 @@ def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **option
         the starting values are believed within 50 %, one standard deviation),
         ``position_window`` (200 samples), ``velocity_window`` (10),
         ``velocity_weight`` (0: positions only), ``diff_step`` (0.01),
-        ``ci_steps`` ((0.02, 0.05, 0.2)), ``max_nfev`` (60 per fit), ``joint`` (True)
+        ``ci_steps`` ((0.02, 0.05, 0.2)), ``max_nfev`` (60 per fit), ``joint`` (True),
+        ``min_effective_blocks`` (15: claim only a parameter that many independent
+        blocks inform)
     :return: (parameters, dict name -> :class:`Estimate`, list of :class:`Stage`)
     """
     opts = dict(DEFAULT_OPTIONS)
@@ -717,9 +871,10 @@ def fit_free_motion(records, params=None, names=FREE_MOTION_PARAMETERS, **option
             value, half, ok, note = raw[name]
             source = sources[name]
             if ok and source == 'actuator, lumped':
-                note = ('includes the share of the worm shaft referred to the motor (the worm '
-                        'shaft keeps its starting values); a motor-alone record separates '
-                        'them')
+                lumped = ('includes the share of the worm shaft referred to the motor (the '
+                          'worm shaft keeps its starting values); a motor-alone record '
+                          'separates them')
+                note = note + '; ' + lumped if note else lumped
             results[name] = Estimate(name, SYMBOLS[name], value, start, half, ok,
                                      source if ok else '', note)
             continue
@@ -754,39 +909,83 @@ def _basis(stroke, xs):
     return phi
 
 
+def _output_acceleration(speed, dt):
+    """Return d(speed)/dt from a Savitzky-Golay filter (cubic, about 51 ms) [rad/s^2]."""
+    from scipy.signal import savgol_filter
+    n = min(ACCELERATION_WINDOW, speed.size if speed.size % 2 else speed.size - 1)
+    if n < 5:
+        return np.gradient(speed, dt) if speed.size > 1 else np.zeros_like(speed)
+    return savgol_filter(speed, n, 3, deriv=1, delta=dt, mode='interp')
+
+
 def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.05,
-                     min_samples=MIN_ENGAGEMENT_SAMPLES):
+                     min_samples=MIN_ENGAGEMENT_SAMPLES, hub_inertia_sigma=HUB_INERTIA_SIGMA):
     """
     Fit the normal-force table F_n(x_p) at the table's stroke points from engagement data.
 
     Samples past the kiss point (x_p > 0) with |slip| >= ``min_slip`` give
     F_n = |T_c| / (mu R_c) (eq. 11 with the configured mu and R_c); the table
     values are the linear least-squares solution of F_n(x_p) = sum_k f_k
-    phi_k(x_p) with f_0 = 0 at the kiss point. A point without enough data
-    next to it, or whose 95 % half-width exceeds ``max_relative_ci`` of its
-    value, is held at its starting value.
+    phi_k(x_p) with f_0 = 0 at the kiss point.
+
+    **The hub's inertia.** The transducer sits on the output shaft behind the
+    clutch hub, so it reads T_c - J_o dw_o/dt (``drivetrain.output_inertia``);
+    when the output speed is recorded the clutch torque is taken as the
+    reading plus J_o times the output's acceleration (Savitzky-Golay
+    derivative). In a launch that is 1 % of the torque, 80 half-widths of the
+    old interval.
+
+    **Intervals** (:mod:`~clutch_actuator.identification.uncertainty`): the
+    block sandwich over blocks of the residuals' own correlation length, with
+    Student's t quantile, plus model-error terms: J_o is an estimated
+    parameter, believed within ``hub_inertia_sigma`` (one standard deviation,
+    relative), so each value's variance includes (sigma * delta)^2, delta being
+    what the inertia correction moved it; and a stroke with a systematic error
+    bound (``stroke_error``, from the encoder) adds what the fit moves when
+    every stroke is at that bound, in full, to the half-width (in quadrature).
+    A point without enough data next to it, or whose 95 % half-width exceeds
+    ``max_relative_ci`` of its value, is held at its starting value and
+    reported weakly identifiable.
 
     :param engagements: list of :class:`EngagementRecord`
-    :param params: :class:`ModelParams` (stroke points, mu, R_c, starting table)
+    :param params: :class:`ModelParams` (stroke points, mu, R_c, J_o, starting table)
     :param min_slip: smallest slip speed taken as slipping [rad/s]
     :param max_relative_ci: see above
     :param min_samples: fewest usable samples
+    :param hub_inertia_sigma: relative uncertainty of ``drivetrain.output_inertia``
     :return: (parameters with the table replaced, dict name -> :class:`Estimate`,
-        RMS normal-force error [N], number of samples used)
+        RMS normal-force error [N], number of samples used, dict describing the
+        interval method and its settings)
     """
     params = params or ModelParams()
     c = params.clutch
     xs = np.asarray(c.stroke_points, float)
     start = np.asarray(c.normal_force_points, float)
-    strokes, forces = [], []
+    g1 = c.friction_coefficient * c.radius
+    j_hub = params.drivetrain.output_inertia
+    dt = params.sensors.sample_period
+    strokes, shifted, forces, shifts, lengths = [], [], [], [], []
+    corrected = 0
     for eng in engagements:
         keep = eng.stroke > 0.0
         if eng.slip is not None:
             keep &= np.abs(eng.slip) >= min_slip
+        measured = np.abs(eng.torque) / g1
+        force = measured
+        if eng.output_speed is not None and j_hub > 0.0:
+            clutch = eng.torque + j_hub * _output_acceleration(eng.output_speed, dt)
+            force = np.abs(clutch) / g1
+            corrected += 1
         strokes.append(eng.stroke[keep])
-        forces.append(np.abs(eng.torque[keep]) / (c.friction_coefficient * c.radius))
+        shifted.append(eng.stroke[keep] + eng.stroke_error)
+        forces.append(force[keep])
+        shifts.append((force - measured)[keep])
+        lengths.append(int(keep.sum()))
     x = np.concatenate(strokes) if strokes else np.zeros(0)
     f = np.concatenate(forces) if forces else np.zeros(0)
+    shift = np.concatenate(shifts) if shifts else np.zeros(0)
+    x_shifted = np.concatenate(shifted) if shifted else np.zeros(0)
+    max_stroke_error = max((e.stroke_error for e in engagements), default=0.0)
     if x.size < min_samples:
         raise IdentificationError(
             f'engagement data: {x.size} slipping samples past the kiss point, at least '
@@ -794,23 +993,51 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
     phi = _basis(x, xs)
     free = [k for k in range(1, xs.size) if np.count_nonzero(phi[:, k] > 0.05) >= 5]
     held = {k: math.inf for k in range(1, xs.size) if k not in free}
+    nodata = set(held)
     values = start.copy()
     half = np.full(xs.size, math.inf)
     half[0] = 0.0
     rms = math.nan
+    info = {}
+    corr = np.eye(0)
     while free:
         fixed = [k for k in range(xs.size) if k not in free]
         rhs = f - phi[:, fixed] @ values[fixed]
         a = phi[:, free]
         sol, *_ = np.linalg.lstsq(a, rhs, rcond=None)
         resid = rhs - a @ sol
-        dof = max(x.size - len(free), 1)
-        s2 = float(resid @ resid) / dof
-        cov = s2 * np.linalg.pinv(a.T @ a)
-        hw = 1.96 * np.sqrt(np.abs(np.diag(cov)))
+        pieces = np.split(resid, np.cumsum(lengths)[:-1])
+        length = unc.block_length(pieces)
+        blocks = unc.block_ids(lengths, length)
+        cov, used = unc.sandwich(a, resid, blocks)
+        moved, *_ = np.linalg.lstsq(a, shift, rcond=None)
+        dof = unc.effective_blocks(a, blocks)
+        q = unc.quantile(dof)
+        # The same data with every stroke at the end of its error bound.
+        phi_s = _basis(x_shifted, xs)
+        sol_s, *_ = np.linalg.lstsq(phi_s[:, free], f - phi_s[:, fixed] @ values[fixed],
+                                    rcond=None)
+        hw = np.sqrt((q ** 2) * np.abs(np.diag(cov)) +
+                     (1.96 * hub_inertia_sigma * moved) ** 2 + (sol_s - sol) ** 2)
         values[free] = sol
         half[free] = hw
         rms = math.sqrt(float(resid @ resid) / x.size)
+        corr = unc.correlation(cov)
+        table_names = [f'{TABLE}[{k}]' for k in free]
+        info = {'method': 'block sandwich (cluster-robust least squares), Student t on the '
+                          'blocks informing each point',
+                'block_length_samples': int(length),
+                'autocorrelation_time_samples': round(unc.autocorrelation_time(pieces), 2),
+                'blocks': int(used),
+                'effective_blocks': {n: round(float(g), 1) for n, g in zip(table_names, dof)},
+                't_quantile': {n: round(float(v), 4) for n, v in zip(table_names, q)},
+                'model_error': (f'hub inertia correction ({corrected} of '
+                                f'{len(engagements)} engagement(s)), J_o believed within '
+                                f'{hub_inertia_sigma:.0%}; ' + (
+                                    f'stroke error bound up to {max_stroke_error * 1e6:.2f} '
+                                    'um (stroke from the encoder) added in full'
+                                    if max_stroke_error > 0.0 else 'stroke measured')),
+                'deterministic': True}
         with np.errstate(divide='ignore', invalid='ignore'):
             rel = np.where(sol != 0.0, hw / np.abs(sol), np.inf)
         worst = int(np.argmax(rel))
@@ -819,18 +1046,28 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
         k = free.pop(worst)
         held[k] = float(rel[worst])
         values[k] = start[k]
+    names = [f'{TABLE}[{k}]' for k in free]
     estimates = {}
     for k in range(1, xs.size):
         name = f'{TABLE}[{k}]'
         symbol = f'F_n({xs[k] * 1e3:g} mm)'
         if k in held:
-            why = ('no slipping data near this stroke' if math.isinf(held[k]) else
-                   f'95 % half-width {held[k]:.0%} of the value')
+            if k in nodata:
+                why = 'not identifiable: no slipping data near this stroke'
+            elif math.isinf(held[k]):
+                why = (f'weakly identifiable: the residuals are correlated over '
+                       f'{info["block_length_samples"]} samples, too few independent blocks '
+                       'for an interval')
+            else:
+                why = (f'weakly identifiable: 95 % half-width {held[k]:.0%} of the value, '
+                       f'above {max_relative_ci:.0%}')
             estimates[name] = Estimate(name, symbol, float(start[k]), float(start[k]),
                                        math.inf, False, '', why + ': held at the start value')
         else:
+            i = free.index(k)
+            note = _correlation_note(names, i, corr)
             estimates[name] = Estimate(name, symbol, float(values[k]), float(start[k]),
-                                       float(half[k]), True, 'engagement')
+                                       float(half[k]), True, 'engagement', note)
     if np.any(np.diff(values) <= 0.0):
         k = int(np.flatnonzero(np.diff(values) <= 0.0)[0]) + 1
         raise IdentificationError(
@@ -838,7 +1075,22 @@ def fit_clutch_table(engagements, params=None, min_slip=1.0, max_relative_ci=0.0
             f'({values[k - 1]:.1f} N at {xs[k - 1] * 1e3:g} mm, {values[k]:.1f} N at '
             f'{xs[k] * 1e3:g} mm); check the stroke and torque signals')
     new = params.with_changes(**{TABLE: tuple(float(v) for v in values)})
-    return new, estimates, rms, int(x.size)
+    info['correlation'] = {'parameters': names, 'matrix': np.round(corr, 4).tolist()}
+    return new, estimates, rms, int(x.size), info
+
+
+def _correlation_note(names, i, corr, limit=None):
+    """Return a note naming the parameters correlated with ``names[i]`` beyond ``limit``."""
+    limit = HIGH_CORRELATION if limit is None else limit
+    if corr.size == 0:
+        return ''
+    others = [(names[j], corr[i, j]) for j in range(len(names))
+              if j != i and abs(corr[i, j]) > limit]
+    if not others:
+        return ''
+    text = ', '.join(f'{SYMBOLS.get(n, n)} ({r:+.2f})' for n, r in others)
+    return (f'correlated with {text}: the data determine a combination; the interval '
+            'accounts for it')
 
 
 # -- everything ------------------------------------------------------------------
@@ -863,15 +1115,16 @@ def identify(records=(), engagements=(), params=None, names=FREE_MOTION_PARAMETE
     if not records and not engagements:
         raise IdentificationError('nothing to identify from: no free-motion record and no '
                                   'engagement data')
-    estimates, stages = {}, []
+    estimates, stages, methods = {}, [], {}
     current = params
     if records:
         current, estimates, stages = fit_free_motion(records, current, names, **options)
     table_rms, table_n = None, 0
     if engagements:
-        current, table, table_rms, table_n = fit_clutch_table(
+        current, table, table_rms, table_n, table_info = fit_clutch_table(
             engagements, current, min_slip, options.get('max_relative_ci', 0.05))
         estimates.update(table)
+        methods['clutch characteristic'] = table_info
     derived = {}
     if records:
         c_pos, c_neg = motor_referred_coulomb(current)
@@ -885,7 +1138,7 @@ def identify(records=(), engagements=(), params=None, names=FREE_MOTION_PARAMETE
                                                      current.plate.friction.viscous / ng ** 2),
         }
     return Identification(current, estimates, stages, derived, table_rms, table_n,
-                          time.perf_counter() - t0, tuple(sources))
+                          time.perf_counter() - t0, tuple(sources), methods)
 
 
 def _as_record(data, setup, name, sample_period):
@@ -907,7 +1160,8 @@ def _as_engagement(data, name):
     if isinstance(data, EngagementRecord):
         return data
     if isinstance(data, dict):
-        return make_engagement(data.get('stroke'), data.get('torque'), data.get('slip'), name)
+        return make_engagement(data.get('stroke'), data.get('torque'), data.get('slip'), name,
+                               data.get('output_speed'), data.get('stroke_error', 0.0))
     try:
         stroke, torque, *rest = data
     except (TypeError, ValueError):
@@ -951,4 +1205,4 @@ __all__ = ['EngagementRecord', 'Estimate', 'FREE_MOTION_PARAMETERS', 'Identifica
            'IdentificationError', 'MOTOR_PARAMETERS', 'Record', 'SETUPS', 'SYMBOLS', 'Stage',
            'WORM_PARAMETERS', 'fit_clutch_table', 'fit_free_motion', 'identify',
            'identify_from_arrays', 'make_engagement', 'make_record', 'simulate_positions',
-           'stroke_from_encoder']
+           'stroke_error_from_encoder', 'stroke_from_encoder']
