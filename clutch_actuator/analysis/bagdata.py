@@ -115,6 +115,7 @@ class BagData:
     :param params_source: where ``params`` came from
     :param custom_data: the bag's ``custom_data`` metadata (rosbag2 >= 6)
     :param notes: remarks made while reading (renamed topics, clocks, definitions)
+    :param run_info: the recorder's ``run_info.yaml`` beside the bag ({} if none)
     """
 
     path: Path
@@ -127,6 +128,7 @@ class BagData:
     params_source: str
     custom_data: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    run_info: dict = field(default_factory=dict)
 
     @property
     def name(self):
@@ -239,6 +241,17 @@ def _read_metadata(path):
     data = info.get('rosbag2_bagfile_information', {}) if isinstance(info, dict) else {}
     custom = data.get('custom_data') if isinstance(data, dict) else None
     return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
+
+
+def _read_run_info(path):
+    """Return the recorder's run_info.yaml beside the bag as a dict ({} if none or bad)."""
+    import yaml
+    folder = path if path.is_dir() else path.parent
+    try:
+        info = yaml.safe_load((folder / 'run_info.yaml').read_text())
+    except (OSError, yaml.YAMLError):
+        return {}
+    return info if isinstance(info, dict) else {}
 
 
 def _params_from_text(text):
@@ -504,7 +517,7 @@ def read_bag(path, topics=GRAPH_TOPICS, progress=None):
     params, source = find_params(path, custom)
     bag = BagData(path=path, storage=_storage_of(path), start_ns=int(start), end_ns=int(end),
                   topic_counts=counts, topics=data, params=params, params_source=source,
-                  custom_data=custom, notes=notes)
+                  custom_data=custom, notes=notes, run_info=_read_run_info(path))
     _map_log_to_stamps(bag)
     return bag
 

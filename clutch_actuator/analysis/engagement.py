@@ -102,24 +102,28 @@ def find_engagements(status):
     """
     Return the engagements as dicts: start, end (None: end of bag), end state, states.
 
+    ``start`` and ``end`` are the status stamps [s], ``start_ns`` and ``end_ns`` the same
+    in integer nanoseconds.
+
     :param status: TopicData of ``engagement_status`` (or None)
     """
     if status is None or len(status) == 0 or 'state' not in status:
         return []
-    t = status.t
     states = status['state'].astype(int)
     out, current = [], None
     previous = None
-    for ti, state in zip(t, states):
+    for ns, state in zip(status.stamp_ns, states):
+        ns = int(ns)
         launch = state == State.APPROACH and (previous == State.DISENGAGED or
                                               (previous is None and current is None))
         if current is not None and state == State.DISENGAGED:
-            current['end'], current['end_reason'] = float(ti), 'DISENGAGED'
+            current['end'], current['end_ns'] = ns / 1e9, ns
+            current['end_reason'] = 'DISENGAGED'
             out.append(current)
             current = None
         elif launch and current is None:
-            current = {'start': float(ti), 'end': None, 'end_reason': 'end of bag',
-                       'states': []}
+            current = {'start': ns / 1e9, 'start_ns': ns, 'end': None, 'end_ns': None,
+                       'end_reason': 'end of bag', 'states': []}
         if current is not None and (not current['states'] or
                                     current['states'][-1] != _state_name(state)):
             current['states'].append(_state_name(state))
@@ -129,16 +133,28 @@ def find_engagements(status):
     return out
 
 
-def _kiss_time(status, start, end):
+def _kiss_time(t_status, status, start, end):
     if status is None or 'kiss_point_detected' not in status:
         return None
-    t = status.t
-    inside = (t >= start) & ((t <= end) if end is not None else True)
-    return kpi.first_time(t[inside], status['kiss_point_detected'][inside])
+    inside = (t_status >= start) & ((t_status <= end) if end is not None else True)
+    return kpi.first_time(t_status[inside], status['kiss_point_detected'][inside])
 
 
-def _kpis(bag, s, mask, kiss_time, settle_time):
-    """Return core.kpi.engagement_kpis over the masked samples, None where data is missing."""
+#: KPIs of position control: absent when the bag is not closed loop.
+CLOSED_LOOP_KPIS = ('tracking_rms_rad', 'steady_state_error_rad', 'time_saturated_s')
+#: KPIs of an engagement: absent over a recording without one.
+ENGAGEMENT_KPIS = ('sync_time_s', 'kiss_time_s', 'max_power_w', 'slip_energy_j',
+                   'max_jerk_rad_s3')
+
+
+def _kpis(bag, s, mask, kiss_time, settle_time, desc, engaged):
+    """
+    Return core.kpi.engagement_kpis over the masked samples; None where it does not apply.
+
+    A KPI is None when a signal it needs is missing, when it is a position-control KPI
+    of a bag that is not closed loop (:data:`CLOSED_LOOP_KPIS`), or an engagement KPI
+    outside an engagement (:data:`ENGAGEMENT_KPIS`), never 0.
+    """
     t = s['t'][mask]
     nan = np.full(t.size, math.nan)
 
@@ -173,6 +189,12 @@ def _kpis(bag, s, mask, kiss_time, settle_time):
         metrics['peak_current_truth_a'] = float(np.nanmax(truth))
     metrics['max_jerk_rad_s3'] = max_jerk(t, get('output_speed')) \
         if 'output_speed' in s else None
+    if not desc.closed_loop:
+        for key in CLOSED_LOOP_KPIS:
+            metrics[key] = None
+    if not engaged:
+        for key in ENGAGEMENT_KPIS:
+            metrics[key] = None
     metrics['samples'] = int(t.size)
     metrics['start_time_s'] = float(t[0])
     metrics['end_time_s'] = float(t[-1])
@@ -180,30 +202,51 @@ def _kpis(bag, s, mask, kiss_time, settle_time):
             for k, v in metrics.items()}
 
 
-def analyze_bag(bag, settle_time=0.5):
+def relative_signals(s, desc):
+    """Return the signals with ``t`` in seconds from the recording's first sample."""
+    out = dict(s)
+    out['t'] = desc.rel(s['t_ns'])
+    return out
+
+
+def analyze_bag(bag, settle_time=0.5, description=None, s=None):
     """
     Return the KPIs of a bag: ``overall`` (the whole recording) and ``engagements``.
+
+    Every time is in seconds from the recording's first sample (``description.origin_ns``);
+    ``*_from_launch_s`` from the engagement's LAUNCH command (its status leaving
+    DISENGAGED when the bag holds no command).
 
     :param bag: :class:`~clutch_actuator.analysis.bagdata.BagData`
     :param settle_time: ``overall`` tracking RMS counts from this long after the first
         sample [s] (the scenarios use 0.5 s for a launch, 1 s in free motion); an
         engagement's counts from its launch
+    :param description: the bag's :class:`~clutch_actuator.analysis.description.BagDescription`
+        (computed if None)
+    :param s: the bag's signals (computed if None)
     """
-    s = signals(bag)
+    from clutch_actuator.analysis.description import describe
+    s = signals(bag) if s is None else s
+    desc = describe(bag, s) if description is None else description
+    s = relative_signals(s, desc)
     status = bag.topic('engagement_status')
     out = {'overall': None, 'engagements': []}
     if s['t'].size == 0:
         return out
+    t_status = desc.rel(status.stamp_ns) if status is not None else None
     everything = np.ones(s['t'].size, dtype=bool)
     kiss_any = None
     if status is not None and 'kiss_point_detected' in status:
-        kiss_any = kpi.first_time(status.t, status['kiss_point_detected'])
-    out['overall'] = _kpis(bag, s, everything, kiss_any, settle_time)
-    for index, eng in enumerate(find_engagements(status), start=1):
-        start, end = eng['start'], eng['end']
+        kiss_any = kpi.first_time(t_status, status['kiss_point_detected'])
+    out['overall'] = _kpis(bag, s, everything, kiss_any, settle_time, desc,
+                           bool(desc.engagements))
+    for index, eng in enumerate(desc.engagements, start=1):
+        start = float(desc.rel(eng['start_ns']))
+        end = None if eng['end_ns'] is None else float(desc.rel(eng['end_ns']))
+        launch = float(desc.rel(eng['launch_ns']))
         mask = (s['t'] >= start) & ((s['t'] <= end) if end is not None else True)
-        kiss = _kiss_time(status, start, end)
-        metrics = _kpis(bag, s, mask, kiss, 0.0) or {}
+        kiss = _kiss_time(t_status, status, start, end)
+        metrics = _kpis(bag, s, mask, kiss, 0.0, desc, True) or {}
         metrics.pop('start_time_s', None)
         last_sample = metrics.pop('end_time_s', start)
         sync = metrics.get('sync_time_s')
@@ -213,24 +256,26 @@ def analyze_bag(bag, settle_time=0.5):
             direction = 'reverse' if np.nanmedian(inputs) < 0.0 else 'forward'
         record = {
             'index': index,
-            'launch_time_s': start,
+            'launch_time_s': launch,
+            'launch_source': ('engagement_command (LAUNCH)' if eng['launch_command_ns']
+                              is not None else 'engagement_status leaving DISENGAGED'),
+            'approach_time_s': start,
             'end_time_s': end if end is not None else last_sample,
             'end': eng['end_reason'],
             'states': eng['states'],
-            'final_state': _final_state(status, start, end),
+            'final_state': _final_state(t_status, status, start, end),
             'direction': direction,
             'kiss_time_s': kiss,
-            'kiss_time_from_launch_s': None if kiss is None else kiss - start,
+            'kiss_time_from_launch_s': None if kiss is None else kiss - launch,
             'lockup_time_s': sync,
-            'lockup_time_from_launch_s': None if sync is None else sync - start,
+            'lockup_time_from_launch_s': None if sync is None else sync - launch,
         }
         record.update(metrics)
         out['engagements'].append(record)
     return out
 
 
-def _final_state(status, start, end):
-    t = status.t
+def _final_state(t, status, start, end):
     inside = (t >= start) & ((t < end) if end is not None else True)
     if not inside.any():
         return None
