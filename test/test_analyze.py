@@ -20,12 +20,13 @@ import subprocess
 import sys
 
 from clutch_actuator import scenarios as scenario_module
-from clutch_actuator.analysis import bagdata, engagement, report
+from clutch_actuator.analysis import bagdata, description, engagement, report, rig
+from clutch_actuator.core.params import ModelParams
 from clutch_actuator.core.plant import ClutchPlant
 from clutch_actuator.nodes.common import COMMAND_QOS, MONITOR_QOS, sec_to_stamp
 from clutch_actuator.tools import analyze
 from clutch_actuator_interfaces.msg import (
-    ActuatorState, EngagementCommand, EngagementStatus, PositionTarget)
+    ActuatorState, ControllerState, EngagementCommand, EngagementStatus, PositionTarget)
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
@@ -284,13 +285,22 @@ def _stamped(msg, t):
     return msg
 
 
-def open_loop_records(duration=8.0, amplitude=1.5, frequency=0.15):
-    """Step ClutchPlant with an open-loop sine (Fig. 13) and keep what plant_sim would publish."""
-    plant = ClutchPlant()
+def open_loop_records(duration=8.0, amplitude=1.5, frequency=0.15, t0=0.0, truth=True,
+                      reference=None, params=None):
+    """
+    Step ClutchPlant with an open-loop sine (Fig. 13) and keep what plant_sim would publish.
+
+    :param t0: time of the first sample less one period [s] (1.797e9: a wall clock)
+    :param truth: also keep actuator_state (the simulator's ground truth)
+    :param reference: None, or a function of time whose value is published as
+        controller_state.reference (0.0 as the open-loop driver does)
+    :param params: ModelParams of the plant (default: the defaults)
+    """
+    plant = ClutchPlant(params)
     kt = plant.params.motor.torque_constant
     records, dt = [], plant.params.sensors.sample_period
     for k in range(int(duration / dt)):
-        t = (k + 1) * dt
+        t = t0 + (k + 1) * dt
         v = amplitude * math.sin(2.0 * math.pi * frequency * k * dt)
         sample = plant.step(v, dt)
         s, tr = sample.sensed, sample.truth
@@ -298,15 +308,22 @@ def open_loop_records(duration=8.0, amplitude=1.5, frequency=0.15):
         js = _stamped(JointState(), t)
         js.name, js.position, js.velocity = ['motor'], [s.motor_position], [s.motor_velocity]
         js.effort = [kt * s.motor_current]
-        truth = _stamped(ActuatorState(), t)
+        state = _stamped(ActuatorState(), t)
         for name in ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
                      'plate_velocity', 'stroke', 'normal_force', 'link_torque',
                      'clutch_torque', 'slip_speed'):
-            setattr(truth, name, float(getattr(tr, name)))
-        truth.phase = int(tr.phase)
+            setattr(state, name, float(getattr(tr, name)))
+        state.phase = int(tr.phase)
         voltage = Float64(data=v)
-        for topic, msg in (('joint_states', js), ('actuator_state', truth),
-                           ('motor_voltage', voltage)):
+        msgs = [('joint_states', js), ('motor_voltage', voltage)]
+        if truth:
+            msgs.append(('actuator_state', state))
+        if reference is not None:
+            ctl = _stamped(ControllerState(), t)
+            ctl.reference, ctl.position, ctl.voltage = reference(t - t0), s.motor_position, v
+            ctl.error = ctl.reference - s.motor_position
+            msgs.append(('controller_state', ctl))
+        for topic, msg in msgs:
             records.append((f'/rig/{topic}', _msgtype(msg), ns, bytes(serialize_message(msg))))
     return records
 
@@ -338,21 +355,33 @@ def test_wall_clock_log_times_are_mapped_onto_the_stamps(tmp_path):
     assert s['t'][0] == pytest.approx(1e-3)
 
 
-def status_records(transitions, end):
-    """Return EngagementStatus records at the given (time, state, kiss) and a drivetrain."""
+def status_records(transitions, end, t0=0.0, engine=20.0, launches=()):
+    """
+    Return EngagementStatus records at the given (time, state, kiss) and a drivetrain.
+
+    :param t0: offset of every stamp [s] (1.797e9: a wall clock)
+    :param engine: input shaft speed [rad/s] (negative: the reverse case)
+    :param launches: times of LAUNCH commands on engagement_command [s]
+    """
     records = []
     for t, state, kiss in transitions:
-        msg = _stamped(EngagementStatus(), t)
+        msg = _stamped(EngagementStatus(), t0 + t)
         msg.state, msg.kiss_point_detected = state, kiss
-        records.append(('/clutch/engagement_status', _msgtype(msg), round(t * 1e9),
+        records.append(('/clutch/engagement_status', _msgtype(msg), round((t0 + t) * 1e9),
+                        bytes(serialize_message(msg))))
+    for t in launches:
+        msg = _stamped(EngagementCommand(), t0 + t)
+        msg.command = EngagementCommand.LAUNCH
+        records.append(('/clutch/engagement_command', _msgtype(msg), round((t0 + t) * 1e9),
                         bytes(serialize_message(msg))))
     for k in range(int(end / 0.01) + 1):
         t = k * 0.01
-        drive = _stamped(JointState(), t)
+        drive = _stamped(JointState(), t0 + t)
         drive.name = ['input_shaft', 'output_shaft', 'inertia_disk']
-        drive.velocity = [20.0, min(20.0, 4.0 * t), min(20.0, 4.0 * t) / 4.0]
+        out = math.copysign(min(abs(engine), 4.0 * t), engine)
+        drive.velocity = [engine, out, out / 4.0]
         drive.effort = [10.0, 10.0, 0.0]
-        records.append(('/clutch/drivetrain_state', _msgtype(drive), round(t * 1e9),
+        records.append(('/clutch/drivetrain_state', _msgtype(drive), round((t0 + t) * 1e9),
                         bytes(serialize_message(drive))))
     return records
 
@@ -444,3 +473,194 @@ def test_torque_characteristic_fit_recovers_a_piecewise_line():
     assert fit.knots_x == pytest.approx(corners_x, abs=5e-5)
     grid = np.linspace(0.0, 3e-3, 13)
     assert np.allclose(fit(grid), np.interp(grid, corners_x, corners_y), atol=0.5)
+
+
+# -- What each bag holds: figures by their needs, rig data without ground truth ----------
+
+WALL_CLOCK = 1_797_363_460.0     # s: a real-time recording's stamps (2026-12-15)
+
+
+def _without_truth(records):
+    return [r for r in records if not r[0].endswith('/actuator_state')]
+
+
+def _report(tmp_path, name, *paths):
+    out = tmp_path / name
+    rc = analyze.main(['analyze', *map(str, paths), '--out', str(out), '--no-progress'])
+    assert rc == 0
+    return json.loads((out / 'metrics.json').read_text()), (out / 'report.md').read_text()
+
+
+def _figures(metrics):
+    return {(f['figure'], f['bag']) for f in metrics['figures']}
+
+
+def _skips(metrics, figure, bag):
+    return [s['reason'] for s in metrics['skipped'] if s['figure'] == figure and
+            s['bag'] == bag]
+
+
+def test_engagement_bags_without_ground_truth_give_every_rig_figure(recorded, tmp_path):
+    launch = write_bag(tmp_path / 'launch', _without_truth(recorded['launch_records']))
+    reverse = write_bag(tmp_path / 'reverse', _without_truth(recorded['reverse_records']))
+    metrics, text = _report(tmp_path, 'rig', launch, reverse)
+    assert _figures(metrics) == {('Fig. 14', 'all'), ('Fig. 16', 'launch'),
+                                 ('Fig. 17', 'reverse'), ('Table II', 'all')}
+    (fig14,) = [f for f in metrics['figures'] if f['figure'] == 'Fig. 14']
+    assert fig14['sources'] == ['rig']
+    for key in ('launch', 'reverse'):
+        d = metrics['bags'][key]['description']
+        assert d['ground_truth'] is False and d['closed_loop'] is True
+        assert d['engagements'] == 1 and d['setup'] == 'actuator'
+        # The kiss point the supervisor detected is where the stroke counts from.
+        (kiss,) = metrics['bags'][key]['kiss_points_rad'].values()
+        assert kiss is not None and abs(kiss) < 0.05
+    assert _skips(metrics, 'Fig. 13', 'launch') == [
+        'a closed-loop run, not an open-loop test (the position reference moves over '
+        f'{metrics["bags"]["launch"]["description"]["closed_loop_why"].split()[-2]} rad)']
+    assert not any('ground truth' in s['reason'] for s in metrics['skipped'])
+    # KPIs from the rig signals equal those of the bag with the truth.
+    for key in LIVE_KEYS:
+        assert _close(metrics['bags']['launch']['engagements'][0][key],
+                      recorded['launch'][key]), key
+    assert 'no (rig signals only)' in text
+
+
+def test_stroke_from_the_encoder_matches_the_ground_truth(recorded):
+    bag = bagdata.read_bag(recorded['launch_bag'], progress=False)
+    raw = bagdata.signals(bag)
+    desc = description.describe(bag, raw)
+    s = engagement.relative_signals(raw, desc)
+    result = engagement.analyze_bag(bag, description=desc, s=raw)
+    status = bag.topic('engagement_status')
+    stroke, kiss = rig.engagement_stroke(s, desc.rel(status.stamp_ns), status,
+                                         result['engagements'], bag.params)
+    slipping = (s['stroke'] > 0.0) & (np.abs(s['slip']) > engagement.SLIP_THRESHOLD)
+    assert np.count_nonzero(slipping) > 300
+    error = stroke[slipping] - s['stroke'][slipping]
+    # One encoder count is 7.9 um of stroke; the quasi-static link torque leaves a few more
+    # while the plate accelerates. Over a 2.4 mm stroke:
+    assert abs(float(np.mean(error))) < 2e-6
+    assert float(np.max(np.abs(error))) < 35e-6
+    # The characteristic fitted to the rig points is the model's within 1.5 N*m.
+    points = report.fig14_points(bag, s, desc, result)
+    fit = report.fit_torque_characteristic(points['rig'][0], points['rig'][1])
+    c = bag.params.clutch
+    grid = np.linspace(0.2e-3, 2.3e-3, 12)
+    model = c.friction_coefficient * c.radius * np.interp(grid, c.stroke_points,
+                                                          c.normal_force_points)
+    assert np.max(np.abs(fit(grid) - model)) < 1.5
+
+
+def test_open_loop_bag_without_ground_truth_gives_fig13_from_the_motor_side(tmp_path):
+    # The identification driver publishes a reference of 0.0: not a closed loop.
+    records = open_loop_records(duration=8.0, truth=False, reference=lambda t: 0.0)
+    metrics, text = _report(tmp_path, 'open', write_bag(tmp_path / 'open_loop', records))
+    assert _figures(metrics) == {('Fig. 13', 'open_loop')}
+    (fig13,) = metrics['figures']
+    assert fig13['sources'] == ['rig']
+    assert fig13['time_from'] == 'recording' and fig13['time_range_s'][0] == 0.0
+    assert fig13['time_range_s'][1] == pytest.approx(8.0 - 1e-3)
+    d = metrics['bags']['open_loop']['description']
+    assert d['closed_loop'] is False and 'stays at 0 rad' in d['closed_loop_why']
+    assert d['ground_truth'] is False and d['setup'] == 'actuator'
+    (why,) = _skips(metrics, 'Fig. 15', 'open_loop')
+    assert why.startswith('not closed loop: the position reference stays at 0 rad')
+    overall = metrics['bags']['open_loop']['overall']
+    for key in ('tracking_rms_rad', 'steady_state_error_rad', 'time_saturated_s',
+                'max_power_w', 'slip_energy_j', 'sync_time_s', 'max_jerk_rad_s3'):
+        assert overall[key] is None, key
+    assert overall['max_voltage_v'] == pytest.approx(1.5, abs=1e-3)
+    assert 'Tracking RMS' not in text and '| - | - | - | - |' in text
+
+
+def test_worm_friction_from_the_motor_side_matches_the_params(write_bag_tmp):
+    params = ModelParams()
+    # A 3 V, 0.5 Hz sine through the clearance (the stroke past the kiss is left out).
+    records = open_loop_records(duration=8.0, amplitude=3.0, frequency=0.5, truth=False)
+    bag = bagdata.read_bag(write_bag_tmp(records), progress=False)
+    s = bagdata.signals(bag)
+    found = rig.worm_friction_from_motor(s, params)
+    w, f = found['plate_speed'], found['friction']
+    assert w.size > 2000
+    model = rig.friction_model(w, params)
+    # The worm shaft's friction, T_ca+ = 0.8, T_ca- = -0.6 N*m and b_a = 0.4 N*m*s/rad:
+    # the estimate from the motor side lies on it.
+    assert float(np.median(np.abs(f - model))) < 0.05
+    for side in (w > 0.02, w < -0.02):
+        assert np.count_nonzero(side) > 500
+        assert abs(float(np.median(f[side] - model[side]))) < 0.05
+    left = found['left_out']
+    assert left['outside the clearance (at an end stop or past the kiss point)'] > 1000
+
+
+@pytest.fixture
+def write_bag_tmp(tmp_path):
+    count = iter(range(100))
+    return lambda records: write_bag(tmp_path / f'bag{next(count)}', records)
+
+
+def test_motor_alone_skips_the_worm_shaft_panel_with_its_reasons(tmp_path):
+    from clutch_actuator.identification.excitation import motor_bench_params
+    records = open_loop_records(duration=3.0, amplitude=3.0, truth=True,
+                                reference=lambda t: 0.0, params=motor_bench_params())
+    path = write_bag(tmp_path / 'motor', records)
+    metrics, text = _report(tmp_path, 'motor', path)
+    assert _figures(metrics) == {('Fig. 13', 'motor')}
+    d = metrics['bags']['motor']['description']
+    assert d['setup'] == 'motor' and 'beyond the released end stop' in d['setup_why']
+    assert 'plate_velocity' in d['not_moving']
+    reasons = _skips(metrics, 'Fig. 13(b)', 'motor')
+    assert len(reasons) == 2
+    assert reasons[0].startswith('from the rig signals: the worm shaft is not coupled')
+    assert reasons[1].startswith('ground truth: plate_velocity does not move (range')
+    assert f'Fig. 13(b) (motor): {reasons[1]}' in text
+
+
+def test_closed_loop_without_engagement_has_no_engagement_kpis(tmp_path):
+    # Free motion: the reference moves, the clutch stays open.
+    records = open_loop_records(duration=3.0, truth=False,
+                                reference=lambda t: -3.0 + 0.5 * math.sin(t))
+    metrics, _ = _report(tmp_path, 'free', write_bag(tmp_path / 'free', records))
+    assert ('Fig. 15', 'free') in _figures(metrics)
+    assert _skips(metrics, 'Fig. 13', 'free')[0].startswith('a closed-loop run')
+    overall = metrics['bags']['free']['overall']
+    assert overall['max_power_w'] is None and overall['slip_energy_j'] is None
+    assert overall['tracking_rms_rad'] > 0.0
+
+
+def test_a_real_time_bag_is_timed_from_its_first_sample(tmp_path):
+    # Wall-clock stamps as a real-time recording has them; a reverse engagement.
+    transitions = [(0.0, 0, False), (1.001, 1, False), (2.0, 2, True), (4.5, 0, False)]
+    records = status_records(transitions, 5.0, t0=WALL_CLOCK, engine=-20.0, launches=[1.0])
+    metrics, text = _report(tmp_path, 'rt', write_bag(tmp_path / 'rt', records))
+    bag = metrics['bags']['rt']
+    assert bag['description']['time_origin_ns'] == round(WALL_CLOCK * 1e9)
+    assert bag['time_origin'].startswith('2026-12-15T')
+    (eng,) = bag['engagements']
+    assert eng['launch_time_s'] == pytest.approx(1.0)
+    assert eng['launch_source'] == 'engagement_command (LAUNCH)'
+    assert eng['approach_time_s'] == pytest.approx(1.001)
+    assert eng['kiss_time_s'] == pytest.approx(2.0)
+    assert eng['kiss_time_from_launch_s'] == pytest.approx(1.0)
+    assert eng['direction'] == 'reverse'
+    (fig17,) = [f for f in metrics['figures'] if f['figure'] == 'Fig. 17']
+    assert fig17['time_from'] == 'launch'
+    assert fig17['time_range_s'][0] == pytest.approx(0.0, abs=0.011)
+    assert fig17['time_range_s'][1] == pytest.approx(3.5, abs=0.011)
+    # Closed-loop figures need a reference: none here.
+    (why,) = _skips(metrics, 'Fig. 16', 'rt')
+    assert why == 'no forward engagement (see Fig. 17)'
+    assert '1797' not in text and '1.797e' not in text
+    assert '| `rt` | 1 | reverse | 1.000 | 2.000 | 1.000 |' in text
+
+
+def test_moving_quantities_need_more_than_their_noise():
+    rng = np.random.default_rng(3)
+    quiet = description.motion_of('plate_velocity', rng.normal(0.0, 1e-5, 5000))
+    assert not quiet.moves and 'does not move' in quiet.why_not()
+    noisy = description.motion_of('output_torque', rng.normal(5.0, 0.2, 5000))
+    assert not noisy.moves and noisy.threshold == pytest.approx(12 * 0.2, rel=0.1)
+    ramp = description.motion_of('output_torque', np.linspace(0.0, 10.0, 5000) +
+                                 rng.normal(0.0, 0.2, 5000))
+    assert ramp.moves

@@ -448,11 +448,11 @@ def fig14(points, params, out):
                                    (rev[idx], 'reverse slip', 'C1')):
             if mask.any():
                 ax.scatter(px[idx][mask] * 1e3, py[idx][mask], s=14, marker=marker,
-                           facecolors='none', edgecolors=color, linewidths=0.8, zorder=2,
+                           facecolors='none', edgecolors=color, linewidths=0.8, zorder=4,
                            label=f'rig: encoder stroke, {bag} ({label})')
     for bag, (px, py, rev) in truth:
         idx = _thin(px.size, 300)
-        ax.scatter(px[idx] * 1e3, py[idx], s=5, color='C2', zorder=4,
+        ax.scatter(px[idx] * 1e3, py[idx], s=4, color='C2', alpha=0.7, zorder=2,
                    label=f'ground truth stroke (actuator_state), {bag}')
     ax.set_xlabel('clutch actuator stroke x_p [mm]')
     ax.set_ylabel('clutch torque |T_c| [N*m]')
