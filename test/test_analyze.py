@@ -664,3 +664,46 @@ def test_moving_quantities_need_more_than_their_noise():
     ramp = description.motion_of('output_torque', np.linspace(0.0, 10.0, 5000) +
                                  rng.normal(0.0, 0.2, 5000))
     assert ramp.moves
+
+
+def test_samples_near_a_voltage_step_are_left_out_of_the_friction():
+    # A PRBS the 51 ms filter cannot follow: the samples within half a window of a
+    # step are left out, those far from it kept.
+    params = ModelParams()
+    t = np.arange(4000) * 1e-3
+    position = -2.0 + 0.5 * np.sin(2.0 * math.pi * 0.5 * t)
+    voltage = np.where(t < 2.0, np.sin(t), np.where((t * 20).astype(int) % 2, 3.0, -3.0))
+    s = {'t': t, 'position': position, 'effort': np.full(t.size, 0.05), 'voltage': voltage}
+    found = rig.worm_friction_from_motor(s, params)
+    kept = found['mask']
+    assert kept[(t > 0.2) & (t < 1.9) & (np.abs(np.cos(2 * math.pi * 0.5 * t)) > 0.2)].all()
+    assert not kept[(t > 1.98) & (t < 3.95)].any()
+    assert found['left_out']['within 26 ms of a voltage step'] > 1500
+
+
+def test_demo_leaves_out_the_engagement_kpis_of_free_motion():
+    from clutch_actuator.tools import demo
+    live = {'max_power_w': 0.0, 'slip_energy_j': 0.0, 'sync_time_s': None,
+            'tracking_rms_rad': 0.011, 'max_voltage_v': 12.0}
+    demo.drop_inapplicable(scenario_module.SCENARIOS['free_motion'], live)
+    assert live == {'max_power_w': None, 'slip_energy_j': None, 'sync_time_s': None,
+                    'tracking_rms_rad': 0.011, 'max_voltage_v': 12.0}
+    launch = {'max_power_w': 1426.0, 'slip_energy_j': 405.7}
+    demo.drop_inapplicable(scenario_module.SCENARIOS['launch'], launch)
+    assert launch == {'max_power_w': 1426.0, 'slip_energy_j': 405.7}
+
+
+def test_demo_report_describes_the_bags_by_their_data(recorded, tmp_path):
+    from clutch_actuator.tools import demo
+    bags = {'launch': recorded['launch_bag'], 'reverse': recorded['reverse_bag']}
+    analysis = demo.write_report(bags, tmp_path)
+    assert (tmp_path / 'analysis.json').is_file() and (tmp_path / 'report.md').is_file()
+    assert {f['file'] for f in analysis['figures']} == {
+        'launch_e1_fig16.png', 'reverse_e1_fig17.png', 'fig14.png', 'table2.png'}
+    for entry in analysis['bags'].values():
+        assert entry['description']['closed_loop'] is True
+        assert entry['description']['ground_truth'] is True
+    (fig14,) = [f for f in analysis['figures'] if f['figure'] == 'Fig. 14']
+    assert fig14['sources'] == ['rig', 'ground truth']
+    (fig16,) = [f for f in analysis['figures'] if f['figure'] == 'Fig. 16']
+    assert fig16['time_from'] == 'launch' and fig16['time_range_s'][0] == pytest.approx(0.0)

@@ -623,7 +623,7 @@ def table2_figure(rows, out):
     ours = ax.bar(xs - 0.2, [r['max_power_w'] for r in rows], 0.4, label='this analysis')
     paper = ax.bar(xs + 0.2, [r['paper_w'] for r in rows], 0.4, label='paper, Table II')
     ax.bar_label(ours, fmt='%.0f W', fontsize='small', padding=2)
-    ax.bar_label(paper, fmt='%.1f W', fontsize='small', padding=2)
+    ax.bar_label(paper, fmt='%g W', fontsize='small', padding=2)
     ax.margins(y=0.15)
     ax.set_xticks(xs, labels, fontsize='small')
     ax.set_ylabel('max transmitted power [W]')

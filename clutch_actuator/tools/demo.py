@@ -16,7 +16,8 @@ frames a rig's amplifier speaks). ``identify`` turns the identification bags int
 ``identified.yaml``. Then it analyses the bags: ``report.md``
 with the paper's figures (PNG) and Table II, ``analysis.json``, and
 ``metrics.json`` keyed by scenario name (the live KPIs, and per engagement
-those read back from the bag). ``--no-record`` skips bags and report.
+those read back from the bag; a KPI that does not apply, such as the max power
+of ``free_motion``, is null). ``--no-record`` skips bags and report.
 """
 
 import argparse
@@ -102,6 +103,7 @@ def main(args=None):
             else:
                 metrics[name], _, _ = run_scenario(name, opts.params_file, bag=bag,
                                                    domain_id=domain, backend=opts.backend)
+                drop_inapplicable(SCENARIOS[name], metrics[name])
             metrics[name]['backend'] = opts.backend
     except (ClutchActuatorError, ValueError) as err:
         print(f'demo: error: {err}', file=sys.stderr)
@@ -122,6 +124,7 @@ def main(args=None):
             if name in metrics:
                 metrics[name]['engagements'] = entry['engagements']
                 metrics[name]['bag'] = entry['path']
+                metrics[name]['description'] = entry['description']
         print(f'wrote {out / "report.md"} and the figures')
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2, sort_keys=True) + '\n')
     print(f'wrote {out / "metrics.json"}')
@@ -136,6 +139,26 @@ IDENTIFICATION = {
 }
 ALL = {**{name: desc for name, (_, desc) in IDENTIFICATION.items()},
        **{name: sc.description for name, sc in SCENARIOS.items()}}
+
+
+def drop_inapplicable(scenario, metrics):
+    """
+    Set the live KPIs that do not apply to a scenario to None (shown as "-"), never 0.
+
+    A scenario that commands no LAUNCH has no engagement: no kiss point, lock-up,
+    transmitted power, slip energy or jerk (``free_motion``'s would read 0 W).
+
+    :param scenario: :class:`~clutch_actuator.scenarios.Scenario`
+    :param metrics: its live KPIs (changed in place)
+    """
+    from clutch_actuator.analysis.engagement import ENGAGEMENT_KPIS
+    from clutch_actuator_interfaces.msg import EngagementCommand
+    if any(cmd[1] == EngagementCommand.LAUNCH for cmd in scenario.commands):
+        return metrics
+    for key in ENGAGEMENT_KPIS:
+        if key in metrics:
+            metrics[key] = None
+    return metrics
 
 
 def private_domain():
@@ -178,7 +201,14 @@ def identify_bags(bags, out, params_file):
 
 
 def write_report(bags, out):
-    """Analyse the scenario bags into ``out`` (report.md, PNGs, analysis.json)."""
+    """
+    Analyse the scenario bags into ``out`` (report.md, PNGs, analysis.json).
+
+    Each bag is described by its data (:mod:`clutch_actuator.analysis.description`),
+    not by its scenario's name: the identification bags are open loop because their
+    reference does not move, and a figure whose needs a bag does not meet is listed
+    in the report with the reason.
+    """
     from clutch_actuator.analysis.bagdata import read_bag
     from clutch_actuator.analysis.report import analyze
     data = [read_bag(path) for path in bags.values()]
