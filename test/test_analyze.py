@@ -707,3 +707,37 @@ def test_demo_report_describes_the_bags_by_their_data(recorded, tmp_path):
     assert fig14['sources'] == ['rig', 'ground truth']
     (fig16,) = [f for f in analysis['figures'] if f['figure'] == 'Fig. 16']
     assert fig16['time_from'] == 'launch' and fig16['time_range_s'][0] == pytest.approx(0.0)
+
+
+def test_a_launch_recorded_without_actuator_state_by_the_recorder(tmp_path):
+    # The recorder told to leave the simulator's ground truth out, as on a rig.
+    import yaml
+    from clutch_actuator.nodes.recorder import DEFAULT_TOPICS
+    config = Path(__file__).resolve().parent.parent / 'config' / 'clutch_actuator.yaml'
+    topics = [t for t in DEFAULT_TOPICS if t != 'actuator_state']
+    params = tmp_path / 'params.yaml'
+    params.write_text(config.read_text() + '\n' + yaml.safe_dump(
+        {'/**/recorder': {'ros__parameters': {'topics': topics}}}))
+    launch = replace(scenario_module.SCENARIOS['launch'], duration=7.0)
+    live, _, _ = scenario_module.run_scenario(launch, str(params), bag=tmp_path / 'rig',
+                                              wall_timeout=120.0)
+    metrics, text = _report(tmp_path, 'out', tmp_path / 'rig')
+    bag = metrics['bags']['rig']
+    assert not any(name.endswith('/actuator_state') for name in bag['topics'])
+    assert bag['description']['ground_truth'] is False
+    assert _figures(metrics) == {('Fig. 14', 'all'), ('Fig. 16', 'rig'), ('Table II', 'all')}
+    assert {(s['figure'], s['reason'].split(' (')[0].split(':')[0]) for s in
+            metrics['skipped']} == {
+        ('Fig. 13', 'a closed-loop run, not an open-loop test'),
+        ('Fig. 15', 'the bag holds 1 engagement(s)'),
+        ('Fig. 17', 'no reverse engagement')}
+    (eng,) = bag['engagements']
+    for key in LIVE_KEYS:
+        assert _close(eng[key], live[key]), key
+    # The characteristic from the encoder's stroke is the model's within 1.5 N*m.
+    knots = metrics['torque_characteristic']
+    c = ModelParams().clutch
+    model = c.friction_coefficient * c.radius * np.interp(
+        knots['stroke_m'], c.stroke_points, c.normal_force_points)
+    assert np.max(np.abs(np.array(knots['torque_nm']) - model)) < 1.5
+    assert 'Fig. 14' in text and 'ground truth stroke' not in text
