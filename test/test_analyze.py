@@ -506,8 +506,7 @@ def test_engagement_bags_without_ground_truth_give_every_rig_figure(recorded, tm
     metrics, text = _report(tmp_path, 'rig', launch, reverse)
     assert _figures(metrics) == {('Fig. 14', 'all'), ('Fig. 16', 'launch'),
                                  ('Fig. 17', 'reverse'), ('Table II', 'all')}
-    (fig14,) = [f for f in metrics['figures'] if f['figure'] == 'Fig. 14']
-    assert fig14['sources'] == ['rig']
+    assert all(f['sources'] == ['rig'] for f in metrics['figures'])
     for key in ('launch', 'reverse'):
         d = metrics['bags'][key]['description']
         assert d['ground_truth'] is False and d['closed_loop'] is True
@@ -607,6 +606,7 @@ def test_motor_alone_skips_the_worm_shaft_panel_with_its_reasons(tmp_path):
     path = write_bag(tmp_path / 'motor', records)
     metrics, text = _report(tmp_path, 'motor', path)
     assert _figures(metrics) == {('Fig. 13', 'motor')}
+    assert metrics['figures'][0]['sources'] == ['rig']      # panel (a) only
     d = metrics['bags']['motor']['description']
     assert d['setup'] == 'motor' and 'beyond the released end stop' in d['setup_why']
     assert 'plate_velocity' in d['not_moving']

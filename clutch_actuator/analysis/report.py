@@ -77,7 +77,8 @@ class FigureInfo:
     :param time_range_s: [first, last] time of its time axis [s], or None (no time axis)
     :param time_from: what that time counts from: ``recording`` (its first sample) or
         ``launch`` (the engagement's LAUNCH command)
-    :param sources: ``rig`` (measured signals) and/or ``ground truth`` (actuator_state)
+    :param sources: ``rig`` (drawn from what a rig measures) and ``ground truth``
+        (actuator_state drawn beside it)
     """
 
     file: str
@@ -87,7 +88,7 @@ class FigureInfo:
     description: str
     time_range_s: object = None
     time_from: object = None
-    sources: list = field(default_factory=list)
+    sources: list = field(default_factory=lambda: ['rig'])
 
 
 # -- Helpers ------------------------------------------------------------------------
@@ -359,8 +360,7 @@ def fig13(bag, stem, s, desc, out):
     fig.suptitle(f'Fig. 13: open-loop identification test ({stem})')
     name = _save(fig, out, f'{stem}_fig13.png')
     info = FigureInfo(name, 'Fig. 13', stem, 'Open-loop test', text, _time_range(t),
-                      'recording', sources=(['rig'] if rig else []) +
-                      (['ground truth'] if truth else []))
+                      'recording', sources=['rig'] + (['ground truth'] if truth else []))
     return [info], skipped
 
 
