@@ -632,6 +632,7 @@ def test_closed_loop_without_engagement_has_no_engagement_kpis(tmp_path):
 def test_a_real_time_bag_is_timed_from_its_first_sample(tmp_path):
     # Wall-clock stamps as a real-time recording has them; a reverse engagement.
     transitions = [(0.0, 0, False), (1.001, 1, False), (2.0, 2, True), (4.5, 0, False)]
+    assert description.LAUNCH == EngagementCommand.LAUNCH
     records = status_records(transitions, 5.0, t0=WALL_CLOCK, engine=-20.0, launches=[1.0])
     metrics, text = _report(tmp_path, 'rt', write_bag(tmp_path / 'rt', records))
     bag = metrics['bags']['rt']

@@ -58,6 +58,9 @@ NOISE_FACTOR = 12.0
 #: The encoder this far beyond the released end stop means the motor alone [rad].
 STOP_MARGIN = 0.1
 
+#: ``EngagementCommand.LAUNCH`` (the message package is not needed to read a bag).
+LAUNCH = 1
+
 #: A LAUNCH command this long after the status left DISENGAGED still is its command [s].
 COMMAND_SLACK = 0.05
 
@@ -170,7 +173,7 @@ def origin_of(bag):
     return min(firsts) if firsts else int(bag.start_ns)
 
 
-def _closed_loop(s, bag):
+def _closed_loop(s):
     if 'reference' not in s:
         return False, 'no position reference in the bag (no controller_state or position_target)'
     ref = np.asarray(s['reference'], dtype=float)
@@ -186,7 +189,7 @@ def _closed_loop(s, bag):
 
 
 def _setup(bag, s):
-    info = (bag.run_info or {}).get('identification') if hasattr(bag, 'run_info') else None
+    info = (bag.run_info or {}).get('identification')
     if isinstance(info, dict) and info.get('setup') in ('actuator', 'motor'):
         return info['setup'], f'run_info.yaml identification.setup: {info["setup"]}'
     if 'position' not in s:
@@ -208,7 +211,7 @@ def _launch_commands(bag):
     cmd = bag.topic('engagement_command')
     if cmd is None or len(cmd) == 0 or 'command' not in cmd:
         return np.zeros(0, dtype=np.int64)
-    launch = np.asarray(cmd['command']).astype(int) == 1     # EngagementCommand.LAUNCH
+    launch = np.asarray(cmd['command']).astype(int) == LAUNCH
     return np.sort(cmd.stamp_ns[launch])
 
 
@@ -223,7 +226,7 @@ def describe(bag, s=None):
     from clutch_actuator.analysis.engagement import find_engagements
     s = signals(bag) if s is None else s
     origin = origin_of(bag)
-    closed, why = _closed_loop(s, bag)
+    closed, why = _closed_loop(s)
     motion = {name: motion_of(name, values) for name, values in s.items()
               if name not in ('t', 't_ns') and name in MOVE_THRESHOLDS}
     engagements = find_engagements(bag.topic('engagement_status'))
