@@ -21,6 +21,7 @@ EXECUTABLES = {
     'lifecycle': 'clutch_actuator.tools.lifecycle:main',
     'analyze': 'clutch_actuator.tools.analyze:main',
     'recorder': 'clutch_actuator.nodes.recorder:main',
+    'live_view': 'clutch_actuator.nodes.live_view:main',
     'identify': 'clutch_actuator.tools.identify:main',
     'identification': 'clutch_actuator.nodes.identification:main',
     'can_bridge': 'clutch_actuator.nodes.can_bridge:main',

@@ -404,3 +404,16 @@
     stop_hold_time: 0.2
     # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
     handle_exceptions: true
+
+/**/live_view:
+  ros__parameters:
+    # address the WebSocket server listens on (127.0.0.1: this machine only; 0.0.0.0: every interface, without any authentication) [-, read-only]
+    host: '127.0.0.1'
+    # TCP port of the WebSocket server (0: any free port, logged at start) [-, 0 to 65535, read-only]
+    port: 8765
+    # most messages per second forwarded per topic; a faster topic is decimated (0: forward every message) [Hz, 0.0 to 10000.0, read-only]
+    max_rate: 100.0
+    # topics served, as keys of the graph table (clutch_actuator/graph.py); names resolve in the node namespace [-, read-only]
+    topics: ['joint_states', 'drivetrain_state', 'actuator_state', 'motor_voltage', 'position_target', 'controller_state', 'engagement_command', 'engagement_status', 'safe_state', 'diagnostics']
+    # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
+    handle_exceptions: true

@@ -17,7 +17,8 @@ sys.path.insert(0, str(ROOT))
 
 from clutch_actuator.core.config import to_yaml  # noqa: E402
 from clutch_actuator.nodes import (  # noqa: E402
-    amplifier_emulator, can_bridge, controller, identification, plant_sim, supervisor)
+    amplifier_emulator, can_bridge, controller, identification, live_view, plant_sim,
+    supervisor)
 from clutch_actuator.nodes.cli import is_shared  # noqa: E402
 from clutch_actuator.nodes.parameters import STRICT_SPEC  # noqa: E402
 
@@ -41,7 +42,8 @@ def _value(value):
     if isinstance(value, str):
         return repr(value)
     if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(repr(float(v)) for v in value) + ']'
+        return '[' + ', '.join(repr(v) if isinstance(v, str) else repr(float(v))
+                               for v in value) + ']'
     return repr(value)
 
 
@@ -77,7 +79,7 @@ def render():
              '    ' + STRICT_SPEC.name + ': ' + _value(STRICT_SPEC.default) + '\n')
     text += '    model:\n' + to_yaml()
     for module in (plant_sim, controller, supervisor, can_bridge, amplifier_emulator,
-                   identification):
+                   identification, live_view):
         name = getattr(module, 'NODE_NAME', module.__name__.rsplit('.', 1)[-1])
         own = [spec for spec in module.parameter_specs() if not is_shared(spec.name)]
         text += '\n' + node_block(name, own)

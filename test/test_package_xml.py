@@ -45,6 +45,11 @@ IMPORTS = {
     'mcap': ('mcap-ros2-support', 'mcap'),
 }
 
+# Imports that no rosdep key installs (none in ros/rosdistro rosdep/python.yaml at
+# 8468e88), with their PyPI distribution: package.xml cannot declare them;
+# requirements/ros-pip.txt pins them with the pip keys' packages (README).
+NO_KEY = {'foxglove': 'foxglove-sdk'}
+
 # Keys whose rosdep rule installs from PyPI, with the distribution each names.
 PIP_KEYS = {'python3-cantools-pip': 'cantools', 'python-crccheck-pip': 'crccheck',
             'python3-rosbags-pip': 'rosbags', 'mcap-ros2-support': 'mcap-ros2-support'}
@@ -82,7 +87,7 @@ def imports():
 
 def third_party_imports():
     return [(top, where, full) for top, where, full in imports()
-            if top not in sys.stdlib_module_names and top != 'clutch_actuator']
+            if top not in sys.stdlib_module_names and top not in ('clutch_actuator', *NO_KEY)]
 
 
 def pins(path):
@@ -141,7 +146,8 @@ def test_message_types_named_in_strings_are_declared():
 def test_pip_keys_are_pinned_in_ros_pip_txt_as_in_constraints():
     ros_pip = pins(ROOT / 'requirements' / 'ros-pip.txt')
     constraints = pins(ROOT / 'requirements' / 'constraints.txt')
-    assert {canonical(d) for d in PIP_KEYS.values()} <= set(ros_pip)
+    assert {canonical(d) for d in list(PIP_KEYS.values()) + list(NO_KEY.values())} <= \
+        set(ros_pip)
     differing = {name: (version, constraints.get(name)) for name, version in ros_pip.items()
                  if constraints.get(name) != version}
     assert not differing, f'ros-pip.txt and constraints.txt disagree: {differing}'
@@ -153,7 +159,8 @@ def test_ros_pip_txt_holds_exactly_what_the_pip_keys_need_beyond_apt():
     """Installed with --no-deps, ros-pip.txt must be closed over its own requirements."""
     apt = {canonical(dist) for key, dist in IMPORTS.values()
            if dist is not None and key not in PIP_KEYS}
-    closure, todo = set(), [canonical(d) for d in PIP_KEYS.values()]
+    closure = set()
+    todo = [canonical(d) for d in list(PIP_KEYS.values()) + list(NO_KEY.values())]
     while todo:
         name = todo.pop()
         if name in closure or name in apt:
@@ -175,7 +182,7 @@ def test_every_python_dependency_is_in_the_development_requirements():
               for line in (ROOT / 'requirements' / 'requirements.in').read_text().splitlines()
               if line.strip() and not line.startswith('#')}
     constraints = pins(ROOT / 'requirements' / 'constraints.txt')
-    for key, dist in IMPORTS.values():
+    for key, dist in list(IMPORTS.values()) + [(None, d) for d in NO_KEY.values()]:
         if dist is None:
             continue
         assert canonical(dist) in listed or canonical(dist) in constraints, dist

@@ -19,12 +19,19 @@ device in its own process: ``ros2 run clutch_actuator can_hub``, then
 (the overlay switches the emulator to the hub's can0), then this.
 ``--can-transport virtual`` forces the in-process pair.
 
+``--live-view [PORT]`` adds ``live_view``: the graph's topics over the Foxglove
+WebSocket protocol on 127.0.0.1 (PORT, else its ``port`` parameter, 8765 by
+default; 0 takes any free port, logged). It shares the executor with the
+control loop; on a rig, ``ros2 run clutch_actuator live_view`` in a process of
+its own keeps it off the control loop's core (README, "Live view").
+
 With ``--backend can --record DIR`` the bridge also writes every frame it
 sends and receives to the raw CAN log ``DIR.blf``, beside the bag folder
 (:func:`clutch_actuator.can.canlog.bag_log_path`); a ``can.log_file`` set in
 the params or with ``-p`` wins.
 """
 
+import argparse
 from pathlib import Path
 import sys
 
@@ -47,7 +54,9 @@ BRIDGE = 'can_bridge'
 """Node name of the CAN bridge (its parameter overrides are keyed by it)."""
 # Every node bringup may compose (--backend can, --record), for --help.
 GRAPH_NODES = ('plant_sim', 'controller', 'supervisor', 'can_bridge', 'amplifier_emulator',
-               'recorder')
+               'recorder', 'live_view')
+LIVE_VIEW_PARAM = -1
+"""``--live-view`` without PORT: the node's ``port`` parameter decides."""
 
 
 def actuator_nodes(context, backend='sim', namespace=DEFAULT_NAMESPACE,
@@ -137,6 +146,30 @@ def build_graph(context, namespace=DEFAULT_NAMESPACE, parameter_overrides=None,
     return nodes
 
 
+def _port(text):
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected a TCP port, 0 to 65535')
+    return port
+
+
+def live_view_node(context, namespace=DEFAULT_NAMESPACE, port=LIVE_VIEW_PARAM):
+    """
+    Create ``live_view`` for the graph in ``namespace``.
+
+    :param context: initialised rclpy Context
+    :param namespace: the graph's namespace
+    :param port: TCP port, or :data:`LIVE_VIEW_PARAM` for the node's ``port`` parameter
+    """
+    from clutch_actuator.nodes.live_view import LiveViewNode
+    from rclpy.parameter import Parameter
+    overrides = [] if port == LIVE_VIEW_PARAM else [Parameter('port', value=port)]
+    return LiveViewNode(namespace=namespace, context=context, parameter_overrides=overrides)
+
+
 def main(args=None):
     """Run the composed graph until SIGINT or SIGTERM."""
     argv = sys.argv if args is None else args
@@ -155,6 +188,10 @@ def main(args=None):
                         "process) or 'socketcand' (can_bridge alone on can0 of the can_hub "
                         'or socketcand daemon at can.host:can.port; start the hub and '
                         'amplifier_emulator yourself); default: the params file decides')
+    parser.add_argument('--live-view', nargs='?', type=_port, const=LIVE_VIEW_PARAM,
+                        metavar='PORT', help='also serve the topics over the Foxglove WebSocket '
+                        'protocol on 127.0.0.1:PORT (default: the live_view port parameter, '
+                        '8765; 0: any free port)')
     opts = parser.parse_args(non_ros_args(argv)[1:])
     if opts.can_transport and opts.backend != 'can':
         parser.error('--can-transport needs --backend can')
@@ -171,6 +208,8 @@ def main(args=None):
             from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
             nodes.append(RecorderNode(opts.record, namespace=opts.namespace, context=context,
                                       params_file=params_files_from_args(argv)))
+        if opts.live_view is not None:
+            nodes.append(live_view_node(context, opts.namespace, opts.live_view))
         return nodes
     return run_nodes(build, args=argv, prog='bringup')
 

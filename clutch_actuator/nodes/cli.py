@@ -34,6 +34,7 @@ NODE_MODULES = {
     'can_bridge': 'clutch_actuator.nodes.can_bridge',
     'amplifier_emulator': 'clutch_actuator.nodes.amplifier_emulator',
     'recorder': 'clutch_actuator.nodes.recorder',
+    'live_view': 'clutch_actuator.nodes.live_view',
     'identification_driver': 'clutch_actuator.nodes.identification',
 }
 

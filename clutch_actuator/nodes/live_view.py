@@ -1,0 +1,275 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``live_view``: the graph's topics served over the Foxglove WebSocket protocol.
+
+``ros2 run clutch_actuator live_view [--ros-args -r __ns:=/clutch -p port:=8765]``
+(or ``bringup --live-view [PORT]``) starts a WebSocket server of the
+``foxglove-sdk`` package on ``host:port`` (127.0.0.1:8765 by default; port 0
+takes any free port, which is logged). In the Foxglove app: *Open connection*,
+*Foxglove WebSocket*, ``ws://127.0.0.1:8765``; ``config/foxglove_layout.json``
+is a layout for it.
+
+* **Topics**: the ``topics`` parameter, keys of the graph's table
+  (:mod:`clutch_actuator.graph`): by default every topic the graph's nodes
+  publish in its namespace (``joint_states``, ``drivetrain_state``,
+  ``actuator_state``, ``motor_voltage``, ``position_target``,
+  ``controller_state``, ``engagement_command``, ``engagement_status``,
+  ``safe_state``) and ``/diagnostics``. Each is advertised as one channel named
+  with its resolved name (``/clutch/joint_states``).
+* **Encoding**: ``cdr`` messages with ``ros2msg`` schemas, as ROS's
+  ``foxglove_bridge`` serves them: the Foxglove app decodes them natively, the
+  bytes a raw subscription receives are forwarded untouched (no
+  deserialization in Python), and the schema text of each type is the one the
+  recorder writes into a bag's MCAP file (the same rosbags typestore, with the
+  project's messages), so a layout works live and on recorded bags alike.
+* **On demand**: the node subscribes to a topic, with the table's QoS, only
+  while a client subscribes to its channel (checked every
+  ``SUBSCRIPTION_CHECK_PERIOD`` on the steady clock). Without a client it
+  costs nothing per message; ``actuator_state`` and ``controller_state``
+  (built only while someone subscribes) stay unbuilt.
+* **Decimation**: at most ``max_rate`` messages per second per topic are
+  forwarded (the first message after each interval; the others are counted as
+  decimated); 0 forwards every one.
+* **Log time** of each message: its receive time on the node clock (simulated
+  time with ``use_sim_time``), as the recorder stamps it.
+* **Bad input**: a port in use or an address that cannot be bound is one
+  error naming them (exit 2); whatever a client sends is the SDK's to refuse
+  (it answers with a status message or drops that client), never the node's.
+* ``/diagnostics``: port, clients' subscriptions, per topic forwarded and
+  decimated counts.
+"""
+
+import socket
+import time
+
+from clutch_actuator import graph
+from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.nodes.cli import node_main
+from clutch_actuator.nodes.common import (declare_node_params, DiagnosticsPublisher, OK,
+                                          ParamSpec, WARN)
+from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+NODE_NAME = 'live_view'
+DEFAULT_NAMESPACE = '/clutch'
+DEFAULT_PORT = 8765
+
+#: Topics of the table that are not served by default: rclpy's and rcl's own, the
+#: lifecycle node's private events, and /clock (the channels carry their own log time).
+NOT_SERVED = ('parameter_events', 'rosout', 'transition_event', 'clock')
+DEFAULT_TOPICS = [t.key for t in graph.TABLE if t.key not in NOT_SERVED]
+
+#: How often the node compares the clients' subscriptions with its own [s], steady clock.
+SUBSCRIPTION_CHECK_PERIOD = 0.2
+
+#: Default of ``max_rate`` [Hz]: 1 kHz topics reach a client at 100 Hz, plenty for a
+#: plot a person watches (bench/bench_live_view.py measures the CPU either way).
+DEFAULT_MAX_RATE = 100.0
+
+
+def _topic_keys(value):
+    unknown = [key for key in value if key not in {t.key for t in graph.TABLE}]
+    if unknown:
+        return (f'keys of the graph table ({", ".join(t.key for t in graph.TABLE)}); '
+                f'unknown: {", ".join(unknown)}')
+    return None
+
+
+PARAM_SPECS = (
+    ParamSpec('host', '127.0.0.1', 'address the WebSocket server listens on (127.0.0.1: this '
+              'machine only; 0.0.0.0: every interface, without any authentication)', '-',
+              read_only=True),
+    ParamSpec('port', DEFAULT_PORT, 'TCP port of the WebSocket server (0: any free port, '
+              'logged at start)', '-', range=(0, 65535), read_only=True, integer=True),
+    ParamSpec('max_rate', DEFAULT_MAX_RATE, 'most messages per second forwarded per topic; a '
+              'faster topic is decimated (0: forward every message)', 'Hz',
+              range=(0.0, 10000.0), read_only=True),
+    ParamSpec('topics', list(DEFAULT_TOPICS), 'topics served, as keys of the graph table '
+              '(clutch_actuator/graph.py); names resolve in the node namespace', '-',
+              read_only=True, validator=_topic_keys),
+)
+
+
+def parameter_specs():
+    """Return the ParamSpecs of ``live_view``."""
+    return list(PARAM_SPECS) + GUARD_SPECS
+
+
+class LiveViewError(ClutchActuatorError):
+    """The live view cannot start (address or port unusable, a type without definition)."""
+
+
+def schema_text(typestore, msgtype):
+    """
+    Return the ``ros2msg`` schema of ``msgtype``: its definition and its dependencies'.
+
+    The text the recorder's MCAP files carry (rosbags' ``generate_msgdef``).
+
+    :param typestore: a typestore from :func:`clutch_actuator.recording.bag.make_typestore`
+    :param msgtype: ``pkg/msg/Name``
+    """
+    from clutch_actuator.recording.bag import ensure_type
+    ensure_type(typestore, msgtype)
+    text, _ = typestore.generate_msgdef(msgtype, ros_version=2)
+    return text
+
+
+class _Served:
+    """One served topic: its table entry, resolved name, channel, subscription and counts."""
+
+    def __init__(self, entry, name, channel):
+        self.entry = entry
+        self.name = name
+        self.channel = channel
+        self.subscription = None
+        self.next_ns = 0
+        self.forwarded = 0
+        self.decimated = 0
+
+
+class LiveViewNode(GuardedNode, Node):
+    """Serves the graph's topics to Foxglove clients over a local WebSocket."""
+
+    # It drives nothing: an exception caught by the guard is logged and counted only.
+    ANNOUNCE_SAFE_STATE = False
+
+    def __init__(self, node_name=NODE_NAME, namespace=DEFAULT_NAMESPACE, **kwargs):
+        """
+        Declare the parameters, start the server and advertise one channel per topic.
+
+        :param node_name: node name
+        :param namespace: namespace of the node (the graph's)
+        :param kwargs: passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``)
+        :raises LiveViewError: the address or port cannot be bound
+        :raises ParameterError: a parameter is out of range or names an unknown topic
+        """
+        super().__init__(node_name, namespace=namespace, **kwargs)
+        self.server = None
+        self.served = {}
+        values = declare_node_params(self, parameter_specs())
+        self.init_guard(values['handle_exceptions'])
+        self.host = values['host']
+        self.max_rate = float(values['max_rate'])
+        self._interval_ns = int(1e9 / self.max_rate) if self.max_rate > 0 else 0
+        keys = list(dict.fromkeys(values['topics']))
+        import foxglove
+        from clutch_actuator.recording.bag import make_typestore
+        self._foxglove = foxglove.Context()
+        self.server = self._start_server(foxglove, values['host'], values['port'])
+        self.port = self.server.port
+        try:
+            typestore = make_typestore()
+            for key in keys:
+                entry = graph.topic(key)
+                name = self.resolve_topic_name(entry.name)
+                schema = foxglove.Schema(name=entry.msgtype, encoding='ros2msg',
+                                         data=schema_text(typestore, entry.msgtype).encode())
+                channel = foxglove.Channel(name, schema=schema, message_encoding='cdr',
+                                           context=self._foxglove)
+                self.served[key] = _Served(entry, name, channel)
+        except Exception:
+            self.server.stop()      # a half-built node must not keep the port
+            self.server = None
+            raise
+        self._sim_time = self.get_clock().ros_time_is_active
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(SUBSCRIPTION_CHECK_PERIOD, self._check_subscriptions,
+                          clock=self._steady)
+        self._diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: foxglove websocket',
+                                                 callback=self._status)
+        rate = f'at most {self.max_rate:g} Hz per topic' if self.max_rate > 0 else \
+            'every message'
+        self.get_logger().info(
+            f'serving {len(self.served)} topics on ws://{self.host}:{self.port} '
+            f'(Foxglove WebSocket, cdr/ros2msg; {rate}): '
+            f'{", ".join(s.name for s in self.served.values())}')
+
+    def _start_server(self, foxglove, host, port):
+        try:
+            socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+        except (socket.gaierror, UnicodeError) as err:
+            raise LiveViewError(f'host {host!r}: not an address this machine can listen on '
+                                f'({err})') from None
+        try:
+            return foxglove.start_server(name=f'clutch_actuator {self.get_fully_qualified_name()}',
+                                         host=host, port=port, context=self._foxglove)
+        except RuntimeError as err:
+            text = str(err)
+            if 'in use' in text.lower():
+                raise LiveViewError(
+                    f'port {port} on {host} is in use (another live view, foxglove_bridge?): '
+                    f'choose another with -p port:=N, or port 0 for any free port') from None
+            raise LiveViewError(f'cannot listen on {host}:{port}: {text}') from None
+
+    # -- subscriptions, on demand -------------------------------------------------
+
+    def _check_subscriptions(self):
+        """Subscribe to the topics some client subscribed to; drop the others."""
+        self._sim_time = self.get_clock().ros_time_is_active
+        for served in self.served.values():
+            wanted = served.channel.has_sinks()
+            if wanted and served.subscription is None:
+                served.subscription = self.create_subscription(
+                    served.entry.message_class(), served.name,
+                    lambda raw, s=served: self._on_message(s, raw),
+                    graph.qos_profile(served.entry.qos), raw=True)
+                served.next_ns = 0
+                self.get_logger().info(f'a client subscribed to {served.name}: forwarding')
+            elif not wanted and served.subscription is not None:
+                self.destroy_subscription(served.subscription)
+                served.subscription = None
+                self.get_logger().info(f'no client subscribes to {served.name}: stopped')
+
+    def _on_message(self, served, raw):
+        if self._interval_ns:
+            now = time.monotonic_ns()
+            if now < served.next_ns:
+                served.decimated += 1
+                return
+            # Keep the average rate at max_rate when messages come slightly late.
+            step = served.next_ns + self._interval_ns
+            served.next_ns = step if now - served.next_ns < self._interval_ns else \
+                now + self._interval_ns
+        stamp = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
+        served.channel.log(raw, log_time=stamp)
+        served.forwarded += 1
+
+    # -- reporting ----------------------------------------------------------------
+
+    def counts(self):
+        """Return {resolved topic name: (forwarded, decimated, subscribed)}."""
+        return {s.name: (s.forwarded, s.decimated, s.subscription is not None)
+                for s in self.served.values()}
+
+    def _status(self):
+        values = {'url': f'ws://{self.host}:{self.port}', 'max_rate_hz': self.max_rate}
+        active = [s for s in self.served.values() if s.subscription is not None]
+        for s in self.served.values():
+            state = 'subscribed' if s.subscription is not None else 'no client'
+            values[s.name] = f'{state}; {s.forwarded} forwarded, {s.decimated} decimated'
+        level = OK if self.server is not None else WARN
+        message = (f'serving ws://{self.host}:{self.port}: {len(active)} of '
+                   f'{len(self.served)} topics subscribed by clients')
+        return level, message, values
+
+    def destroy_node(self):
+        """Stop the server, close the channels, then destroy the node."""
+        try:
+            for served in self.served.values():
+                served.channel.close()
+            if self.server is not None:
+                self.server.stop()
+                self.server = None
+        finally:
+            super().destroy_node()
+
+
+def main(args=None):
+    """Serve the graph's topics until SIGINT or SIGTERM."""
+    return node_main(NODE_NAME, lambda context: LiveViewNode(context=context), args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
