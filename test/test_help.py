@@ -31,9 +31,10 @@ NODE_EXECUTABLES = {
     'can_bridge': ('clutch_actuator.nodes.can_bridge', ['can_bridge']),
     'amplifier_emulator': ('clutch_actuator.nodes.amplifier_emulator', ['amplifier_emulator']),
     'recorder': ('clutch_actuator.nodes.recorder', ['recorder']),
+    'live_view': ('clutch_actuator.nodes.live_view', ['live_view']),
     'bringup': ('clutch_actuator.nodes.bringup', ['plant_sim', 'controller', 'supervisor',
                                                   'can_bridge', 'amplifier_emulator',
-                                                  'recorder']),
+                                                  'recorder', 'live_view']),
     'identification': ('clutch_actuator.nodes.identification', [
         'identification_driver', 'plant_sim', 'can_bridge', 'amplifier_emulator', 'recorder']),
 }

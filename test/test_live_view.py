@@ -13,7 +13,8 @@
 * The Foxglove layout's paths resolve on those decoded messages; the
   PlotJuggler layout's series are among those PlotJuggler's ROS 2 parser makes
   from the recorded bag. Both name only the graph's topics and fields.
-* Decimation on made-up time; subscriptions follow the clients.
+* Sampling: the 1 kHz topics are taken at ``max_rate``, the newest sample only;
+  subscriptions follow the clients.
 * Bad input: a port in use is one error naming the port (in-process, and as
   ``ros2 run`` with exit 2); clients sending garbage leave the node serving.
 """
@@ -111,7 +112,7 @@ def read_bag(bag):
 @pytest.fixture(scope='module')
 def live_run(tmp_path_factory):
     """
-    A lockstep LAUNCH with the live view and a subscribed client; a SafeState at the end.
+    Run a lockstep LAUNCH with the live view and a subscribed client; a SafeState at the end.
 
     Return (client, collected messages, bag folder, live view counts).
     """
@@ -146,7 +147,7 @@ def live_run(tmp_path_factory):
         collector = Collector(client)
         collector.start()
         deadline = time.monotonic() + 20.0
-        while not all(s for *_, s in view.counts().values()):
+        while not all(s for _, s in view.counts().values()):
             assert time.monotonic() < deadline, f'not subscribed: {view.counts()}'
             executor.spin_once(timeout_sec=0.02)
         assert spin_until_complete(executor, context, driver.matched, timeout_sec=40.0)
@@ -189,7 +190,7 @@ def test_every_topic_is_advertised_with_a_ros2msg_schema_and_served(live_run):
     assert collector.error is None
     missing = sorted(set(SERVED) - set(collector.messages))
     assert not missing, f'no message received on {missing}; counts {collector.counts}'
-    for name, (forwarded, decimated, subscribed) in counts.items():
+    for name, (forwarded, subscribed) in counts.items():
         assert subscribed and forwarded >= 1, name
         assert collector.counts.get(name, 0) <= forwarded, name
 
@@ -216,7 +217,7 @@ def test_one_message_of_each_type_decodes_to_what_the_graph_published(live_run):
             'PositionTarget', 'SafeState')} == types
 
     def bag_twin(name, msg):
-        """The recorded message with the same stamp (and sequence, where it has one)."""
+        """Return the recorded message with the same stamp (and sequence, if it has one)."""
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         for _, rec in recorded[name]:
             if (rec.header.stamp.sec, rec.header.stamp.nanosec) == stamp and \
@@ -406,31 +407,67 @@ def view(ros_context):
         node.destroy_node()
 
 
-def test_decimation_forwards_max_rate_messages_per_second(view, monkeypatch):
-    clock = [10 ** 12]
-    monkeypatch.setattr(live_view_module.time, 'monotonic_ns', lambda: clock[0])
-    served = view.served['joint_states']
+def test_only_the_1khz_topics_are_sampled(view):
     assert view.max_rate == live_view_module.DEFAULT_MAX_RATE == 100.0
-    for i in range(1000):                       # 1 s at 1 kHz, 1 ms apart
-        clock[0] += 1_000_000 + (150_000 if i % 2 else -150_000)    # 0.15 ms of jitter
-        view._on_message(served, b'\x00\x01\x00\x00')
-    assert served.forwarded == 100 and served.decimated == 900
+    sampled = {key for key, s in view.served.items() if s.sampled}
+    assert sampled == {t.key for t in graph.TABLE if t.qos == 'CONTROL'} == {
+        'joint_states', 'drivetrain_state', 'actuator_state', 'motor_voltage',
+        'position_target', 'controller_state'}
 
 
-def test_max_rate_zero_forwards_everything(ros_context):
+def test_a_sample_forwards_the_newest_message_only(view, ros_context):
+    """Five values published between two samples: a client gets one message, the fifth."""
+    from std_msgs.msg import Float64
+    client = FoxgloveClient('127.0.0.1', view.port)
+    pub_node = rclpy.create_node('publisher', namespace=NS, context=ros_context)
+    try:
+        channel = client.wait_for_channels([f'{NS}/motor_voltage'])[f'{NS}/motor_voltage']
+        client.subscribe([channel['id']])
+        served = view.served['motor_voltage']
+        _wait(lambda: served.channel.has_sinks())
+        view._check_subscriptions()             # the sampler subscribes
+        assert served.subscription is not None
+        pub = pub_node.create_publisher(Float64, 'motor_voltage', graph.qos_profile('CONTROL'))
+        _wait(lambda: pub.get_subscription_count() == 1)
+        for value in (1.0, 2.0, 3.0, 4.0, 5.0):
+            pub.publish(Float64(data=value))
+        values = []
+        deadline = time.monotonic() + 10.0
+        while 5.0 not in values:                # the fifth is delivered: it is the newest
+            assert time.monotonic() < deadline, values
+            before = served.forwarded
+            view._sample()
+            if served.forwarded > before:
+                kind, value = client.next_event()
+                while kind != 'message':
+                    kind, value = client.next_event()
+                values.append(decoder(channel)(value[2]).data)
+            time.sleep(0.01)
+        view._sample()                          # nothing new: nothing forwarded
+        assert served.forwarded == len(values)
+        # Never an older value after a newer one; in practice fewer than five arrive.
+        assert values == sorted(values) and values[-1] == 5.0, values
+    finally:
+        client.close()
+        pub_node.destroy_node()
+
+
+def test_max_rate_zero_takes_every_message_with_callbacks(ros_context):
     node = LiveViewNode(namespace=NS, context=ros_context, parameter_overrides=[
         Parameter('port', value=0), Parameter('max_rate', value=0.0)])
     try:
+        assert not any(s.sampled for s in node.served.values())
+        assert node._sampler is None
         served = node.served['motor_voltage']
         for _ in range(50):
             node._on_message(served, b'\x00\x01\x00\x00' + bytes(8))
-        assert (served.forwarded, served.decimated) == (50, 0)
+        assert served.forwarded == 50
     finally:
         node.destroy_node()
 
 
 def test_subscriptions_follow_the_clients(view):
-    assert not any(s for *_, s in view.counts().values())     # no client: nothing subscribed
+    assert not any(s for _, s in view.counts().values())     # no client: nothing subscribed
     client = FoxgloveClient('127.0.0.1', view.port)
     try:
         channels = client.wait_for_channels([f'{NS}/joint_states', f'{NS}/motor_voltage'])

@@ -21,9 +21,11 @@ device in its own process: ``ros2 run clutch_actuator can_hub``, then
 
 ``--live-view [PORT]`` adds ``live_view``: the graph's topics over the Foxglove
 WebSocket protocol on 127.0.0.1 (PORT, else its ``port`` parameter, 8765 by
-default; 0 takes any free port, logged). It shares the executor with the
-control loop; on a rig, ``ros2 run clutch_actuator live_view`` in a process of
-its own keeps it off the control loop's core (README, "Live view").
+default; 0 takes any free port, logged). In this process it costs least: the
+middleware hands the 1 kHz samples over within the process, and the live view
+takes only the newest at ``max_rate`` (README, "Live view", for the figures;
+``ros2 run clutch_actuator live_view`` as a process of its own costs several
+times more, the 1 kHz topics crossing to it over UDP).
 
 With ``--backend can --record DIR`` the bridge also writes every frame it
 sends and receives to the raw CAN log ``DIR.blf``, beside the bag folder

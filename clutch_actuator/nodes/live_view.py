@@ -28,16 +28,23 @@ is a layout for it.
   ``SUBSCRIPTION_CHECK_PERIOD`` on the steady clock). Without a client it
   costs nothing per message; ``actuator_state`` and ``controller_state``
   (built only while someone subscribes) stay unbuilt.
-* **Decimation**: at most ``max_rate`` messages per second per topic are
-  forwarded (the first message after each interval; the others are counted as
-  decimated); 0 forwards every one.
+* **Decimation** of the 1 kHz topics (the table's CONTROL profile: best
+  effort, depth 1): they are not taken message by message; a steady timer at
+  ``max_rate`` takes the newest sample of each (100 Hz by default), so a client
+  sees at most ``max_rate`` messages per second of each, always the latest.
+  Their subscriptions belong to a second node, ``<name>_sampler``, which no
+  executor spins: the middleware keeps the newest sample and Python touches
+  only the ones taken (bench/bench_live_view.py: taking every 1 kHz message
+  in Python cost about three times the CPU). ``max_rate`` 0 takes every
+  message. The other topics (status, commands, safe states, diagnostics) are
+  never decimated: every message is forwarded.
 * **Log time** of each message: its receive time on the node clock (simulated
   time with ``use_sim_time``), as the recorder stamps it.
 * **Bad input**: a port in use or an address that cannot be bound is one
   error naming them (exit 2); whatever a client sends is the SDK's to refuse
   (it answers with a status message or drops that client), never the node's.
-* ``/diagnostics``: port, clients' subscriptions, per topic forwarded and
-  decimated counts.
+* ``/diagnostics``: port, clients' subscriptions, per topic how it is taken and
+  the forwarded count.
 """
 
 import socket
@@ -50,6 +57,7 @@ from clutch_actuator.nodes.common import (declare_node_params, DiagnosticsPublis
                                           ParamSpec, WARN)
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 
 NODE_NAME = 'live_view'
@@ -68,6 +76,9 @@ SUBSCRIPTION_CHECK_PERIOD = 0.2
 #: plot a person watches (bench/bench_live_view.py measures the CPU either way).
 DEFAULT_MAX_RATE = 100.0
 
+#: The QoS profile of the topics that are sampled at ``max_rate`` (depth 1: the newest).
+SAMPLED_QOS = 'CONTROL'
+
 
 def _topic_keys(value):
     unknown = [key for key in value if key not in {t.key for t in graph.TABLE}]
@@ -83,9 +94,10 @@ PARAM_SPECS = (
               read_only=True),
     ParamSpec('port', DEFAULT_PORT, 'TCP port of the WebSocket server (0: any free port, '
               'logged at start)', '-', range=(0, 65535), read_only=True, integer=True),
-    ParamSpec('max_rate', DEFAULT_MAX_RATE, 'most messages per second forwarded per topic; a '
-              'faster topic is decimated (0: forward every message)', 'Hz',
-              range=(0.0, 10000.0), read_only=True),
+    ParamSpec('max_rate', DEFAULT_MAX_RATE, 'how often the newest sample of each 1 kHz topic '
+              '(CONTROL QoS) is taken and forwarded; the others in between are skipped (0: '
+              'take and forward every message; the other topics always are)', 'Hz',
+              range=(0.0, 1000.0), read_only=True),
     ParamSpec('topics', list(DEFAULT_TOPICS), 'topics served, as keys of the graph table '
               '(clutch_actuator/graph.py); names resolve in the node namespace', '-',
               read_only=True, validator=_topic_keys),
@@ -119,14 +131,13 @@ def schema_text(typestore, msgtype):
 class _Served:
     """One served topic: its table entry, resolved name, channel, subscription and counts."""
 
-    def __init__(self, entry, name, channel):
+    def __init__(self, entry, name, channel, sampled):
         self.entry = entry
         self.name = name
         self.channel = channel
+        self.sampled = sampled      # taken by the sampling timer, not by callbacks
         self.subscription = None
-        self.next_ns = 0
         self.forwarded = 0
-        self.decimated = 0
 
 
 class LiveViewNode(GuardedNode, Node):
@@ -148,11 +159,11 @@ class LiveViewNode(GuardedNode, Node):
         super().__init__(node_name, namespace=namespace, **kwargs)
         self.server = None
         self.served = {}
+        self._sampler = None
         values = declare_node_params(self, parameter_specs())
         self.init_guard(values['handle_exceptions'])
         self.host = values['host']
         self.max_rate = float(values['max_rate'])
-        self._interval_ns = int(1e9 / self.max_rate) if self.max_rate > 0 else 0
         keys = list(dict.fromkeys(values['topics']))
         import foxglove
         from clutch_actuator.recording.bag import make_typestore
@@ -168,7 +179,8 @@ class LiveViewNode(GuardedNode, Node):
                                          data=schema_text(typestore, entry.msgtype).encode())
                 channel = foxglove.Channel(name, schema=schema, message_encoding='cdr',
                                            context=self._foxglove)
-                self.served[key] = _Served(entry, name, channel)
+                sampled = self.max_rate > 0 and entry.qos == SAMPLED_QOS
+                self.served[key] = _Served(entry, name, channel, sampled)
         except Exception:
             self.server.stop()      # a half-built node must not keep the port
             self.server = None
@@ -177,9 +189,15 @@ class LiveViewNode(GuardedNode, Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(SUBSCRIPTION_CHECK_PERIOD, self._check_subscriptions,
                           clock=self._steady)
+        if any(s.sampled for s in self.served.values()):
+            # Never added to an executor: its subscriptions are read by _sample only.
+            self._sampler = Node(f'{self.get_name()}_sampler', namespace=self.get_namespace(),
+                                 context=self.context, start_parameter_services=False,
+                                 enable_rosout=False)
+            self.create_timer(1.0 / self.max_rate, self._sample, clock=self._steady)
         self._diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: foxglove websocket',
                                                  callback=self._status)
-        rate = f'at most {self.max_rate:g} Hz per topic' if self.max_rate > 0 else \
+        rate = f'1 kHz topics sampled at {self.max_rate:g} Hz' if self.max_rate > 0 else \
             'every message'
         self.get_logger().info(
             f'serving {len(self.served)} topics on ws://{self.host}:{self.port} '
@@ -210,28 +228,33 @@ class LiveViewNode(GuardedNode, Node):
         self._sim_time = self.get_clock().ros_time_is_active
         for served in self.served.values():
             wanted = served.channel.has_sinks()
+            owner = self._sampler if served.sampled else self
             if wanted and served.subscription is None:
-                served.subscription = self.create_subscription(
+                served.subscription = owner.create_subscription(
                     served.entry.message_class(), served.name,
                     lambda raw, s=served: self._on_message(s, raw),
                     graph.qos_profile(served.entry.qos), raw=True)
-                served.next_ns = 0
                 self.get_logger().info(f'a client subscribed to {served.name}: forwarding')
             elif not wanted and served.subscription is not None:
-                self.destroy_subscription(served.subscription)
+                owner.destroy_subscription(served.subscription)
                 served.subscription = None
                 self.get_logger().info(f'no client subscribes to {served.name}: stopped')
 
+    def _sample(self):
+        """Take the newest sample of each subscribed 1 kHz topic, if a new one came."""
+        for served in self.served.values():
+            sub = served.subscription
+            if not served.sampled or sub is None:
+                continue
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+            except InvalidHandle:   # destroyed meanwhile
+                continue
+            if taken is not None:
+                self._on_message(served, taken[0])
+
     def _on_message(self, served, raw):
-        if self._interval_ns:
-            now = time.monotonic_ns()
-            if now < served.next_ns:
-                served.decimated += 1
-                return
-            # Keep the average rate at max_rate when messages come slightly late.
-            step = served.next_ns + self._interval_ns
-            served.next_ns = step if now - served.next_ns < self._interval_ns else \
-                now + self._interval_ns
         stamp = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
         served.channel.log(raw, log_time=stamp)
         served.forwarded += 1
@@ -239,8 +262,8 @@ class LiveViewNode(GuardedNode, Node):
     # -- reporting ----------------------------------------------------------------
 
     def counts(self):
-        """Return {resolved topic name: (forwarded, decimated, subscribed)}."""
-        return {s.name: (s.forwarded, s.decimated, s.subscription is not None)
+        """Return {resolved topic name: (forwarded, subscribed)}."""
+        return {s.name: (s.forwarded, s.subscription is not None)
                 for s in self.served.values()}
 
     def _status(self):
@@ -248,7 +271,8 @@ class LiveViewNode(GuardedNode, Node):
         active = [s for s in self.served.values() if s.subscription is not None]
         for s in self.served.values():
             state = 'subscribed' if s.subscription is not None else 'no client'
-            values[s.name] = f'{state}; {s.forwarded} forwarded, {s.decimated} decimated'
+            how = f'sampled at {self.max_rate:g} Hz' if s.sampled else 'every message'
+            values[s.name] = f'{state}; {how}; {s.forwarded} forwarded'
         level = OK if self.server is not None else WARN
         message = (f'serving ws://{self.host}:{self.port}: {len(active)} of '
                    f'{len(self.served)} topics subscribed by clients')
@@ -262,6 +286,9 @@ class LiveViewNode(GuardedNode, Node):
             if self.server is not None:
                 self.server.stop()
                 self.server = None
+            if self._sampler is not None:
+                self._sampler.destroy_node()
+                self._sampler = None
         finally:
             super().destroy_node()
 

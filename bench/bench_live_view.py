@@ -1,0 +1,234 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+CPU the live view adds to the graph in real time at 1 kHz, with and without a client.
+
+Run: ``.venv/bin/python bench/bench_live_view.py [--duration S]`` after
+``source scripts/env.sh``. Prints figures; asserts nothing. Each phase is one
+short run (start-up, 1.5 s warm-up, then ``--duration`` seconds measured, 6 s
+by default; under 15 s each):
+
+* ``graph``: ``build_graph`` (plant_sim, controller, supervisor in ``/clutch``,
+  real time, the packaged params file) on one EventsExecutor, as ``bringup``;
+* ``+ live view, no client``: with :class:`LiveViewNode` on the same executor
+  (``bringup --live-view``) and no client connected;
+* ``+ client, max_rate M``: a Foxglove WebSocket client
+  (``test/foxglove_ws.py``, in a process of its own, its CPU not counted)
+  subscribed to every channel, the 1 kHz topics sampled at the default 100 Hz,
+  and taken message by message (``max_rate`` 0);
+* ``live view as its own process``: the graph alone in this process,
+  ``ros2 run clutch_actuator live_view`` beside it, without and with the
+  client subscribed; both processes' CPU counted.
+
+CPU is user + system time over wall time of the process (100 % = one core);
+"added" is the difference to the ``graph`` phase. The plant's sample rate and
+the messages the client received per second are printed with each phase. The
+machine's other load moves every figure by a few percent: compare phases of
+one run.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))   # the source tree's package, as bench_graph.py uses
+sys.path.insert(0, str(ROOT / 'test'))     # foxglove_ws, the protocol client
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+from clutch_actuator.core.config import default_config_path  # noqa: E402
+from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
+from clutch_actuator.nodes.common import make_executor  # noqa: E402
+from clutch_actuator.nodes.live_view import DEFAULT_MAX_RATE, LiveViewNode  # noqa: E402
+from graph_probe import own_cpu_seconds, ProcessCpu  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+TARGET_PERCENT = 10.0
+WARM_UP = 1.5
+
+# The client process: connect, subscribe to everything, count messages, print the count.
+CLIENT = r"""
+import socket, sys, time
+sys.path.insert(0, sys.argv[1])
+from foxglove_ws import FoxgloveClient
+host, port, seconds = '127.0.0.1', int(sys.argv[2]), float(sys.argv[3])
+deadline = time.monotonic() + 20.0
+while True:
+    try:
+        client = FoxgloveClient(host, port)
+        break
+    except OSError:
+        if time.monotonic() > deadline:
+            raise
+        time.sleep(0.1)
+end = time.monotonic() + 2.0
+while time.monotonic() < end or not client.channels:
+    client.sock.settimeout(0.2)
+    try:
+        client.next_event()
+    except socket.timeout:
+        pass
+client.subscribe(list(client.channels))
+print('subscribed', flush=True)
+count, first, start = 0, None, time.monotonic()
+client.sock.settimeout(1.0)
+while time.monotonic() - start < seconds:
+    try:
+        kind, _ = client.next_event()
+    except socket.timeout:
+        continue
+    if kind == 'message':
+        count += 1
+        if first is None:
+            first = time.monotonic()
+print('received', count, time.monotonic() - (first or start), flush=True)
+"""
+
+
+def _init(domain_id):
+    context = Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
+               context=context, domain_id=domain_id)
+    return context
+
+
+def _spin(executor, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+
+
+def _client(port, seconds):
+    return subprocess.Popen([sys.executable, '-c', CLIENT, str(ROOT / 'test'), str(port),
+                             str(seconds)], stdout=subprocess.PIPE, text=True)
+
+
+def _client_rate(proc):
+    out, _ = proc.communicate(timeout=30)
+    for line in out.splitlines():
+        if line.startswith('received'):
+            _, count, seconds = line.split()
+            return int(count) / max(float(seconds), 1e-9)
+    return float('nan')
+
+
+def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX_RATE,
+        separate=False):
+    """
+    Run one phase; return {'cpu': percent of a core, 'plant_hz': ..., 'client_hz': ...}.
+
+    :param live_view: add the live view to this process's executor
+    :param client: connect a client, subscribed to every channel
+    :param max_rate: the live view's ``max_rate`` [Hz]
+    :param separate: run the live view as ``ros2 run clutch_actuator live_view`` instead
+    """
+    context = _init(domain_id)
+    nodes, executor, view_proc, client_proc = [], None, None, None
+    out = {}
+    try:
+        graph = build_graph(context, namespace=DEFAULT_NAMESPACE)
+        nodes += graph
+        port = None
+        if live_view and not separate:
+            view = LiveViewNode(namespace=DEFAULT_NAMESPACE, context=context,
+                                parameter_overrides=[Parameter('port', value=0),
+                                                     Parameter('max_rate', value=max_rate)])
+            nodes.append(view)
+            port = view.port
+        if separate:
+            port = 20000 + os.getpid() % 20000
+            env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+            view_proc = subprocess.Popen(
+                [str(ROOT / 'scripts' / 'ros2'), 'run', 'clutch_actuator', 'live_view',
+                 '--ros-args', '-p', f'port:={port}', '-p', f'max_rate:={max_rate}'],
+                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                start_new_session=True)
+        executor = make_executor(context)
+        for node in nodes:
+            executor.add_node(node)
+        if client:
+            client_proc = _client(port, duration + WARM_UP + 3.0)
+            while client_proc.stdout.readline().strip() != 'subscribed':
+                pass
+        _spin(executor, WARM_UP + (3.0 if separate else 0.5))
+        plant = graph[0]
+        samples0 = plant.samples
+        view_cpu = ProcessCpu(view_proc.pid) if view_proc else None
+        other0 = view_cpu.seconds() if view_cpu else 0.0
+        cpu0, wall0 = own_cpu_seconds(), time.monotonic()
+        _spin(executor, duration)
+        wall = time.monotonic() - wall0
+        cpu = own_cpu_seconds() - cpu0
+        out['graph_cpu'] = 100.0 * cpu / wall
+        out['other_cpu'] = 100.0 * (view_cpu.seconds() - other0) / wall if view_cpu else 0.0
+        out['cpu'] = out['graph_cpu'] + out['other_cpu']
+        out['plant_hz'] = (plant.samples - samples0) / wall
+        if client_proc is not None:
+            out['client_hz'] = _client_rate(client_proc)
+            client_proc = None
+    finally:
+        for proc in (client_proc, view_proc):
+            if proc is not None and proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM) if proc is view_proc else proc.kill()
+                    proc.wait(timeout=15)
+                except (OSError, subprocess.TimeoutExpired):
+                    proc.kill()
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return out
+
+
+def main():
+    """Run the phases and print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--duration', type=float, default=6.0,
+                        help='measured time of each phase [s] (default 6)')
+    parser.add_argument('--domain-id', type=int, default=os.getpid() % 100 + 101,
+                        help='ROS domain of the run (default: from the pid)')
+    parser.add_argument('--skip-separate', action='store_true',
+                        help='leave out the phase with the live view in its own process')
+    opts = parser.parse_args()
+    if not 0 < opts.duration <= 20:
+        parser.error('--duration must be in (0, 20] s')
+    phases = [('graph', {}),
+              ('+ live view, no client', {'live_view': True}),
+              (f'+ client, max_rate {DEFAULT_MAX_RATE:g} Hz (default)',
+               {'live_view': True, 'client': True}),
+              ('+ client, max_rate 0 (every message)',
+               {'live_view': True, 'client': True, 'max_rate': 0.0})]
+    if not opts.skip_separate:
+        phases += [('live view as its own process, no client',
+                    {'live_view': True, 'separate': True}),
+                   (f'live view as its own process, client, {DEFAULT_MAX_RATE:g} Hz',
+                    {'live_view': True, 'client': True, 'separate': True})]
+    print(f'graph in real time at 1 kHz, {opts.duration:g} s per phase; CPU in % of one core '
+          f'(target: the live view adds < {TARGET_PERCENT:g} %)')
+    base = None
+    for name, kwargs in phases:
+        result = run(opts.duration, opts.domain_id, **kwargs)
+        base = result['cpu'] if base is None else base
+        added = result['cpu'] - base
+        line = (f'  {name:<52} CPU {result["cpu"]:5.1f} %  added {added:+5.1f} %  '
+                f'plant {result["plant_hz"]:6.1f} Hz')
+        if 'client_hz' in result:
+            line += f'  client {result["client_hz"]:6.0f} msg/s'
+        if kwargs.get('separate'):
+            line += (f'  (this process {result["graph_cpu"]:.1f} % + live_view process '
+                     f'{result["other_cpu"]:.1f} %)')
+        print(line, flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
