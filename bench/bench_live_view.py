@@ -20,8 +20,14 @@ by default; under 15 s each):
   ``ros2 run clutch_actuator live_view`` beside it, without and with the
   client subscribed; both processes' CPU counted.
 
-CPU is user + system time over wall time of the process (100 % = one core);
-"added" is the difference to the ``graph`` phase. The plant's sample rate and
+CPU is user + system time over wall time (100 % = one core). Two figures
+per phase: what the live view itself uses (in this process: the CPU time of
+its callbacks, ``time.thread_time``, plus that of the foxglove server's
+threads; as its own process: that process), which the machine's other load
+hardly moves; and the whole of this process (plus the live_view process),
+against the ``graph`` phase, which also holds the publishers' extra work
+(building actuator_state for a subscriber, sending to another process) but
+moves by several percent with the machine's other load. The plant's sample rate and
 the messages the client received per second are printed with each phase. The
 machine's other load moves every figure by a few percent: compare phases of
 one run.
@@ -92,6 +98,52 @@ print('received', count, time.monotonic() - (first or start), flush=True)
 """
 
 
+def foxglove_thread_seconds():
+    """Return the CPU time [s] of this process's foxglove server threads (tokio workers)."""
+    total = 0
+    for tid in os.listdir('/proc/self/task'):
+        try:
+            with open(f'/proc/self/task/{tid}/comm') as f:
+                if not f.read().startswith('tokio-rt'):
+                    continue
+            with open(f'/proc/self/task/{tid}/stat') as f:
+                rest = f.read().rsplit(')', 1)[1].split()
+        except OSError:     # the thread ended
+            continue
+        total += int(rest[11]) + int(rest[12])      # utime, stime
+    return total / ProcessCpu.TICK
+
+
+class TimedLiveView(LiveViewNode):
+    """The live view with the CPU time of its callbacks counted (``time.thread_time``)."""
+
+    def __init__(self, *args, **kwargs):
+        """Create the node; :attr:`callback_seconds` counts its callbacks' CPU time."""
+        self.callback_seconds = 0.0
+        self._inside = False
+        super().__init__(*args, **kwargs)
+
+    def _timed(self, method, *args):
+        if self._inside:
+            return method(*args)
+        self._inside = True
+        start = time.thread_time()
+        try:
+            return method(*args)
+        finally:
+            self.callback_seconds += time.thread_time() - start
+            self._inside = False
+
+    def _sample(self):
+        return self._timed(super()._sample)
+
+    def _on_message(self, served, raw):
+        return self._timed(super()._on_message, served, raw)
+
+    def _check_subscriptions(self):
+        return self._timed(super()._check_subscriptions)
+
+
 def _init(domain_id):
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', str(default_config_path())],
@@ -137,9 +189,9 @@ def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX
         nodes += graph
         port = None
         if live_view and not separate:
-            view = LiveViewNode(namespace=DEFAULT_NAMESPACE, context=context,
-                                parameter_overrides=[Parameter('port', value=0),
-                                                     Parameter('max_rate', value=max_rate)])
+            view = TimedLiveView(namespace=DEFAULT_NAMESPACE, context=context,
+                                 parameter_overrides=[Parameter('port', value=0),
+                                                      Parameter('max_rate', value=max_rate)])
             nodes.append(view)
             port = view.port
         if separate:
@@ -162,13 +214,19 @@ def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX
         samples0 = plant.samples
         view_cpu = ProcessCpu(view_proc.pid) if view_proc else None
         other0 = view_cpu.seconds() if view_cpu else 0.0
+        view = nodes[-1] if isinstance(nodes[-1], TimedLiveView) else None
+        own0 = (view.callback_seconds if view else 0.0) + foxglove_thread_seconds()
         cpu0, wall0 = own_cpu_seconds(), time.monotonic()
         _spin(executor, duration)
         wall = time.monotonic() - wall0
         cpu = own_cpu_seconds() - cpu0
+        own = (view.callback_seconds if view else 0.0) + foxglove_thread_seconds() - own0
         out['graph_cpu'] = 100.0 * cpu / wall
         out['other_cpu'] = 100.0 * (view_cpu.seconds() - other0) / wall if view_cpu else 0.0
         out['cpu'] = out['graph_cpu'] + out['other_cpu']
+        # What the live view itself used: its callbacks and server threads in this
+        # process, or the whole live_view process.
+        out['view_cpu'] = out['other_cpu'] if view_cpu else 100.0 * own / wall
         out['plant_hz'] = (plant.samples - samples0) / wall
         if client_proc is not None:
             out['client_hz'] = _client_rate(client_proc)
@@ -214,13 +272,16 @@ def main():
                     {'live_view': True, 'client': True, 'separate': True})]
     print(f'graph in real time at 1 kHz, {opts.duration:g} s per phase; CPU in % of one core '
           f'(target: the live view adds < {TARGET_PERCENT:g} %)')
+    print('  live view: its callbacks (thread CPU time) and the foxglove server threads, or '
+          'the live_view process; process(es): all of this process (and the live_view '
+          'process), in () against the first phase')
     base = None
     for name, kwargs in phases:
         result = run(opts.duration, opts.domain_id, **kwargs)
         base = result['cpu'] if base is None else base
         added = result['cpu'] - base
-        line = (f'  {name:<52} CPU {result["cpu"]:5.1f} %  added {added:+5.1f} %  '
-                f'plant {result["plant_hz"]:6.1f} Hz')
+        line = (f'  {name:<46} live view {result["view_cpu"]:5.1f} %  process(es) '
+                f'{result["cpu"]:5.1f} % ({added:+5.1f})  plant {result["plant_hz"]:6.1f} Hz')
         if 'client_hz' in result:
             line += f'  client {result["client_hz"]:6.0f} msg/s'
         if kwargs.get('separate'):
