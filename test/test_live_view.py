@@ -203,8 +203,10 @@ def test_one_message_of_each_type_decodes_to_what_the_graph_published(live_run):
     recorded = read_bag(bag)
     decoded = {}
     for name in SERVED:
-        log_time, payload = collector.messages[name][-1]
-        assert log_time > 0
+        # Log times: simulated receive times (0 before the first /clock), never backwards.
+        times = [t for t, _ in collector.messages[name]]
+        assert times == sorted(times), name
+        _, payload = collector.messages[name][-1]
         decoded[name] = decoder(by_topic[name])(payload)
         if name in recorded:
             # The live view forwards the bytes the graph published, unchanged.
@@ -225,6 +227,7 @@ def test_one_message_of_each_type_decodes_to_what_the_graph_published(live_run):
                 return rec
         raise AssertionError(f'{name}: stamp {stamp} not in the bag')
 
+    assert max(t for t, _ in collector.messages[f'{NS}/joint_states']) > 0
     js = decoded[f'{NS}/joint_states']
     assert list(js.name) == ['motor'] and len(js.position) == 1
     twin = bag_twin(f'{NS}/joint_states', js)
@@ -573,3 +576,32 @@ def test_clients_sending_garbage_do_not_stop_the_node(view):
     finally:
         good.close()
     assert view.guard_values()[1] == []      # no callback of the node raised
+
+
+# -- bringup --live-view ------------------------------------------------------------
+
+
+def test_bringup_live_view_node_takes_the_port_or_the_parameter(ros_context, monkeypatch):
+    from clutch_actuator.nodes.bringup import LIVE_VIEW_PARAM, live_view_node
+    node = live_view_node(ros_context, NS, 0)
+    try:
+        assert node.get_fully_qualified_name() == f'{NS}/live_view'
+        assert node.port > 0 and node.get_parameter('port').value == 0
+    finally:
+        node.destroy_node()
+    created = []
+    monkeypatch.setattr(live_view_module, 'LiveViewNode', lambda **kw: created.append(kw))
+    live_view_node(ros_context, NS, LIVE_VIEW_PARAM)     # --live-view without PORT
+    live_view_node(ros_context, NS, 9000)
+    assert [kw['parameter_overrides'] for kw in created][0] == []
+    assert [(p.name, p.value) for p in created[1]['parameter_overrides']] == [('port', 9000)]
+
+
+@pytest.mark.parametrize('value', ['abc', '-1', '65536'])
+def test_bringup_refuses_a_port_that_is_no_port(capsys, value):
+    from clutch_actuator.nodes.bringup import main
+    with pytest.raises(SystemExit) as exit_:
+        main(['bringup', '--live-view', value])
+    assert exit_.value.code == 2
+    assert f'argument --live-view: {value!r}: expected a TCP port, 0 to 65535' in \
+        capsys.readouterr().err
