@@ -3,13 +3,16 @@
 """
 CPU the live view adds to the graph in real time at 1 kHz, with and without a client.
 
-Run: ``.venv/bin/python bench/bench_live_view.py [--duration S]`` after
+Run: ``.venv/bin/python bench/bench_live_view.py [--duration S] [--repeat N]`` after
 ``source scripts/env.sh``. Prints figures; asserts nothing. Each phase is one
 short run (start-up, 1.5 s warm-up, then ``--duration`` seconds measured, 6 s
 by default; under 15 s each):
 
 * ``graph``: ``build_graph`` (plant_sim, controller, supervisor in ``/clutch``,
   real time, the packaged params file) on one EventsExecutor, as ``bringup``;
+* ``+ untaken readers``: with a node that subscribes to the six 1 kHz topics
+  and is never spun: what the publishers do for the live view's sampler
+  (``actuator_state`` and ``controller_state`` built, one more reader served);
 * ``+ live view, no client``: with :class:`LiveViewNode` on the same executor
   (``bringup --live-view``) and no client connected;
 * ``+ client, max_rate M``: a Foxglove WebSocket client
@@ -37,6 +40,7 @@ import argparse
 import os
 from pathlib import Path
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -171,8 +175,20 @@ def _client_rate(proc):
     return float('nan')
 
 
+def untaken_readers(context):
+    """Return a node with a subscription to each 1 kHz topic that nothing ever takes."""
+    from clutch_actuator import graph
+    from rclpy.node import Node
+    node = Node('untaken_readers', namespace=DEFAULT_NAMESPACE, context=context)
+    for entry in graph.TABLE:
+        if entry.qos == 'CONTROL':
+            node.create_subscription(entry.message_class(), entry.name, lambda raw: None,
+                                     graph.qos_profile('CONTROL'), raw=True)
+    return node
+
+
 def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX_RATE,
-        separate=False):
+        separate=False, readers=False):
     """
     Run one phase; return {'cpu': percent of a core, 'plant_hz': ..., 'client_hz': ...}.
 
@@ -180,13 +196,15 @@ def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX
     :param client: connect a client, subscribed to every channel
     :param max_rate: the live view's ``max_rate`` [Hz]
     :param separate: run the live view as ``ros2 run clutch_actuator live_view`` instead
+    :param readers: add :func:`untaken_readers` (not spun): the publishers' side alone
     """
     context = _init(domain_id)
-    nodes, executor, view_proc, client_proc = [], None, None, None
+    nodes, executor, view_proc, client_proc, extra = [], None, None, None, None
     out = {}
     try:
         graph = build_graph(context, namespace=DEFAULT_NAMESPACE)
         nodes += graph
+        extra = untaken_readers(context) if readers else None
         port = None
         if live_view and not separate:
             view = TimedLiveView(namespace=DEFAULT_NAMESPACE, context=context,
@@ -241,7 +259,7 @@ def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX
                     proc.kill()
         if executor is not None:
             executor.shutdown()
-        for node in nodes:
+        for node in nodes + ([extra] if extra is not None else []):
             node.destroy_node()
         rclpy.try_shutdown(context=context)
     return out
@@ -255,11 +273,15 @@ def main():
     parser.add_argument('--domain-id', type=int, default=os.getpid() % 100 + 101,
                         help='ROS domain of the run (default: from the pid)')
     parser.add_argument('--skip-separate', action='store_true',
-                        help='leave out the phase with the live view in its own process')
+                        help='leave out the phases with the live view in its own process')
+    parser.add_argument('--repeat', type=int, default=1,
+                        help='run the phases this many times, interleaved, and print the '
+                        'median of each figure (default 1)')
     opts = parser.parse_args()
     if not 0 < opts.duration <= 20:
         parser.error('--duration must be in (0, 20] s')
     phases = [('graph', {}),
+              ('+ untaken readers of the 1 kHz topics', {'readers': True}),
               ('+ live view, no client', {'live_view': True}),
               (f'+ client, max_rate {DEFAULT_MAX_RATE:g} Hz (default)',
                {'live_view': True, 'client': True}),
@@ -275,9 +297,18 @@ def main():
     print('  live view: its callbacks (thread CPU time) and the foxglove server threads, or '
           'the live_view process; process(es): all of this process (and the live_view '
           'process), in () against the first phase')
+    if opts.repeat < 1:
+        parser.error('--repeat must be at least 1')
+    results = {name: [] for name, _ in phases}
+    for _ in range(opts.repeat):
+        for name, kwargs in phases:
+            results[name].append(run(opts.duration, opts.domain_id, **kwargs))
+    if opts.repeat > 1:
+        print(f'  medians of {opts.repeat} interleaved runs of each phase')
     base = None
     for name, kwargs in phases:
-        result = run(opts.duration, opts.domain_id, **kwargs)
+        runs = results[name]
+        result = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
         base = result['cpu'] if base is None else base
         added = result['cpu'] - base
         line = (f'  {name:<46} live view {result["view_cpu"]:5.1f} %  process(es) '

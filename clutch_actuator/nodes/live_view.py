@@ -35,7 +35,7 @@ is a layout for it.
   Their subscriptions belong to a second node, ``<name>_sampler``, which no
   executor spins: the middleware keeps the newest sample and Python touches
   only the ones taken (bench/bench_live_view.py: taking every 1 kHz message
-  in Python costs about five times the CPU). ``max_rate`` 0 takes every
+  in Python costs about six times the CPU). ``max_rate`` 0 takes every
   message. The other topics (status, commands, safe states, diagnostics) are
   never decimated: every message is forwarded.
 * **Log time** of each message: its receive time on the node clock (simulated
