@@ -274,6 +274,9 @@ def main():
                         help='ROS domain of the run (default: from the pid)')
     parser.add_argument('--skip-separate', action='store_true',
                         help='leave out the phases with the live view in its own process')
+    parser.add_argument('--max-rates', default='', metavar='HZ,HZ',
+                        help='also run the client phase at these max_rate values [Hz], e.g. '
+                        '50,200,500 (what the default was chosen from)')
     parser.add_argument('--repeat', type=int, default=1,
                         help='run the phases this many times, interleaved, and print the '
                         'median of each figure (default 1)')
@@ -287,6 +290,14 @@ def main():
                {'live_view': True, 'client': True}),
               ('+ client, max_rate 0 (every message)',
                {'live_view': True, 'client': True, 'max_rate': 0.0})]
+    try:
+        extra_rates = [float(r) for r in opts.max_rates.split(',') if r.strip()]
+    except ValueError:
+        parser.error(f'--max-rates {opts.max_rates!r}: expected numbers separated by commas')
+    if not all(0 < r <= 1000 for r in extra_rates):
+        parser.error('--max-rates: each in (0, 1000] Hz')
+    phases += [(f'+ client, max_rate {r:g} Hz', {'live_view': True, 'client': True,
+                                                 'max_rate': r}) for r in extra_rates]
     if not opts.skip_separate:
         phases += [('live view as its own process, no client',
                     {'live_view': True, 'separate': True}),
