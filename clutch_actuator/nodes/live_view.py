@@ -73,7 +73,8 @@ DEFAULT_TOPICS = [t.key for t in graph.TABLE if t.key not in NOT_SERVED]
 SUBSCRIPTION_CHECK_PERIOD = 0.2
 
 #: Default of ``max_rate`` [Hz]: 1 kHz topics reach a client at 100 Hz, plenty for a
-#: plot a person watches (bench/bench_live_view.py measures the CPU either way).
+#: plot a person watches; the live view's own work is then about 3 % of a core, against
+#: about 18 % for every message (bench/bench_live_view.py --max-rates, README).
 DEFAULT_MAX_RATE = 100.0
 
 #: The QoS profile of the topics that are sampled at ``max_rate`` (depth 1: the newest).
@@ -110,7 +111,7 @@ def parameter_specs():
 
 
 class LiveViewError(ClutchActuatorError):
-    """The live view cannot start (address or port unusable, a type without definition)."""
+    """The live view cannot start: its address or port cannot be bound."""
 
 
 def schema_text(typestore, msgtype):
