@@ -15,6 +15,7 @@
   <depend>lifecycle_msgs</depend>
   <depend>rcl_interfaces</depend>
   <depend>builtin_interfaces</depend>
+  <depend>action_msgs</depend>
   <depend>clutch_actuator_interfaces</depend>
 
   <exec_depend>ament_index_python</exec_depend>

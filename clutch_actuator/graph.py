@@ -16,7 +16,12 @@ What the code used to spell out by hand in several places is derived from it:
 * what ``recorder`` records by default and the QoS it subscribes with
   (:func:`recorded_topics`);
 * the topics the analysis reads from a bag (:func:`bag_topics`);
-* the README's tables (:func:`markdown`; ``python -m clutch_actuator.graph`` prints them).
+* the README's tables (:func:`markdown`, :func:`action_markdown`; ``python -m
+  clutch_actuator.graph`` prints them).
+
+:data:`ACTIONS` holds the graph's actions (:class:`ActionEntry`): who serves and
+who calls each, and the hidden topics and services an action is made of on the
+wire (:meth:`ActionEntry.topics`, :meth:`ActionEntry.services`).
 
 Names are relative and resolve in the node's namespace (``/clutch`` with ``bringup``
 and the launch file), except the global ``/clock``, ``/diagnostics``,
@@ -283,6 +288,72 @@ TABLE = (
                       'events)'),
 )
 
+
+@dataclass(frozen=True)
+class ActionEntry:
+    """
+    One action of the graph.
+
+    On the wire an action is three services and two topics below its name
+    (``<name>/_action/...``): the server publishes ``feedback`` and ``status``
+    (TRANSIENT_LOCAL), the clients subscribe to them.
+
+    :param key: the key, as a :class:`Topic`'s
+    :param name: default name, relative (resolved in the node's namespace)
+    :param actiontype: ROS type string, e.g. ``clutch_actuator_interfaces/action/Engage``
+    :param servers: nodes that serve it
+    :param clients: nodes that send it goals
+    :param description: what a goal does, its feedback and result
+    """
+
+    key: str
+    name: str
+    actiontype: str
+    servers: tuple
+    clients: tuple
+    description: str
+
+    def action_class(self):
+        """Import and return the Python action class (needs the interface package)."""
+        return message_class(self.actiontype)
+
+    def topics(self):
+        """Return the action's hidden topics: ``[(suffix, type string)]``, server-published."""
+        return [(f'{self.name}/_action/feedback', f'{self.actiontype}_FeedbackMessage'),
+                (f'{self.name}/_action/status', 'action_msgs/msg/GoalStatusArray')]
+
+    def services(self):
+        """Return the action's hidden services: ``[(name, type string)]``."""
+        return [(f'{self.name}/_action/send_goal', f'{self.actiontype}_SendGoal'),
+                (f'{self.name}/_action/cancel_goal', 'action_msgs/srv/CancelGoal'),
+                (f'{self.name}/_action/get_result', f'{self.actiontype}_GetResult')]
+
+    def served_by(self, node):
+        """Return True if ``node`` serves this action."""
+        return _has(self.servers, node, False)
+
+    def called_by(self, node):
+        """Return True if ``node`` is a client of this action."""
+        return _has(self.clients, node, False)
+
+
+#: The graph's actions.
+ACTIONS = (
+    ActionEntry('engage', 'engage', 'clutch_actuator_interfaces/action/Engage',
+                servers=('supervisor',), clients=('engage',),
+                description='a LAUNCH as a goal: target torque [N·m] and engage time [s] '
+                            '(<= 0: the configured defaults), through the command path of '
+                            '`engagement_command`; feedback with each `engagement_status` '
+                            '(state, slip speed [rad/s], torque estimate [N·m], position '
+                            'error [rad]); result at ENGAGED (SUCCEEDED), a FAULT or a '
+                            'replacing command (ABORTED), or the release of a cancel '
+                            '(CANCELED): final state, kiss and lock-up times [s] from the '
+                            "acceptance, reason; a refused goal is rejected, the status's "
+                            '`detail` says why; a newer goal replaces the active one'),
+)
+
+_ACTIONS_BY_KEY = {a.key: a for a in ACTIONS}
+
 _BY_KEY = {t.key: t for t in TABLE}
 _ENDPOINT = re.compile(r'^([a-z_ ]+?)(?: \((lockstep|real time)\))?$')
 
@@ -316,6 +387,37 @@ def topic(key):
     except KeyError:
         raise KeyError(f'topic {key!r}: not in the graph table; known: '
                        f'{", ".join(_BY_KEY)}') from None
+
+
+def action(key):
+    """
+    Return the :class:`ActionEntry` of ``key``.
+
+    :raises KeyError: no such action, with the known keys
+    """
+    try:
+        return _ACTIONS_BY_KEY[key]
+    except KeyError:
+        raise KeyError(f'action {key!r}: not in the graph table; known: '
+                       f'{", ".join(_ACTIONS_BY_KEY)}') from None
+
+
+def action_endpoints(node):
+    """
+    Return the hidden topics a node's actions create: ``(published, subscribed)``.
+
+    Each a list of ``(name, type string)``: a server publishes its actions'
+    feedback and status, a client subscribes to them.
+
+    :param node: node name
+    """
+    published, subscribed = [], []
+    for a in ACTIONS:
+        if a.served_by(node):
+            published += a.topics()
+        if a.called_by(node):
+            subscribed += a.topics()
+    return published, subscribed
 
 
 def node_topics(node):
@@ -435,11 +537,21 @@ def markdown():
     return '\n'.join(lines) + '\n'
 
 
-__all__ = ['bag_topics', 'checked_topics', 'DRIVERS', 'endpoints', 'GRAPH_NODES', 'GROUPS',
+def action_markdown():
+    """Return the README's table of the actions."""
+    lines = ['| action | type | server | clients | what a goal does |', '|---|---|---|---|---|']
+    for a in ACTIONS:
+        lines.append(f'| `{a.name}` | `{a.actiontype}` | {_node_list(a.servers)} | '
+                     f'{_node_list(a.clients)} | {a.description} |')
+    return '\n'.join(lines) + '\n'
+
+
+__all__ = ['action', 'action_endpoints', 'action_markdown', 'ActionEntry', 'ACTIONS',
+           'bag_topics', 'checked_topics', 'DRIVERS', 'endpoints', 'GRAPH_NODES', 'GROUPS',
            'LOCKSTEP', 'markdown', 'message_class', 'node_topics', 'QOS', 'qos_profile',
            'QosSpec', 'REAL_TIME', 'recorded_topics', 'single_writer_topics', 'TABLE', 'Topic',
            'topic']
 
 
 if __name__ == '__main__':
-    print(markdown(), end='')
+    print(markdown() + '\n' + action_markdown(), end='')

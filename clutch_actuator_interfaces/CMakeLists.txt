@@ -5,6 +5,7 @@ project(clutch_actuator_interfaces)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(action_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -14,7 +15,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EngagementStatus.msg"
   "msg/PositionTarget.msg"
   "msg/SafeState.msg"
-  DEPENDENCIES std_msgs
+  "action/Engage.action"
+  DEPENDENCIES action_msgs std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

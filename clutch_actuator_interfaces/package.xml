@@ -3,13 +3,14 @@
 <package format="3">
   <name>clutch_actuator_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages of the self-energizing clutch actuator node graph: engagement commands and status, position targets, controller state and simulator ground truth.</description>
+  <description>Messages and the Engage action of the self-energizing clutch actuator node graph: engagement commands and status, position targets, controller state and simulator ground truth.</description>
   <maintainer email="clutch-actuator@example.com">clutch_actuator maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <depend>action_msgs</depend>
   <depend>std_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>

@@ -1,15 +1,18 @@
 # SPDX-FileCopyrightText: 2026 clutch_actuator contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-The ``engage`` tool against a fake supervisor.
+The ``engage`` tool against a fake supervisor: the topic path.
 
 ``engage`` runs as a subprocess (``python -m clutch_actuator.tools.engage``,
 same ROS domain) while the test spins the fake supervisor in its own context.
 Each test uses a namespace of its own, so no status latched by an earlier
-test's supervisor (TRANSIENT_LOCAL) is ever seen.
+test's supervisor (TRANSIENT_LOCAL) is ever seen. The fake speaks the topics
+only, so its launches go with ``--topic``; the Engage action's path, against
+the real supervisor, is test_engage_processes.py.
 """
 
 import itertools
+import math
 import os
 from pathlib import Path
 import subprocess
@@ -136,7 +139,7 @@ def supervisor(ros_context, namespace):
 
 
 def test_accepted_launch_reaches_engaged(ros_context, supervisor, namespace):
-    code, out, err = run_engage(['--torque', '80', '--time', '1.5', '--namespace',
+    code, out, err = run_engage(['--torque', '80', '--time', '1.5', '--topic', '--namespace',
                                  namespace, '--timeout', '15'], ros_context, supervisor)
     assert code == 0, (out, err)
     lines = out.splitlines()
@@ -151,7 +154,7 @@ def test_accepted_launch_reaches_engaged(ros_context, supervisor, namespace):
 
 
 def test_rejected_launch_exits_1_with_the_detail(ros_context, supervisor, namespace):
-    code, out, err = run_engage(['--torque', '250', '--namespace', namespace,
+    code, out, err = run_engage(['--torque', '250', '--topic', '--namespace', namespace,
                                  '--timeout', '15'], ros_context, supervisor)
     assert code == 1, (out, err)
     assert 'target torque 250 N*m above the 200 N*m limit' in err
@@ -159,7 +162,7 @@ def test_rejected_launch_exits_1_with_the_detail(ros_context, supervisor, namesp
 
 
 def test_fault_while_waiting_exits_3(ros_context, supervisor, namespace):
-    code, out, err = run_engage(['--torque', str(FAULT_TORQUE), '--namespace',
+    code, out, err = run_engage(['--torque', str(FAULT_TORQUE), '--topic', '--namespace',
                                  namespace, '--timeout', '15'], ros_context, supervisor)
     assert code == 3, (out, err)
     assert 'fault 12: position error above the limit' in err
@@ -167,7 +170,7 @@ def test_fault_while_waiting_exits_3(ros_context, supervisor, namespace):
 
 def test_no_wait_returns_once_accepted(ros_context, supervisor, namespace):
     supervisor.ticks_to_engage = 10 ** 6  # never engages
-    code, out, err = run_engage(['--launch', '--no-wait', '--namespace', namespace,
+    code, out, err = run_engage(['--launch', '--no-wait', '--topic', '--namespace', namespace,
                                  '--timeout', '15'], ros_context, supervisor)
     assert code == 0, (out, err)
     assert 'LAUNCH accepted' in out
@@ -186,6 +189,12 @@ def test_release_reaches_disengaged(ros_context, supervisor, namespace):
     assert supervisor.commands[0].command == EngagementCommand.DISENGAGE
 
 
+def test_no_action_server_times_out_with_exit_4_naming_the_action(namespace):
+    code, out, err = run_engage(['--launch', '--namespace', namespace, '--timeout', '1'])
+    assert code == 4, (out, err)
+    assert f'no supervisor serves the action {namespace}/engage' in err
+
+
 def test_no_supervisor_times_out_with_exit_4(namespace):
     start = time.monotonic()
     code, out, err = run_engage(['--hold', '--namespace', namespace,
@@ -201,6 +210,7 @@ def test_no_supervisor_times_out_with_exit_4(namespace):
     (['--release', '--time', '1'], '--time applies to a launch'),
     (['--torque', 'nan'], 'expected a finite torque'),
     (['--torque', '-5'], 'expected a finite torque'),
+    (['--release', '--topic'], '--topic applies to a launch'),
 ])
 def test_argument_errors_exit_2(capsys, args, words):
     with pytest.raises(SystemExit) as exit_info:
@@ -236,7 +246,7 @@ def test_a_supervisor_that_disappears_exits_5_within_seconds(ros_context, namesp
     fake = FakeSupervisor(ros_context, namespace)
     fake.ticks_to_engage = 10 ** 6
     proc = subprocess.Popen([sys.executable, '-m', 'clutch_actuator.tools.engage', '--launch',
-                             '--namespace', namespace, '--timeout', '30'], cwd=ROOT,
+                             '--topic', '--namespace', namespace, '--timeout', '30'], cwd=ROOT,
                             env=dict(os.environ), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -271,3 +281,33 @@ def test_a_rejection_is_printed_with_one_prefix():
                               detail='rejected: nothing to hold in DISENGAGED')
     tracker.update(status)
     assert tracker.outcome == (engage.EXIT_REJECTED, 'rejected: nothing to hold in DISENGAGED')
+
+
+def _response(status, **fields):
+    from clutch_actuator_interfaces.action import Engage
+    return Engage.Impl.GetResultService.Response(status=status, result=Engage.Result(**fields))
+
+
+def test_result_lines_say_how_the_goal_ended():
+    from action_msgs.msg import GoalStatus
+    code, lines = engage.result_lines(_response(
+        GoalStatus.STATUS_SUCCEEDED, final_state=EngagementStatus.ENGAGED,
+        final_state_name='ENGAGED', kiss_point_detected=True, kiss_point_position=-0.012,
+        kiss_time=1.5, sync_time=2.25, slip_speed=0.01, clutch_torque_estimate=80.2))
+    assert code == engage.EXIT_OK
+    assert lines == ['kiss point after 1.500 s, lock-up after 2.250 s (from the acceptance)',
+                     'ENGAGED: slip 0.010 rad/s, torque estimate 80.2 N*m, kiss point -0.012 rad']
+    code, lines = engage.result_lines(_response(
+        GoalStatus.STATUS_ABORTED, final_state=EngagementStatus.FAULT, final_state_name='FAULT',
+        fault_code=4, reason='FAULT TRACKING: position error', kiss_time=math.nan,
+        sync_time=math.nan))
+    assert (code, lines) == (engage.EXIT_FAULT, ['fault 4: FAULT TRACKING: position error'])
+    code, lines = engage.result_lines(_response(
+        GoalStatus.STATUS_ABORTED, final_state=EngagementStatus.RELEASING,
+        final_state_name='RELEASING', reason='replaced by a DISENGAGE on engagement_command'))
+    assert (code, lines) == (engage.EXIT_ENDED, [
+        'aborted in RELEASING: replaced by a DISENGAGE on engagement_command'])
+    code, lines = engage.result_lines(_response(
+        GoalStatus.STATUS_CANCELED, final_state=EngagementStatus.DISENGAGED,
+        final_state_name='DISENGAGED', reason='canceled: the clutch is released (DISENGAGED)'))
+    assert code == engage.EXIT_ENDED and lines[-1].startswith('canceled in DISENGAGED: ')

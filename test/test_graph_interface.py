@@ -212,6 +212,32 @@ def test_graph_and_analysis_import_without_rclpy_or_messages():
     assert done.stdout.strip() == '[]'
 
 
+def test_actions_are_known_and_their_types_import():
+    known = set(graph.GRAPH_NODES + graph.DRIVERS)
+    assert len({a.key for a in graph.ACTIONS}) == len(graph.ACTIONS)
+    for a in graph.ACTIONS:
+        assert a.servers and a.clients, a.key
+        for text in a.servers + a.clients:
+            assert set(graph._endpoint(text)[0]) <= known, (a.key, text)
+        cls = a.action_class()
+        assert {'Goal', 'Result', 'Feedback'} <= set(dir(cls)), a.key
+    assert graph.action('engage').name == 'engage'
+    from clutch_actuator.nodes import supervisor
+    assert supervisor.ENGAGE_ACTION == graph.action('engage').name
+    with pytest.raises(KeyError, match='known: engage'):
+        graph.action('engaged')
+
+
+def test_readme_action_table_is_the_one_graph_prints():
+    readme = (ROOT / 'README.md').read_text(encoding='utf-8')
+    header = graph.action_markdown().splitlines()[0]
+    if header not in readme:
+        pytest.skip('README.md has no action table yet; '
+                    'python -m clutch_actuator.graph prints the one to add')
+    assert graph.action_markdown() in readme, \
+        "README's action table differs from graph.py: paste 'python -m clutch_actuator.graph'"
+
+
 def test_readme_table_is_the_one_graph_prints():
     readme = (ROOT / 'README.md').read_text(encoding='utf-8')
     header = graph.markdown().splitlines()[0]
@@ -321,11 +347,21 @@ def _check_node(n, node, lockstep, ns):
     full = {t.key: _resolve(n, t.name, ns) for t in pubs + subs}
     name, node_ns = n.get_name(), n.get_namespace()   # engage: its own name, in /
 
-    # Names and types on the ROS graph: exactly the table's.
+    # Names and types on the ROS graph: exactly the table's, with the hidden topics of
+    # the node's actions (a server publishes them, a client subscribes).
+    action_pubs, action_subs = graph.action_endpoints(node)
     assert dict(n.get_publisher_names_and_types_by_node(name, node_ns)) == {
-        full[t.key]: [t.msgtype] for t in pubs}
+        **{full[t.key]: [t.msgtype] for t in pubs},
+        **{_resolve(n, topic, ns): [msgtype] for topic, msgtype in action_pubs}}
     assert dict(n.get_subscriber_names_and_types_by_node(name, node_ns)) == {
-        full[t.key]: [t.msgtype] for t in subs}
+        **{full[t.key]: [t.msgtype] for t in subs},
+        **{_resolve(n, topic, ns): [msgtype] for topic, msgtype in action_subs}}
+    # The actions' services: a server's are on the graph under their hidden names.
+    services = dict(n.get_service_names_and_types_by_node(name, node_ns))
+    for a in graph.ACTIONS:
+        for service, srvtype in a.services():
+            assert (services.get(_resolve(n, service, ns)) == [srvtype]) == a.served_by(node), \
+                (node, service)
 
     # QoS on the wire (reliability and durability: DDS does not carry the depth).
     for topics, infos_of in ((pubs, n.get_publishers_info_by_topic),

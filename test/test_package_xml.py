@@ -24,6 +24,7 @@ IMPORTS = {
     'rclpy': ('rclpy', None),
     'ament_index_python': ('ament_index_python', None),
     'builtin_interfaces': ('builtin_interfaces', None),
+    'action_msgs': ('action_msgs', None),
     'diagnostic_msgs': ('diagnostic_msgs', None),
     'lifecycle_msgs': ('lifecycle_msgs', None),
     'rcl_interfaces': ('rcl_interfaces', None),

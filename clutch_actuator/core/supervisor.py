@@ -599,6 +599,19 @@ class Supervisor:
         return self._t
 
     @property
+    def sync_since(self):
+        """
+        Time the slip fell below ``slip_threshold`` for the current synchronization [s], or None.
+
+        Set while SLIPPING with the kiss point detected, and kept from ENGAGED on until
+        the next stroke or release: in ENGAGED it is the start of the stay below the
+        threshold that lasted ``sync_dwell`` (the lock-up time, as
+        :func:`clutch_actuator.core.kpi.sync_time` finds it in a recording). None
+        while SLIPPING with the slip above the threshold.
+        """
+        return self._sync_since
+
+    @property
     def last_measurement(self):
         """Return the last finite :class:`Measurement`, or None."""
         return self._last

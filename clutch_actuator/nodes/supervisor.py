@@ -14,6 +14,13 @@ the controller with the next cycle's target, within two cycles (20 ms), as
 from a TCU task. The controller's own safe states (stale or non-finite
 sensors: 0 V) act at once.
 
+Beside the topic, the node serves the ``engage`` action
+(``clutch_actuator_interfaces/action/Engage``): a goal is a LAUNCH carried out
+through the same command path as a command on ``engagement_command`` stamped
+now; cancel releases (DISENGAGE on that path); a newer goal or topic command
+replaces the active goal, as a LAUNCH while engaging replaces the last one
+(:mod:`clutch_actuator.nodes.engage_action` has the whole behaviour).
+
 A command whose header stamp lies in the future is carried out at the first
 sample at or after that time (scenarios schedule commands exactly this way in
 simulated time); a zero stamp means now. With ``lockstep`` a sample is handled
@@ -33,13 +40,14 @@ import math
 
 from clutch_actuator import graph
 from clutch_actuator.core.supervisor import (
-    Fault, Measurement, State, Supervisor, SupervisorConfig)
+    Action, Command, Fault, Measurement, State, Supervisor, SupervisorConfig, TRANSITIONS)
 from clutch_actuator.core.watchdog import SilenceMonitor, watchdog_timing
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, declare_node_params, DiagnosticsPublisher, model_param_specs,
     model_params_from_values, ParamSpec, sec_to_ns, sec_to_stamp, set_stamp,
     stamp_to_sec, STATUS_QOS)
+from clutch_actuator.nodes.engage_action import EngageActionServer
 from clutch_actuator.nodes.guard import GUARD_SPECS, GuardedNode, SAFE_STATE_QOS
 from clutch_actuator.nodes.realtime import apply_realtime, REALTIME_SPECS
 from clutch_actuator_interfaces.msg import (
@@ -48,6 +56,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 TOPICS = graph.node_topics('supervisor')
+ENGAGE_ACTION = graph.action('engage').name
 
 WATCHDOG_PERIOD = 0.01      # real time: longest period of the sensor watchdog [s]
 
@@ -112,13 +121,15 @@ def parameter_specs():
 class SupervisorNode(GuardedNode, Node):
     """Thin adapter around :class:`Supervisor`."""
 
-    def __init__(self, node_name='supervisor', topics=None, qos=CONTROL_QOS, **kwargs):
+    def __init__(self, node_name='supervisor', topics=None, qos=CONTROL_QOS,
+                 engage_action=ENGAGE_ACTION, **kwargs):
         """
         Create the node.
 
         :param node_name: ROS node name
         :param topics: overrides of the topic names in :data:`TOPICS`
         :param qos: QoS of the control-rate topics
+        :param engage_action: name of the ``Engage`` action served
         :param kwargs: passed to ``rclpy.node.Node``
         """
         super().__init__(node_name, **kwargs)
@@ -169,6 +180,9 @@ class SupervisorNode(GuardedNode, Node):
             self.create_timer(self.watchdog_period, self._watchdog)
         self.watch_single_writers([topics[key] for key in
                                    graph.checked_topics('supervisor', self.lockstep)])
+        # The Engage action: an adapter over the command path of engagement_command.
+        self.engage = EngageActionServer(self, engage_action, self._command_from_action,
+                                         guard=self.guarded)
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: engagement '
                                                       'supervisor')
         self.diagnostics.set_callback(self._diagnose)
@@ -220,19 +234,47 @@ class SupervisorNode(GuardedNode, Node):
             _, _, msg = self.pending.pop(0)
             self._apply(msg, t)
 
-    def _apply(self, msg, t):
+    def _apply(self, msg, t, source=None):
+        """
+        Carry out one command: the one path of the topic and of the Engage action.
+
+        :param msg: EngagementCommand
+        :param t: time to carry it out at [s]
+        :param source: None for ``engagement_command``; ``'goal'`` or ``'cancel'`` for
+            the action's own commands (:meth:`_command_from_action`)
+        :return: (accepted, detail)
+        """
         conflict = self.writer_conflict_reason()
         if conflict and msg.command not in (EngagementCommand.DISENGAGE,
                                             EngagementCommand.RESET):
             # Another supervisor (or plant) shares the topics: no engagement now.
-            self._answer(False, self.sup.refuse(f'{conflict}: only DISENGAGE and RESET are '
-                                                'taken until one writer remains'), msg, t)
-            return
+            refused = self.sup.refuse(f'{conflict}: only DISENGAGE and RESET are taken '
+                                      'until one writer remains')
+            self._answer(False, refused[1], msg, t, source)
+            return refused
+        before = self.sup.state
         ok, detail = self.sup.command(msg.command, msg.target_torque, msg.engage_time, t)
         if ok and msg.command == EngagementCommand.RESET and not self.lockstep:
             # as Supervisor's stale clock: the sensors get sensor_timeout from the RESET
             self.silence.restart(self._now())
-        self._answer(ok, detail, msg, t)
+        if ok and source is None:
+            # A command from the topic that changes the engagement replaces an active goal.
+            self.engage.on_command(msg.command,
+                                   TRANSITIONS[before][Command(msg.command)] != Action.KEEP)
+        self._answer(ok, detail, msg, t, source)
+        return ok, detail
+
+    def _command_from_action(self, code, target_torque, engage_time, source):
+        """
+        Carry out a command of the Engage action now, as one on the topic stamped now.
+
+        :return: (accepted, detail, the time it was carried out at [s])
+        """
+        msg = EngagementCommand(command=int(code), target_torque=float(target_torque),
+                                engage_time=float(engage_time))
+        t = self._reference_time()
+        ok, detail = self._apply(msg, t, source)
+        return ok, detail, t
 
     def on_writer_conflicts(self):
         """Latch FAULT EXTERNAL naming the second writer if it appears while engaging."""
@@ -242,12 +284,14 @@ class SupervisorNode(GuardedNode, Node):
             self.sup.report_fault(t, conflict, Fault.EXTERNAL)
             self._publish_safe(t)
 
-    def _answer(self, ok, detail, msg, t=None):
+    def _answer(self, ok, detail, msg, t=None, source=None):
         # One log call site per severity: rclpy refuses a call site whose severity changes.
+        what = f'command {msg.command}' if source is None else \
+            f'{ENGAGE_ACTION} {source} (command {msg.command})'
         if ok:
-            self.get_logger().info(f'command {msg.command}: {detail}')
+            self.get_logger().info(f'{what}: {detail}')
         else:
-            self.get_logger().warning(f'command {msg.command}: {detail}')
+            self.get_logger().warning(f'{what}: {detail}')
         # Answered even before the first sample, so the sender learns the outcome.
         self._publish_status(self.sup.status(t), force=True)
 
@@ -372,6 +416,9 @@ class SupervisorNode(GuardedNode, Node):
         self.pub_target.publish(msg)
 
     def _publish_status(self, status, force=False):
+        # Every status computed, published or not: the Engage goal's kiss and lock-up
+        # times at the sensors' resolution, and its end.
+        self.engage.update(status, self.sup.time, self.sup.sync_since)
         key = (status.state, status.detail, status.command_count, status.kiss_point_detected,
                status.fault_code, status.motor_off)
         if status.state == State.FAULT and (self.last_status is None or
@@ -397,6 +444,7 @@ class SupervisorNode(GuardedNode, Node):
         msg.command_count = int(status.command_count)
         msg.command_accepted = bool(status.command_accepted)
         self.pub_status.publish(msg)
+        self.engage.feedback(status, self.sup.time)
 
     def _diagnose(self):
         s = self.last_status
@@ -412,10 +460,16 @@ class SupervisorNode(GuardedNode, Node):
             'rejected_stamps': sum(self.rejected_stamps.values()),
             'own_stalls': self.silence.own_stalls,
             'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}',
-            **self.realtime.diagnostic_values()}
+            **self.engage.diagnostic_values(), **self.realtime.diagnostic_values()}
 
     def on_shutdown(self):
-        """Nothing to do: the controller leaves the motor at 0 V."""
+        """End an active Engage goal (ABORTED); the controller leaves the motor at 0 V."""
+        self.engage.shutdown()
+
+    def destroy_node(self):
+        """Destroy the Engage action server, then the node."""
+        self.engage.destroy()
+        super().destroy_node()
 
 
 def main(args=None):

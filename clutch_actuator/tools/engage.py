@@ -5,8 +5,27 @@ Send one command to the engagement supervisor and wait for its outcome.
 
 ``ros2 run clutch_actuator engage --torque 80 [--time 1.0]`` launches (LAUNCH),
 ``--launch`` launches to the supervisor's default torque, ``--release``
-disengages, ``--hold`` holds, ``--reset`` clears a fault. Like ``ros2 topic
-pub --once`` on ``<namespace>/engagement_command``, but closing the loop on
+disengages, ``--hold`` holds, ``--reset`` clears a fault.
+
+A launch is a goal of the supervisor's ``<namespace>/engage`` action
+(``clutch_actuator_interfaces/action/Engage``, :mod:`clutch_actuator.nodes.engage_action`),
+as ``ros2 action send_goal`` sends it, with the state changes printed from
+``<namespace>/engagement_status``:
+
+1. wait (up to about 2 s) for the action server and the supervisor's latest
+   status (``command_count``, a latched FAULT), as step 1 below;
+2. send the goal; rejected -> print the reason (the ``detail`` of the status
+   that answers it, since ROS 2's goal response carries none), exit 1;
+3. accepted -> with ``--no-wait`` print the state and exit 0; otherwise print a
+   line per state change until the result: SUCCEEDED (ENGAGED) prints the kiss
+   and lock-up times from the acceptance and the summary, exit 0; ABORTED by a
+   FAULT exits 3; ABORTED because another command replaced the goal (a newer
+   goal, a DISENGAGE or HOLD on the topic), or CANCELED by another client,
+   prints the reason and exits 6.
+
+``--topic`` sends the launch on ``engagement_command`` instead, the way every
+other command goes. Like ``ros2 topic pub --once`` on
+``<namespace>/engagement_command``, but closing the loop on
 ``<namespace>/engagement_status``:
 
 1. wait (up to about 2 s) for the supervisor to subscribe and for its latest
@@ -30,7 +49,10 @@ error exits 2. A supervisor that stops answering while ``engage`` waits (no
 ``engagement_status`` for ``--status-timeout``, 1 s by default; the supervisor
 publishes it at 10 Hz) exits 5 at once, saying whether the supervisor is gone
 from the graph or only silent. A latched FAULT found at the start is printed
-with its reason.
+with its reason. Exit 6 (new with the action) is a goal that ended without
+ENGAGED and without a FAULT: replaced or canceled. Leaving early (a timeout,
+SIGINT) leaves the goal running, as a command on the topic would: ``engage
+--release`` releases.
 """
 
 import argparse
@@ -39,15 +61,22 @@ import os
 import sys
 import time
 
+from action_msgs.msg import GoalStatus
+from clutch_actuator import graph
 from clutch_actuator.nodes.cli import tool_text
 from clutch_actuator.nodes.common import COMMAND_QOS, STATUS_QOS
 from clutch_actuator.tools.client import run_client, spin_until, UsageError
+from clutch_actuator_interfaces.action import Engage
 from clutch_actuator_interfaces.msg import EngagementCommand, EngagementStatus
 import rclpy
+from rclpy.action import ActionClient
 from rclpy.exceptions import NameValidationException
 from rclpy.executors import SingleThreadedExecutor
 
-EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT, EXIT_LOST = 0, 1, 2, 3, 4, 5
+EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT, EXIT_LOST, EXIT_ENDED = \
+    0, 1, 2, 3, 4, 5, 6
+
+ENGAGE_ACTION = graph.action('engage').name
 
 COMMAND_NAMES = {EngagementCommand.DISENGAGE: 'DISENGAGE', EngagementCommand.LAUNCH: 'LAUNCH',
                  EngagementCommand.HOLD: 'HOLD', EngagementCommand.RESET: 'RESET'}
@@ -166,8 +195,9 @@ def build_parser():
     parser = argparse.ArgumentParser(
         allow_abbrev=False,
         prog='engage', description='Send one engagement command to the clutch supervisor and '
-        'wait for the result. Exit codes: 0 done, 1 rejected, 2 usage error, 3 fault, '
-        '4 timeout, 5 the supervisor stopped answering.',
+        'wait for the result; a launch is a goal of its Engage action. Exit codes: 0 done, '
+        '1 rejected, 2 usage error, 3 fault, 4 timeout, 5 the supervisor stopped answering, '
+        '6 the goal was replaced by another command or canceled.',
         epilog=tool_text(None, ros='accepted'),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     group = parser.add_mutually_exclusive_group(required=True)
@@ -186,6 +216,9 @@ def build_parser():
                         help='give up after this many seconds (default: 30)')
     parser.add_argument('--no-wait', action='store_true',
                         help='return once the command is accepted')
+    parser.add_argument('--topic', action='store_true',
+                        help='send a launch on engagement_command instead of as a goal of '
+                        'the Engage action')
     parser.add_argument('--status-timeout', type=_finite('time'), default=1.0, metavar='S',
                         help='exit 5 when no engagement_status came for this long while '
                         'waiting (default: 1; the supervisor publishes at 10 Hz)')
@@ -203,6 +236,9 @@ def parse_args(argv):
     launch = opts.torque is not None or opts.launch
     if opts.time and not launch:
         parser.error('--time applies to a launch (--torque or --launch) only')
+    if opts.topic and not launch:
+        parser.error('--topic applies to a launch (--torque or --launch) only; the other '
+                     'commands always go on engagement_command')
     if launch:
         opts.command = EngagementCommand.LAUNCH
     elif opts.release:
@@ -216,7 +252,7 @@ def parse_args(argv):
 
 
 class EngageClient:
-    """The node side: command publisher, status subscription and a queue of statuses."""
+    """The node side: command publisher, Engage action client, status subscription."""
 
     def __init__(self, context, namespace):
         """
@@ -229,6 +265,9 @@ class EngageClient:
         ns = namespace.rstrip('/')
         self.command_topic = f'{ns}/engagement_command'
         self.status_topic = f'{ns}/engagement_status'
+        self.action_name = f'{ns}/{ENGAGE_ACTION}'
+        self.action = ActionClient(self.node, Engage, self.action_name)
+        self.feedback = []
         self.publisher = self.node.create_publisher(EngagementCommand, self.command_topic,
                                                     COMMAND_QOS)
         self.queue = []
@@ -269,9 +308,24 @@ class EngageClient:
             msg.header.stamp = self.node.get_clock().now().to_msg()
         self.publisher.publish(msg)
 
+    def send_goal(self, torque, engage_time):
+        """
+        Send an Engage goal; return the Future of its ClientGoalHandle.
+
+        :param torque: target_torque [N*m]
+        :param engage_time: engage_time [s]
+        """
+        goal = Engage.Goal(target_torque=float(torque), engage_time=float(engage_time))
+        return self.action.send_goal_async(goal, feedback_callback=self._on_feedback)
+
+    def _on_feedback(self, msg):
+        self.feedback.append(msg.feedback)
+        self.received_at = time.monotonic()
+
     def destroy(self):
-        """Destroy the executor and the node."""
+        """Destroy the executor, the action client and the node."""
         self.executor.shutdown()
+        self.action.destroy()
         self.node.destroy_node()
 
 
@@ -288,15 +342,19 @@ def run(client, opts, out=None, err=None):
     err = sys.stderr if err is None else err
     start = time.monotonic()
     deadline = start + opts.timeout
+    as_goal = opts.command == EngagementCommand.LAUNCH and not getattr(opts, 'topic', False)
 
     def matched():
+        if as_goal:
+            return client.action.server_is_ready()
         return client.publisher.get_subscription_count() > 0
 
     client.spin_until(lambda: matched() and client.latest is not None,
                       min(start + DISCOVERY_WAIT, deadline))
     if not client.spin_until(matched, deadline):
-        print(f'engage: timed out after {opts.timeout:g} s: no supervisor subscribed to '
-              f'{client.command_topic}', file=err)
+        what = (f'serves the action {client.action_name}' if as_goal else
+                f'subscribed to {client.command_topic}')
+        print(f'engage: timed out after {opts.timeout:g} s: no supervisor {what}', file=err)
         return EXIT_TIMEOUT
     if client.latest is None and client.node.count_publishers(client.status_topic) > 0:
         # The status is latched and on its way; without it the answer could not be
@@ -313,6 +371,8 @@ def run(client, opts, out=None, err=None):
         latched = client.latest.state == EngagementStatus.FAULT
         detail = f': {client.latest.detail}' if latched and client.latest.detail else ''
         print(f'supervisor: {state_name(client.latest)}{detail}', file=out, flush=True)
+    if as_goal:
+        return run_goal(client, opts, baseline, deadline, out, err)
     tracker = CommandTracker(opts.command, baseline, wait=not opts.no_wait)
     client.queue.clear()
     # Not followed by publisher.wait_for_all_acked(): with these wheels it runs to its
@@ -349,13 +409,120 @@ def run(client, opts, out=None, err=None):
     return code
 
 
-def supervisor_lost(client, silence):
+def result_lines(response):
+    """
+    Return the exit code and the lines (the last one the message) of an Engage result.
+
+    :param response: the GetResult response (``status``, ``result``)
+    """
+    r = response.result
+    if response.status == GoalStatus.STATUS_SUCCEEDED:
+        kiss = (f'kiss point {r.kiss_point_position:.3f} rad' if r.kiss_point_detected
+                else 'kiss point not detected')
+        times = ', '.join(f'{what} after {value:.3f} s' for what, value in (
+            ('kiss point', r.kiss_time), ('lock-up', r.sync_time)) if math.isfinite(value))
+        return EXIT_OK, ([f'{times} (from the acceptance)'] if times else []) + [
+            f'{r.final_state_name}: slip {r.slip_speed:.3f} rad/s, torque estimate '
+            f'{r.clutch_torque_estimate:.1f} N*m, {kiss}']
+    if r.final_state == EngagementStatus.FAULT or r.fault_code:
+        return EXIT_FAULT, [f'fault {r.fault_code}: {r.reason or "(no detail)"}']
+    how = 'canceled' if response.status == GoalStatus.STATUS_CANCELED else 'aborted'
+    return EXIT_ENDED, [f'{how} in {r.final_state_name or "state " + str(r.final_state)}: '
+                        f'{r.reason or "(no reason)"}']
+
+
+def run_goal(client, opts, baseline, deadline, out, err):
+    """
+    Send the launch as an Engage goal and follow it to its result; return the exit code.
+
+    :param client: EngageClient (the action server discovered)
+    :param opts: parsed options
+    :param baseline: ``command_count`` of the latest status before sending (0 if none)
+    :param deadline: ``time.monotonic()`` value to give up at
+    """
+    client.queue.clear()
+    goal = client.send_goal(opts.torque, opts.time)
+    if not client.spin_until(goal.done, deadline):
+        print(f'engage: timed out after {opts.timeout:g} s waiting for the answer to the goal '
+              f'on {client.action_name}', file=err)
+        return EXIT_TIMEOUT
+    handle = goal.result()
+
+    def answer():
+        return next((s for s in client.queue if s.command_count > baseline), None)
+
+    if not handle.accepted:
+        # The reason is the detail of the status that answers the goal.
+        client.spin_until(lambda: answer() is not None,
+                          min(time.monotonic() + max(opts.status_timeout, 0.5), deadline))
+        status = answer()
+        why = status.detail.removeprefix('rejected: ') if status is not None and \
+            not status.command_accepted else '(no reason on engagement_status)'
+        print(f'rejected: {why or "(no detail)"}', file=err, flush=True)
+        return EXIT_REJECTED
+    print('LAUNCH accepted', file=out, flush=True)
+    if opts.no_wait:
+        client.spin_until(lambda: answer() is not None,
+                          min(time.monotonic() + opts.status_timeout, deadline))
+        status = answer() or client.latest
+        if status is not None:
+            print(summary(status), file=out, flush=True)
+        return EXIT_OK
+
+    result = handle.get_result_async()
+    sent_at = time.monotonic()
+    last = [None]
+    lost = []
+
+    def progress():
+        while client.queue:
+            status = client.queue.pop(0)
+            if status.command_count <= baseline:
+                continue            # from before the goal
+            if last[0] is None or status.state != last[0].state:
+                print(state_name(status) + (f': {status.detail}' if status.detail else ''),
+                      file=out, flush=True)
+            last[0] = status
+
+    def decided():
+        progress()
+        if result.done():
+            return True
+        heard = client.received_at if client.received_at is not None else sent_at
+        if time.monotonic() - max(heard, sent_at) > opts.status_timeout:
+            lost.append(supervisor_lost(client, opts.status_timeout, action=True))
+        return bool(lost)
+
+    if not client.spin_until(decided, deadline):
+        state = f' (last state: {state_name(last[0])})' if last[0] else ''
+        print(f'engage: timed out after {opts.timeout:g} s waiting for ENGAGED{state}',
+              file=err)
+        return EXIT_TIMEOUT
+    if lost and not result.done():
+        state = f' (last state: {state_name(last[0])})' if last[0] else ''
+        print(f'engage: {lost[0]}{state}', file=err, flush=True)
+        return EXIT_LOST
+    # The statuses up to the end, for the lines of the last state changes.
+    client.spin_until(lambda: False, min(time.monotonic() + SETTLE_TIME, deadline))
+    progress()
+    code, lines = result_lines(result.result())
+    for line in lines[:-1]:
+        print(line, file=out, flush=True)
+    print(lines[-1], file=out if code == EXIT_OK else err, flush=True)
+    return code
+
+
+def supervisor_lost(client, silence, action=False):
     """
     Say why the supervisor stopped answering: gone from the graph, or only silent.
 
     :param client: EngageClient
     :param silence: how long no status came [s]
+    :param action: waiting for an Engage goal (the action server is looked for)
     """
+    if action and not client.action.server_is_ready():
+        return (f'the supervisor is gone: no server of {client.action_name} and no status '
+                f'for {silence:g} s')
     if client.publisher.get_subscription_count() == 0:
         return (f'the supervisor is gone: nothing subscribes to {client.command_topic} and '
                 f'no status for {silence:g} s')
