@@ -1,0 +1,70 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``engage`` through the Engage action against ``bringup`` in another process.
+
+``bringup`` runs the graph in lockstep (``ros2 run``, the packaged params and an
+overlay with a 1.5 s approach); each ``engage`` is a process of its own, as a
+user runs it: a launch engages (exit 0, the kiss and lock-up times printed), a
+refused launch is rejected with the supervisor's reason (exit 1), and a launch
+replaced by ``engage --release`` from another process ends with exit 6 while the
+release reaches DISENGAGED.
+"""
+
+from process_helpers import output_tails, run_executable, start_executable, start_node, \
+    stop_nodes
+import pytest
+
+pytestmark = pytest.mark.ros
+
+OVERLAY = '/**/supervisor:\n  ros__parameters:\n    supervisor.approach_time: 1.5\n'
+
+
+def _engage(*args, timeout=120.0):
+    return run_executable('engage', [*args, '--timeout', '90'], timeout=timeout)
+
+
+@pytest.mark.timeout(300)
+def test_engage_drives_a_bringup_graph_through_the_action(tmp_path):
+    overlay = tmp_path / 'approach.yaml'
+    overlay.write_text(OVERLAY)
+    bringup = start_node('bringup', overlays=[overlay])
+    launch = None
+    try:
+        done = _engage('--torque', '80', '--time', '1')
+        assert done.returncode == 0, (done.stdout, done.stderr)
+        lines = done.stdout.splitlines()
+        assert lines[0] == 'supervisor: DISENGAGED'
+        assert 'LAUNCH accepted' in lines
+        assert any(line.startswith('APPROACH: ') for line in lines)
+        assert any(line.startswith('SLIPPING: ') for line in lines)
+        assert lines[-2].startswith('kiss point after ') and ', lock-up after ' in lines[-2]
+        assert lines[-1].startswith('ENGAGED: slip ') and 'kiss point not' not in lines[-1]
+
+        refused = _engage('--torque', '500')
+        assert refused.returncode == 1, (refused.stdout, refused.stderr)
+        assert refused.stderr.strip().endswith(
+            'rejected: target_torque 500 N*m above the capacity 120 N*m'), refused.stderr
+
+        released = _engage('--release')
+        assert released.returncode == 0, (released.stdout, released.stderr)
+        assert released.stdout.splitlines()[-1].startswith('DISENGAGED: ')
+
+        # A launch replaced from another process: exit 6 with the reason.
+        launch = start_executable('engage', ['--launch', '--timeout', '90'])
+        for line in iter(launch.stdout.readline, b''):
+            if line.decode().strip() == 'LAUNCH accepted':
+                break
+        released = _engage('--release')
+        assert released.returncode == 0, (released.stdout, released.stderr)
+        out, _ = launch.communicate(timeout=60)
+        text = out.decode(errors='replace')
+        assert launch.returncode == 6, text
+        assert text.splitlines()[-1].endswith(
+            ': replaced by a DISENGAGE on engagement_command'), text
+    finally:
+        if launch is not None and launch.poll() is None:
+            launch.kill()
+            launch.communicate()
+        codes = stop_nodes([bringup])
+    assert codes == [0], output_tails([bringup])
