@@ -195,6 +195,16 @@ def test_no_action_server_times_out_with_exit_4_naming_the_action(namespace):
     assert f'no supervisor serves the action {namespace}/engage' in err
 
 
+def test_a_supervisor_without_the_action_is_named_with_the_topic_hint(
+        ros_context, supervisor, namespace):
+    code, out, err = run_engage(['--launch', '--namespace', namespace, '--timeout', '3'],
+                                ros_context, supervisor)
+    assert code == 4, (out, err)
+    assert f'no supervisor serves the action {namespace}/engage (a supervisor subscribes ' \
+        f'to {namespace}/engagement_command: --topic launches there)' in err
+    assert supervisor.commands == []
+
+
 def test_no_supervisor_times_out_with_exit_4(namespace):
     start = time.monotonic()
     code, out, err = run_engage(['--hold', '--namespace', namespace,

@@ -46,6 +46,12 @@ def test_engage_drives_a_bringup_graph_through_the_action(tmp_path):
         assert refused.stderr.strip().endswith(
             'rejected: target_torque 500 N*m above the capacity 120 N*m'), refused.stderr
 
+        # From ENGAGED: a re-target, answered at once with --no-wait.
+        quick = _engage('--torque', '60', '--no-wait')
+        assert quick.returncode == 0, (quick.stdout, quick.stderr)
+        assert quick.stdout.splitlines()[-2:][0] == 'LAUNCH accepted'
+        assert quick.stdout.splitlines()[-1].startswith(('SLIPPING: ', 'ENGAGED: '))
+
         released = _engage('--release')
         assert released.returncode == 0, (released.stdout, released.stderr)
         assert released.stdout.splitlines()[-1].startswith('DISENGAGED: ')

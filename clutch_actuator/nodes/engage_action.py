@@ -314,7 +314,9 @@ class EngageActionServer:
         """Publish the feedback of a published status to the active goal."""
         book, handle = self.book, self.handle
         if book is not None and book.active and handle is not None and handle.is_active:
-            handle.publish_feedback(feedback_message(status, book.elapsed(t)))
+            # In real time the status right after the acceptance has the last sample's
+            # time, a little before it.
+            handle.publish_feedback(feedback_message(status, max(0.0, book.elapsed(t))))
 
     def shutdown(self, why='the supervisor shut down'):
         """End the active goal ABORTED (the node is stopping)."""

@@ -354,6 +354,8 @@ def run(client, opts, out=None, err=None):
     if not client.spin_until(matched, deadline):
         what = (f'serves the action {client.action_name}' if as_goal else
                 f'subscribed to {client.command_topic}')
+        if as_goal and client.publisher.get_subscription_count() > 0:
+            what += f' (a supervisor subscribes to {client.command_topic}: --topic launches there)'
         print(f'engage: timed out after {opts.timeout:g} s: no supervisor {what}', file=err)
         return EXIT_TIMEOUT
     if client.latest is None and client.node.count_publishers(client.status_topic) > 0:
