@@ -8,12 +8,21 @@ overlay with a 1.5 s approach); each ``engage`` is a process of its own, as a
 user runs it: a launch engages (exit 0, the kiss and lock-up times printed), a
 refused launch is rejected with the supervisor's reason (exit 1), and a launch
 replaced by ``engage --release`` from another process ends with exit 6 while the
-release reaches DISENGAGED.
+release reaches DISENGAGED. Then a client in the test's process sends a goal and
+cancels it mid-engagement (CANCELED once released), and sends one the
+supervisor rejects.
 """
 
+from action_msgs.msg import GoalStatus
+from clutch_actuator.core.supervisor import State
+from clutch_actuator.nodes.common import make_executor, spin_until_complete
+from clutch_actuator_interfaces.action import Engage
 from process_helpers import output_tails, run_executable, start_executable, start_node, \
     stop_nodes
 import pytest
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.task import Future
 
 pytestmark = pytest.mark.ros
 
@@ -25,7 +34,7 @@ def _engage(*args, timeout=120.0):
 
 
 @pytest.mark.timeout(300)
-def test_engage_drives_a_bringup_graph_through_the_action(tmp_path):
+def test_engage_drives_a_bringup_graph_through_the_action(ros_context, tmp_path):
     overlay = tmp_path / 'approach.yaml'
     overlay.write_text(OVERLAY)
     bringup = start_node('bringup', overlays=[overlay])
@@ -68,9 +77,56 @@ def test_engage_drives_a_bringup_graph_through_the_action(tmp_path):
         assert launch.returncode == 6, text
         assert text.splitlines()[-1].endswith(
             ': replaced by a DISENGAGE on engagement_command'), text
+
+        _cancel_and_reject(ros_context)
     finally:
         if launch is not None and launch.poll() is None:
             launch.kill()
             launch.communicate()
         codes = stop_nodes([bringup])
     assert codes == [0], output_tails([bringup])
+
+
+def _cancel_and_reject(context):
+    """From this process: a goal canceled while it runs releases; a refused one is rejected."""
+    node = rclpy.create_node('engage_action_client', namespace='/clutch', context=context)
+    client = ActionClient(node, Engage, 'engage')
+    executor = make_executor(context)
+    executor.add_node(node)
+    feedback = []
+    running = Future()
+
+    def on_feedback(msg):
+        feedback.append(msg.feedback)
+        if msg.feedback.state in (State.APPROACH, State.SLIPPING) and not running.done():
+            running.set_result(True)
+
+    def complete(future, what, timeout=60.0):
+        assert spin_until_complete(executor, context, future, timeout_sec=timeout), what
+        return future.result()
+    try:
+        ready = Future()
+
+        def check():
+            if client.server_is_ready() and not ready.done():
+                ready.set_result(True)
+        timer = node.create_timer(0.05, check)
+        complete(ready, 'the action server')
+        node.destroy_timer(timer)
+        handle = complete(client.send_goal_async(Engage.Goal(target_torque=80.0),
+                                                 feedback_callback=on_feedback), 'the answer')
+        assert handle.accepted
+        complete(running, 'feedback of the running goal')
+        cancel = complete(handle.cancel_goal_async(), 'the cancel response')
+        assert len(cancel.goals_canceling) == 1
+        response = complete(handle.get_result_async(), 'the result', timeout=90.0)
+        assert response.status == GoalStatus.STATUS_CANCELED, response.result.reason
+        assert response.result.final_state == State.DISENGAGED
+        assert feedback and feedback[-1].state in (State.APPROACH, State.SLIPPING,
+                                                   State.RELEASING)
+        refused = complete(client.send_goal_async(Engage.Goal(engage_time=20.0)), 'the answer')
+        assert not refused.accepted
+    finally:
+        executor.shutdown()
+        client.destroy()
+        node.destroy_node()
