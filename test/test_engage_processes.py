@@ -65,8 +65,9 @@ def test_engage_drives_a_bringup_graph_through_the_action(ros_context, tmp_path)
         assert released.returncode == 0, (released.stdout, released.stderr)
         assert released.stdout.splitlines()[-1].startswith('DISENGAGED: ')
 
-        # A launch replaced from another process: exit 6 with the reason.
-        launch = start_executable('engage', ['--launch', '--timeout', '90'])
+        # A launch replaced from another process: exit 6 with the reason. Its 10 s stroke
+        # (about 8 s of wall time here) leaves the second engage the time to start.
+        launch = start_executable('engage', ['--launch', '--time', '10', '--timeout', '90'])
         for line in iter(launch.stdout.readline, b''):
             if line.decode().strip() == 'LAUNCH accepted':
                 break
