@@ -239,7 +239,7 @@ def test_a_goal_engages_with_feedback_and_the_kiss_and_lockup_times_of_the_topic
 def test_cancel_mid_engagement_releases_the_clutch(runs):
     run = runs()
     run.ready()
-    handle = run.send_goal()
+    handle = run.send_goal(80.0, 5.0)     # a 5 s stroke: the cancel comes well before ENGAGED
     assert handle.accepted
     run.start_plant()
     run.wait(lambda: run.feedback and run.feedback[-1].state == State.SLIPPING,
