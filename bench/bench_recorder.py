@@ -109,19 +109,19 @@ def run(duration, domain_id, bag=None):
         cycler = EngagementCycler(probe, first_launch=1.0)
         cycler.start()
         plant, controller, supervisor = graph
-        start_counts = (plant.sequence, controller.sequence, supervisor.sequence)
+        start_counts = (plant.samples, controller.sequence, supervisor.sequence)
         cpu0, wall0 = own_cpu_seconds(), time.monotonic()
         _spin(executor, duration, cycler)
         cpu, wall = own_cpu_seconds() - cpu0, time.monotonic() - wall0
         out = {'wall_s': wall, 'cpu_percent': 100.0 * cpu / wall,
-               'plant_samples': plant.sequence - start_counts[0],
+               'plant_samples': plant.samples - start_counts[0],
                'commands': [name for _, name in cycler.sent],
                'transitions': [name for _, name, _ in probe.transitions]}
         if recorder is not None:
             report = recorder.close()
             out['report'] = report
-            out['published'] = {'joint_states': plant.sequence, 'drivetrain_state':
-                                plant.sequence, 'actuator_state': plant.sequence,
+            out['published'] = {'joint_states': plant.samples, 'drivetrain_state':
+                                plant.samples, 'actuator_state': plant.truth_sequence,
                                 'motor_voltage': controller.sequence,
                                 'controller_state': controller.sequence,
                                 'position_target': supervisor.sequence}

@@ -1368,7 +1368,7 @@ def print_run(r):
     for detail, n in list(t['rejections'].items())[:12]:
         _line(f'  rejected {n}x', detail)
     e = r['engage_runs']
-    _line('engage runs, exit codes (0 ok, 1 rejected, 3 fault, 4 timeout)',
+    _line('engage runs, exit codes (0 ok, 1 rejected, 3 fault, 4 timeout, 6 replaced or canceled)',
           f'{e["count"]}: ' + ', '.join(f'{k}: {v}' for k, v in e['exit_codes'].items()))
     for rc, text in e['examples'].items():
         _line(f'  e.g. exit {rc}', text[:110])

@@ -411,7 +411,7 @@
     host: '127.0.0.1'
     # TCP port of the WebSocket server (0: any free port, logged at start) [-, 0 to 65535, read-only]
     port: 8765
-    # most messages per second forwarded per topic; a faster topic is decimated (0: forward every message) [Hz, 0.0 to 10000.0, read-only]
+    # how often the newest sample of each 1 kHz topic (CONTROL QoS) is taken and forwarded; the others in between are skipped (0: take and forward every message; the other topics always are) [Hz, 0.0 to 1000.0, read-only]
     max_rate: 100.0
     # topics served, as keys of the graph table (clutch_actuator/graph.py); names resolve in the node namespace [-, read-only]
     topics: ['joint_states', 'drivetrain_state', 'actuator_state', 'motor_voltage', 'position_target', 'controller_state', 'engagement_command', 'engagement_status', 'safe_state', 'diagnostics']
