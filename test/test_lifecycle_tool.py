@@ -374,7 +374,7 @@ def run_tool(*argv):
     return run_executable('lifecycle', argv)
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(330)
 def test_the_installed_tool_recovers_a_bridge_process_from_its_fault(ros_context, tmp_path):
     """
     A bridge process alone on 'virtual' latches FAULT; deactivate / activate clear it.
@@ -383,8 +383,8 @@ def test_the_installed_tool_recovers_a_bridge_process_from_its_fault(ros_context
     faults 1 s after each activation, so a second FAULT after activate shows that
     the first one was cleared (a latched FAULT is entered once). Then a twin of the
     bridge that never answers joins the graph: get still shows the live bridge's
-    state (the query is sent again when the twin took it), set is refused (once the
-    tool has seen both, which it waits for).
+    state (the query is sent again when the twin took it) and, once another process
+    has discovered the twin, warns of two namesakes; then set is refused.
     """
     ns = unique_namespace()
     name = f'{ns}/can_bridge'
@@ -427,8 +427,16 @@ def test_the_installed_tool_recovers_a_bridge_process_from_its_fault(ros_context
             'no valid encoder frame' in entries[0].reason, 'no FAULT after activate'
 
         twin = LifecycleNode('can_bridge', namespace=ns, context=ros_context)  # never spun
-        result = run_tool('get', name, '--timeout', '30')
-        assert (result.returncode, result.stdout) == (0, 'active [3]\n'), result.stderr
+        # A node another process has not discovered yet is unknown to it (DDS): the
+        # tool's get shows the live bridge's state, and warns of the twin once it
+        # sees it (on a loaded machine that can take longer than one run's wait).
+        deadline = time.monotonic() + 90.0
+        while True:
+            result = run_tool('get', name, '--timeout', '30')
+            assert (result.returncode, result.stdout) == (0, 'active [3]\n'), result.stderr
+            if f'2 nodes are named {name}' in result.stderr or time.monotonic() > deadline:
+                break
+        assert f'2 nodes are named {name}; shown is the first answer' in result.stderr
         result = run_tool('set', name, 'deactivate', '--timeout', '30')
         assert result.returncode == lifecycle.EXIT_NOT_FOUND, result.stderr
         assert f'2 nodes are named {name}: a transition would reach' in result.stderr
