@@ -321,3 +321,18 @@ def test_result_lines_say_how_the_goal_ended():
         GoalStatus.STATUS_CANCELED, final_state=EngagementStatus.DISENGAGED,
         final_state_name='DISENGAGED', reason='canceled: the clutch is released (DISENGAGED)'))
     assert code == engage.EXIT_ENDED and lines[-1].startswith('canceled in DISENGAGED: ')
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--torqe', '80'], 'unrecognized arguments: --torqe 80'),
+    (['--torque', '80', '--tim', '1'], 'unrecognized arguments: --tim 1'),
+    ([], 'one of the arguments --torque --launch --release --hold --reset is required'),
+    (['--time', '1'], 'one of the arguments --torque --launch --release --hold --reset is '
+     'required'),
+])
+def test_a_typo_is_named_before_a_missing_command(argv, message, capsys):
+    """A mistyped option is reported as such, not as a missing command; exit 2."""
+    with pytest.raises(SystemExit) as exc:
+        engage.parse_args(argv)
+    assert exc.value.code == 2
+    assert f'engage: error: {message}' in capsys.readouterr().err

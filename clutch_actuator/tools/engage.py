@@ -200,7 +200,9 @@ def build_parser():
         '6 the goal was replaced by another command or canceled.',
         epilog=tool_text(None, ros='accepted'),
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    group = parser.add_mutually_exclusive_group(required=True)
+    # Not required=True: argparse would report a missing command before an unknown
+    # argument, so `engage --torqe 80` would say no command was given (parse_args).
+    group = parser.add_mutually_exclusive_group()
     group.add_argument('--torque', type=_finite('torque'), metavar='N_M',
                        help='LAUNCH to this clutch torque [N*m] (0: the supervisor default)')
     group.add_argument('--launch', action='store_true',
@@ -232,7 +234,12 @@ def parse_args(argv):
     :param argv: arguments without the program name
     """
     parser = build_parser()
-    opts = parser.parse_args(argv)
+    opts, unknown = parser.parse_known_args(argv)
+    if unknown:
+        parser.error(f'unrecognized arguments: {" ".join(unknown)}')
+    if not (opts.torque is not None or opts.launch or opts.release or opts.hold or opts.reset):
+        parser.error('one of the arguments --torque --launch --release --hold --reset is '
+                     'required')
     launch = opts.torque is not None or opts.launch
     if opts.time and not launch:
         parser.error('--time applies to a launch (--torque or --launch) only')
