@@ -605,3 +605,18 @@ def test_bringup_refuses_a_port_that_is_no_port(capsys, value):
     assert exit_.value.code == 2
     assert f'argument --live-view: {value!r}: expected a TCP port, 0 to 65535' in \
         capsys.readouterr().err
+
+
+def test_bringup_on_a_live_view_port_in_use_stops_before_the_graph_starts(monkeypatch, capsys):
+    """The port is checked first: the graph's nodes are never built (exit 2, one line)."""
+    from clutch_actuator.nodes import bringup
+    built = []
+    monkeypatch.setattr(bringup, 'build_graph', lambda *a, **k: built.append(a) or [])
+    sock, port = _busy_port()
+    try:
+        code = bringup.main(['bringup', '--live-view', str(port)])
+    finally:
+        sock.close()
+    assert code == 2
+    assert built == []
+    assert f'bringup: error: port {port} on 127.0.0.1 is in use' in capsys.readouterr().err

@@ -199,19 +199,30 @@ def main(args=None):
         parser.error('--can-transport needs --backend can')
 
     def build(context):
-        overrides = {}
-        if opts.record and opts.backend == 'can':
-            from clutch_actuator.core.config import ros_argument_entries
-            overrides = bag_can_log_overrides(opts.record, ros_argument_entries(argv),
-                                              opts.namespace)
-        nodes = build_graph(context, opts.namespace, parameter_overrides=overrides,
-                            backend=opts.backend, can_transport=opts.can_transport)
-        if opts.record:
-            from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
-            nodes.append(RecorderNode(opts.record, namespace=opts.namespace, context=context,
-                                      params_file=params_files_from_args(argv)))
+        # The live view first: a port in use stops bringup before the graph's nodes
+        # exist (they would be seen, for a moment, by a graph already running there).
+        live = None
         if opts.live_view is not None:
-            nodes.append(live_view_node(context, opts.namespace, opts.live_view))
+            live = live_view_node(context, opts.namespace, opts.live_view)
+        try:
+            overrides = {}
+            if opts.record and opts.backend == 'can':
+                from clutch_actuator.core.config import ros_argument_entries
+                overrides = bag_can_log_overrides(opts.record, ros_argument_entries(argv),
+                                                  opts.namespace)
+            nodes = build_graph(context, opts.namespace, parameter_overrides=overrides,
+                                backend=opts.backend, can_transport=opts.can_transport)
+            if opts.record:
+                from clutch_actuator.nodes.recorder import params_files_from_args, RecorderNode
+                nodes.append(RecorderNode(opts.record, namespace=opts.namespace,
+                                          context=context,
+                                          params_file=params_files_from_args(argv)))
+        except BaseException:
+            if live is not None:
+                live.destroy_node()
+            raise
+        if live is not None:
+            nodes.append(live)
         return nodes
     return run_nodes(build, args=argv, prog='bringup')
 
