@@ -376,17 +376,21 @@ def _has(endpoints, node, lockstep):
     return False
 
 
+def _lookup(book, kind, key):
+    try:
+        return book[key]
+    except KeyError:
+        raise KeyError(f'{kind} {key!r}: not in the graph table; known: '
+                       f'{", ".join(book)}') from None
+
+
 def topic(key):
     """
     Return the :class:`Topic` of ``key``.
 
     :raises KeyError: no such topic, with the known keys
     """
-    try:
-        return _BY_KEY[key]
-    except KeyError:
-        raise KeyError(f'topic {key!r}: not in the graph table; known: '
-                       f'{", ".join(_BY_KEY)}') from None
+    return _lookup(_BY_KEY, 'topic', key)
 
 
 def action(key):
@@ -395,11 +399,7 @@ def action(key):
 
     :raises KeyError: no such action, with the known keys
     """
-    try:
-        return _ACTIONS_BY_KEY[key]
-    except KeyError:
-        raise KeyError(f'action {key!r}: not in the graph table; known: '
-                       f'{", ".join(_ACTIONS_BY_KEY)}') from None
+    return _lookup(_ACTIONS_BY_KEY, 'action', key)
 
 
 def action_endpoints(node):
