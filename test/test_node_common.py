@@ -345,6 +345,20 @@ def test_run_nodes_reports_bad_parameters_in_one_line(capsys):
     assert not rclpy.ok()
 
 
+def test_run_nodes_runs_again_in_the_same_process(capsys):
+    """The default context is replaced at the end, so a second run initialises rclpy again."""
+    built = []
+
+    def build(context):
+        built.append(context)
+        raise ParameterError('model.motor.resistance', -1.0, 'a value in [0.001, 100.0] ohm')
+    assert common.run_nodes(build, args=['probe'], prog='probe') == 2
+    assert common.run_nodes(build, args=['probe'], prog='probe') == 2
+    assert len(built) == 2 and built[0] is not built[1]
+    assert not built[0].ok() and not built[1].ok()
+    assert capsys.readouterr().err.count('probe: error: ') == 2
+
+
 SIGTERM_SCRIPT = """
 import sys
 import rclpy

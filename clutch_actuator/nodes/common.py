@@ -407,7 +407,12 @@ def run_nodes(build, args=None, spin_period=0.05, prog=None, shutdown_timeout_s=
                 executor.shutdown()
         finally:
             way_out.step = 'rclpy shutdown'
-            rclpy.try_shutdown(context=context)
+            if context is rclpy.get_default_context():
+                # rclpy replaces a default context shut down this way, so the process
+                # can run nodes again (a shut-down context cannot be initialised twice).
+                rclpy.try_shutdown()
+            else:
+                rclpy.try_shutdown(context=context)
             signals.close()
 
 
