@@ -230,24 +230,22 @@ def start_node(module, args, overlays, domain_id, profile=None, ros_args=()):
     """Start a node module of the source tree as its own process (its own session)."""
     prefix = ['-m', 'cProfile', '-o', str(profile)] if profile else []
     files = [arg for path in (CONFIG, *overlays) for arg in ('--params-file', str(path))]
-    cmd = [sys.executable, *prefix, '-m', module, *args, '--ros-args', *files,
-           '-r', '__ns:=/clutch', *ros_args]
-    env = dict(os.environ, PYTHONPATH=f'{ROOT}:{os.environ.get("PYTHONPATH", "")}',
-               ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    log = tempfile.TemporaryFile()
-    proc = subprocess.Popen(cmd, cwd=str(ROOT), env=env, stdout=log,
-                            stderr=subprocess.STDOUT, start_new_session=True)
-    proc.log = log
-    return proc
+    return start_process([*prefix, '-m', module, *args, '--ros-args', *files,
+                          '-r', '__ns:=/clutch', *ros_args], domain_id)
 
 
 def start_script(path, args, domain_id):
     """Start a bench script as its own process (its own session), as :func:`start_node`."""
+    return start_process([str(path), *args], domain_id)
+
+
+def start_process(argv, domain_id):
+    """Start ``python ARGV`` from the source tree on ``domain_id``; its output kept in ``.log``."""
     env = dict(os.environ, PYTHONPATH=f'{ROOT}:{os.environ.get("PYTHONPATH", "")}',
                ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     log = tempfile.TemporaryFile()
-    proc = subprocess.Popen([sys.executable, str(path), *args], cwd=str(ROOT), env=env,
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen([sys.executable, *argv], cwd=str(ROOT), env=env, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
     proc.log = log
     return proc
 
