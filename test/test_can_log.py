@@ -174,15 +174,20 @@ def test_a_file_that_cannot_be_created_names_the_parameter(tmp_path):
     assert err.value.name == 'can.log_file' and 'python-can can write' in str(err.value)
 
 
+def logged_bus_and_device(path):
+    """Return a bus logging to ``path`` (``can.log_file``) and a device on its virtual channel."""
+    channel = f'canlog-{uuid.uuid4().hex}'
+    bus = open_configured_bus({'can.interface': 'virtual', 'can.channel': channel,
+                               'can.bitrate': 500000, 'can.log_file': str(path)})
+    return bus, can.Bus(interface='virtual', channel=channel)
+
+
 def test_a_full_disk_does_not_stop_the_bus(tmp_path, caplog):
     if not Path('/dev/full').exists():
         pytest.skip('no /dev/full on this system')
     path = tmp_path / 'full.log'
     path.symlink_to('/dev/full')            # every write: ENOSPC
-    channel = f'canlog-{uuid.uuid4().hex}'
-    bus = open_configured_bus({'can.interface': 'virtual', 'can.channel': channel,
-                               'can.bitrate': 500000, 'can.log_file': str(path)})
-    device = can.Bus(interface='virtual', channel=channel)
+    bus, device = logged_bus_and_device(path)
     received = sent = 0
     try:
         with caplog.at_level(logging.WARNING, logger='clutch_actuator.can.canlog'):
@@ -202,10 +207,7 @@ def test_a_full_disk_does_not_stop_the_bus(tmp_path, caplog):
 
 
 def test_a_closed_file_does_not_stop_the_bus(tmp_path):
-    channel = f'canlog-{uuid.uuid4().hex}'
-    bus = open_configured_bus({'can.interface': 'virtual', 'can.channel': channel,
-                               'can.bitrate': 500000, 'can.log_file': str(tmp_path / 'x.asc')})
-    device = can.Bus(interface='virtual', channel=channel)
+    bus, device = logged_bus_and_device(tmp_path / 'x.asc')
     try:
         bus.writer.file.close()
         bus.send(frame(0x200, [1]))
@@ -240,10 +242,7 @@ def test_a_reopened_bus_continues_the_log(tmp_path, suffix, continued):
 
 
 def test_the_wrapper_passes_the_bus_through(tmp_path):
-    channel = f'canlog-{uuid.uuid4().hex}'
-    bus = open_configured_bus({'can.interface': 'virtual', 'can.channel': channel,
-                               'can.bitrate': 500000, 'can.log_file': str(tmp_path / 'x.blf')})
-    device = can.Bus(interface='virtual', channel=channel)
+    bus, device = logged_bus_and_device(tmp_path / 'x.blf')
     try:
         assert isinstance(bus, LoggingBus) and unwrap(bus) is bus.wrapped
         assert virtual_peers(bus) == 1
