@@ -23,6 +23,7 @@ import uuid
 import can
 from clutch_actuator.can.emulator import AmplifierEmulator
 from clutch_actuator.nodes.can_bridge import CanBridgeNode
+from clutch_actuator.nodes.common import DiagnosticsPublisher
 from clutch_actuator.nodes.plant_sim import PlantSimNode
 from clutch_actuator_interfaces.msg import ControllerState
 import pytest
@@ -242,6 +243,12 @@ def test_a_silent_controller_gets_zero_volt_after_command_timeout(make_rig):
     used = settle(rig, lambda: rig.applied() == 0.0, limit=15)
     assert rig.t - sent_at <= 0.02 + 3 * DT and used > 0
     assert rig.node.stats['command_timeouts'] == 1 and not rig.node.fault
+    level, message, _ = rig.node._diagnose()
+    assert level == DiagnosticsPublisher.WARN
+    assert message.startswith('no motor_voltage for') and 'command_timeout 0.02 s' in message
+    rig.tick(5, voltage=3.0)                    # commands again: fresh, no warning
+    level, message, _ = rig.node._diagnose()
+    assert 'motor_voltage' not in message
 
 
 def test_the_safe_state_holds_zero_volt_until_deactivate_activate(make_rig):

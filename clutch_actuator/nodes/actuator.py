@@ -475,8 +475,22 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         if not fresh and self.voltage != 0.0:
             self.stats['command_timeouts'] += 1
             self.voltage = 0.0
+            # Once per timeout (the next needs a new non-zero command): the user of this
+            # terminal learns why the motor stopped (a controller killed or stalled).
+            self.get_logger().warning(f'0 V: {self._stale_command_text(now)}')
         self.backend.write(self.voltage, True, now, new=False)
         self._check_backend()
+
+    def _stale_command_text(self, now):
+        """Return why commands count as 0 V now, or '' while they are fresh (real time)."""
+        if self.lockstep or self.voltage_at is None:
+            return ''
+        age = now - self.voltage_at
+        limit = self.cfg['command_timeout']
+        if age <= limit:
+            return ''
+        return (f'no motor_voltage for {age:.3f} s (command_timeout {limit} s): the '
+                'controller stopped or stalls; 0 V until commands come again')
 
     def _waiting(self, now):
         """No sample since activation: warn now and then; FAULT after ``first_sample_timeout``."""
@@ -596,6 +610,9 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             return DiagnosticsPublisher.WARN, (
                 f'waiting for the device: {self.backend.SILENCE} since activation '
                 f'{waited:.1f} s ago' + (f'; {hint}' if hint else '')), values
+        stale = self._stale_command_text(self.time_source())
+        if stale:
+            return DiagnosticsPublisher.WARN, stale, values
         if warning:
             return DiagnosticsPublisher.WARN, warning, values
         return DiagnosticsPublisher.OK, 'lockstep' if self.lockstep else 'real time', values
