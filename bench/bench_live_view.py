@@ -15,10 +15,12 @@ by default; under 15 s each):
   (``actuator_state`` and ``controller_state`` built, one more reader served);
 * ``+ live view, no client``: with :class:`LiveViewNode` on the same executor
   (``bringup --live-view``) and no client connected;
-* ``+ client, max_rate M``: a Foxglove WebSocket client
-  (``test/foxglove_ws.py``, in a process of its own, its CPU not counted)
-  subscribed to every channel, the 1 kHz topics sampled at the default 100 Hz,
-  and taken message by message (``max_rate`` 0);
+* ``+ client``: a Foxglove WebSocket client (``test/foxglove_ws.py``, in a
+  process of its own, its CPU not counted) subscribed to the channels a layout
+  reads (:mod:`clutch_actuator.live_layouts`: the rig layout, the default, and
+  the sim layout, which adds ``actuator_state`` and ``controller_state``) with
+  the 1 kHz topics sampled at the default 100 Hz, and to every channel taken
+  message by message (``max_rate`` 0);
 * ``live view as its own process``: the graph alone in this process,
   ``ros2 run clutch_actuator live_view`` beside it, without and with the
   client subscribed; both processes' CPU counted.
@@ -52,6 +54,7 @@ sys.path.insert(0, str(ROOT / 'test'))     # foxglove_ws, the protocol client
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 from clutch_actuator.core.config import default_config_path  # noqa: E402
+from clutch_actuator.live_layouts import layout, layout_topics  # noqa: E402
 from clutch_actuator.nodes.bringup import build_graph, DEFAULT_NAMESPACE  # noqa: E402
 from clutch_actuator.nodes.common import make_executor  # noqa: E402
 from clutch_actuator.nodes.live_view import DEFAULT_MAX_RATE, LiveViewNode  # noqa: E402
@@ -69,6 +72,7 @@ import socket, sys, time
 sys.path.insert(0, sys.argv[1])
 from foxglove_ws import FoxgloveClient
 host, port, seconds = '127.0.0.1', int(sys.argv[2]), float(sys.argv[3])
+topics = set(sys.argv[4].split(',')) if len(sys.argv) > 4 else None
 deadline = time.monotonic() + 20.0
 while True:
     try:
@@ -85,9 +89,10 @@ while time.monotonic() < end or not client.channels:
         client.next_event()
     except socket.timeout:
         pass
-client.subscribe(list(client.channels))
+client.subscribe([cid for cid, c in client.channels.items()
+                  if topics is None or c['topic'] in topics])
 print('subscribed', flush=True)
-count, first, start = 0, None, time.monotonic()
+count, first, last, start = 0, None, None, time.monotonic()
 client.sock.settimeout(1.0)
 while time.monotonic() - start < seconds:
     try:
@@ -96,9 +101,11 @@ while time.monotonic() - start < seconds:
         continue
     if kind == 'message':
         count += 1
+        last = time.monotonic()
         if first is None:
-            first = time.monotonic()
-print('received', count, time.monotonic() - (first or start), flush=True)
+            first = last
+# The rate between the first and the last message (the graph stops before the client).
+print('received', count - 1, (last or start) - (first or start), flush=True)
 """
 
 
@@ -161,9 +168,11 @@ def _spin(executor, seconds):
         executor.spin_once(timeout_sec=0.01)
 
 
-def _client(port, seconds):
-    return subprocess.Popen([sys.executable, '-c', CLIENT, str(ROOT / 'test'), str(port),
-                             str(seconds)], stdout=subprocess.PIPE, text=True)
+def _client(port, seconds, topics=None):
+    args = [sys.executable, '-c', CLIENT, str(ROOT / 'test'), str(port), str(seconds)]
+    if topics is not None:
+        args.append(','.join(topics))
+    return subprocess.Popen(args, stdout=subprocess.PIPE, text=True)
 
 
 def _client_rate(proc):
@@ -188,7 +197,7 @@ def untaken_readers(context):
 
 
 def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX_RATE,
-        separate=False, readers=False):
+        separate=False, readers=False, topics=None):
     """
     Run one phase; return {'cpu': percent of a core, 'plant_hz': ..., 'client_hz': ...}.
 
@@ -224,7 +233,7 @@ def run(duration, domain_id, live_view=False, client=False, max_rate=DEFAULT_MAX
         for node in nodes:
             executor.add_node(node)
         if client:
-            client_proc = _client(port, duration + WARM_UP + 3.0)
+            client_proc = _client(port, duration + WARM_UP + 3.0, topics)
             while client_proc.stdout.readline().strip() != 'subscribed':
                 pass
         _spin(executor, WARM_UP + (3.0 if separate else 0.5))
@@ -283,12 +292,15 @@ def main():
     opts = parser.parse_args()
     if not 0 < opts.duration <= 20:
         parser.error('--duration must be in (0, 20] s')
+    rig, sim = (layout_topics(layout(kind)) for kind in ('rig', 'sim'))
     phases = [('graph', {}),
               ('+ untaken readers of the 1 kHz topics', {'readers': True}),
               ('+ live view, no client', {'live_view': True}),
-              (f'+ client, max_rate {DEFAULT_MAX_RATE:g} Hz (default)',
-               {'live_view': True, 'client': True}),
-              ('+ client, max_rate 0 (every message)',
+              (f'+ client, rig layout, {DEFAULT_MAX_RATE:g} Hz (default)',
+               {'live_view': True, 'client': True, 'topics': rig}),
+              (f'+ client, sim layout, {DEFAULT_MAX_RATE:g} Hz',
+               {'live_view': True, 'client': True, 'topics': sim}),
+              ('+ client, every channel, max_rate 0',
                {'live_view': True, 'client': True, 'max_rate': 0.0})]
     try:
         extra_rates = [float(r) for r in opts.max_rates.split(',') if r.strip()]
@@ -296,18 +308,22 @@ def main():
         parser.error(f'--max-rates {opts.max_rates!r}: expected numbers separated by commas')
     if not all(0 < r <= 1000 for r in extra_rates):
         parser.error('--max-rates: each in (0, 1000] Hz')
-    phases += [(f'+ client, max_rate {r:g} Hz', {'live_view': True, 'client': True,
-                                                 'max_rate': r}) for r in extra_rates]
+    phases += [(f'+ client, rig layout, max_rate {r:g} Hz',
+                {'live_view': True, 'client': True, 'max_rate': r, 'topics': rig})
+               for r in extra_rates]
     if not opts.skip_separate:
         phases += [('live view as its own process, no client',
                     {'live_view': True, 'separate': True}),
-                   (f'live view as its own process, client, {DEFAULT_MAX_RATE:g} Hz',
-                    {'live_view': True, 'client': True, 'separate': True})]
+                   (f'live view as its own process, client, rig layout, {DEFAULT_MAX_RATE:g} Hz',
+                    {'live_view': True, 'client': True, 'separate': True, 'topics': rig})]
     print(f'graph in real time at 1 kHz, {opts.duration:g} s per phase; CPU in % of one core '
           f'(target: the live view adds < {TARGET_PERCENT:g} %)')
     print('  live view: its callbacks (thread CPU time) and the foxglove server threads, or '
           'the live_view process; process(es): all of this process (and the live_view '
-          'process), in () against the first phase')
+          'process), in () against the first phase (median over the rounds of the difference '
+          '[min..max])')
+    print(f'  rig layout: {", ".join(rig)}; sim layout adds '
+          f'{", ".join(sorted(set(sim) - set(rig)))}')
     if opts.repeat < 1:
         parser.error('--repeat must be at least 1')
     results = {name: [] for name, _ in phases}
@@ -316,14 +332,17 @@ def main():
             results[name].append(run(opts.duration, opts.domain_id, **kwargs))
     if opts.repeat > 1:
         print(f'  medians of {opts.repeat} interleaved runs of each phase')
-    base = None
+    base = results[phases[0][0]]
     for name, kwargs in phases:
         runs = results[name]
         result = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
-        base = result['cpu'] if base is None else base
-        added = result['cpu'] - base
-        line = (f'  {name:<46} live view {result["view_cpu"]:5.1f} %  process(es) '
-                f'{result["cpu"]:5.1f} % ({added:+5.1f})  plant {result["plant_hz"]:6.1f} Hz')
+        # Added CPU: the median of each round's difference to that round's graph
+        # phase, so that a round on a busier machine compares like with like.
+        added = [r['cpu'] - b['cpu'] for r, b in zip(runs, base)]
+        spread = f' [{min(added):+.1f}..{max(added):+.1f}]' if len(runs) > 1 else ''
+        line = (f'  {name:<50} live view {result["view_cpu"]:5.1f} %  process(es) '
+                f'{result["cpu"]:5.1f} % ({statistics.median(added):+5.1f}{spread})  '
+                f'plant {result["plant_hz"]:6.1f} Hz')
         if 'client_hz' in result:
             line += f'  client {result["client_hz"]:6.0f} msg/s'
         if kwargs.get('separate'):

@@ -30,7 +30,7 @@ import threading
 import time
 import xml.etree.ElementTree as ET
 
-from clutch_actuator import graph
+from clutch_actuator import graph, live_layouts
 from clutch_actuator.core.config import default_config_path
 from clutch_actuator.nodes import live_view as live_view_module
 from clutch_actuator.nodes.bringup import build_graph
@@ -50,7 +50,7 @@ from rosbags.highlevel import AnyReader
 
 ROOT = Path(__file__).resolve().parent.parent
 NS = '/clutch'
-FOXGLOVE_LAYOUT = ROOT / 'config' / 'foxglove_layout.json'
+CONFIG = ROOT / 'config'
 PLOTJUGGLER_LAYOUT = ROOT / 'config' / 'plotjuggler_layout.xml'
 SERVED = {f'{NS}/{t.name}' if not t.is_global else t.name: t
           for t in (graph.topic(k) for k in live_view_module.DEFAULT_TOPICS)}
@@ -267,16 +267,13 @@ def test_one_message_of_each_type_decodes_to_what_the_graph_published(live_run):
 # -- the layouts ------------------------------------------------------------------
 
 _PATH = re.compile(r'^(/[A-Za-z0-9_/]+?)\.([A-Za-z0-9_.\[\]]+)$')
+KINDS = sorted(live_layouts.LAYOUT_FILES)
 
 
-def foxglove_paths():
-    """Return every message path of the Foxglove layout's panels."""
-    layout = json.loads(FOXGLOVE_LAYOUT.read_text())
-    paths = []
-    for panel, config in layout['configById'].items():
-        paths += [p['value'] for p in config.get('paths', [])]
-        if 'topicPath' in config:
-            paths.append(config['topicPath'])
+def foxglove_paths(kind):
+    """Return every message path of the panels of the shipped Foxglove layout ``kind``."""
+    layout = json.loads((CONFIG / live_layouts.LAYOUT_FILES[kind]).read_text())
+    paths = live_layouts.message_paths(layout)
     assert paths and len(layout['configById']) >= 6
     return paths
 
@@ -293,8 +290,16 @@ def resolve(msg, fields):
     return value
 
 
-def test_foxglove_layout_names_only_served_topics_and_their_fields():
-    for path in foxglove_paths():
+@pytest.mark.parametrize('kind', KINDS)
+def test_foxglove_layout_files_are_the_generated_ones(kind):
+    text = (CONFIG / live_layouts.LAYOUT_FILES[kind]).read_text()
+    assert text == live_layouts.layout_text(kind), \
+        f'regenerate: python -m clutch_actuator.live_layouts ({kind} layout differs)'
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_foxglove_layout_names_only_served_topics_and_their_fields(kind):
+    for path in foxglove_paths(kind):
         match = _PATH.match(path)
         topic, fields = (match.groups() if match else (path, None))
         assert topic in SERVED, f'{path}: topic {topic} is not served'
@@ -313,13 +318,38 @@ def test_foxglove_layout_names_only_served_topics_and_their_fields():
                 cls = graph.message_class(kind.replace('/', '/msg/', 1))
 
 
-def test_foxglove_layout_shows_what_the_issue_asks_for():
-    text = ' '.join(foxglove_paths())
-    for wanted in ('joint_states.position[0]', 'position_target.position', 'motor_voltage.data',
-                   'actuator_state.motor_current', 'drivetrain_state.effort[1]',
-                   'drivetrain_state.velocity[0]', 'drivetrain_state.velocity[1]',
-                   'engagement_status.state_name'):
-        assert wanted in text, wanted
+RIG_PATHS = ('joint_states.position[0]', 'position_target.position', 'motor_voltage.data',
+             'joint_states.effort[0]', 'drivetrain_state.effort[1]',
+             'engagement_status.clutch_torque_estimate', 'drivetrain_state.velocity[0]',
+             'drivetrain_state.velocity[1]', 'drivetrain_state.velocity[2]',
+             'engagement_status.state_name')
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_foxglove_layout_shows_what_the_issue_asks_for(kind):
+    # Motor position and reference, voltage and current, clutch torque, shaft
+    # speeds, supervisor state: from what a rig measures in both layouts.
+    text = ' '.join(foxglove_paths(kind))
+    for wanted in RIG_PATHS:
+        assert f'{NS}/{wanted}' in text, wanted
+    truth = ('actuator_state.motor_current', 'actuator_state.clutch_torque',
+             'controller_state.reference')
+    assert all((f'{NS}/{t}' in text) == (kind == 'sim') for t in truth), kind
+
+
+def test_the_rig_layout_reads_only_topics_the_graph_builds_without_a_subscriber():
+    rig = live_layouts.layout_topics(live_layouts.layout('rig'))
+    sim = live_layouts.layout_topics(live_layouts.layout('sim'))
+    built_on_demand = {f'{NS}/{t}' for t in live_layouts.GROUND_TRUTH_TOPICS}
+    assert not built_on_demand & set(rig)
+    assert set(sim) == set(rig) | built_on_demand
+    for key in live_layouts.GROUND_TRUTH_TOPICS:     # the graph table says why
+        assert 'only while' in graph.topic(key).description, key
+
+
+def test_layout_of_an_unknown_kind_is_refused():
+    with pytest.raises(ValueError, match="layout 'car'"):
+        live_layouts.layout('car')
 
 
 @pytest.mark.slow
@@ -327,7 +357,7 @@ def test_foxglove_layout_shows_what_the_issue_asks_for():
 def test_foxglove_layout_paths_resolve_on_live_messages(live_run):
     client, collector, _, _ = live_run
     by_topic = {c['topic']: c for c in client.channels.values()}
-    for path in foxglove_paths():
+    for path in foxglove_paths('sim'):      # the sim layout holds every rig path
         match = _PATH.match(path)
         if match is None:
             continue

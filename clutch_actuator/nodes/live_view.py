@@ -8,7 +8,8 @@
 ``foxglove-sdk`` package on ``host:port`` (127.0.0.1:8765 by default; port 0
 takes any free port, which is logged). In the Foxglove app: *Open connection*,
 *Foxglove WebSocket*, ``ws://127.0.0.1:8765``; ``config/foxglove_layout.json``
-is a layout for it.
+(what a rig measures) and ``config/foxglove_layout_sim.json`` (with the
+simulator's ground truth) are layouts for it (:mod:`clutch_actuator.live_layouts`).
 
 * **Topics**: the ``topics`` parameter, keys of the graph's table
   (:mod:`clutch_actuator.graph`): by default every topic the graph's nodes
