@@ -27,6 +27,7 @@ EXECUTABLES = {
     'can_bridge': 'clutch_actuator.nodes.can_bridge:main',
     'amplifier_emulator': 'clutch_actuator.nodes.amplifier_emulator:main',
     'can_hub': 'clutch_actuator.can.hub:main',
+    'sweep': 'clutch_actuator.sweep.cli:main',
 }
 
 setup(

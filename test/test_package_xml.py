@@ -49,7 +49,9 @@ IMPORTS = {
 # Imports that no rosdep key installs (none in ros/rosdistro rosdep/python.yaml at
 # 8468e88), with their PyPI distribution: package.xml cannot declare them;
 # requirements/ros-pip.txt pins them with the pip keys' packages (README).
-NO_KEY = {'foxglove': 'foxglove-sdk'}
+# pyarrow, dask and distributed: the sweep executable (results table, Dask engine).
+NO_KEY = {'foxglove': 'foxglove-sdk', 'pyarrow': 'pyarrow', 'dask': 'dask',
+          'distributed': 'distributed'}
 
 # Keys whose rosdep rule installs from PyPI, with the distribution each names.
 PIP_KEYS = {'python3-cantools-pip': 'cantools', 'python-crccheck-pip': 'crccheck',

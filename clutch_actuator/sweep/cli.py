@@ -1,0 +1,307 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ``sweep`` executable: a design study over the ROS-free closed loop.
+
+``ros2 run clutch_actuator sweep --set NAME=LO:HI:N ... [--samples N --design
+sobol|lhs|random --seed S --range NAME=LO:HI ...] [--scenario launch ...]
+[--params-file FILE] [--out DIR] [--workers N | --scheduler tcp://HOST:8786]``
+(also ``python -m clutch_actuator.sweep``).
+
+Exit codes: 0 the sweep finished (whatever the cases' statuses), 1 the Dask
+scheduler cannot be reached, 2 bad input (one line on stderr: an unknown
+name with the closest one, a value outside its declared range, an empty
+design, another sweep in ``--out`` without ``--force``), 130 interrupted (the
+flushed results stay; the same command resumes). No ROS needed: rclpy is not
+imported.
+"""
+
+import argparse
+from collections import Counter
+import os
+from pathlib import Path
+import sys
+
+from clutch_actuator.core.config import closest_name, default_config_path
+from clutch_actuator.nodes.cli import tool_text
+
+from . import results
+from .case import make_case, run_case, STATUSES
+from .design import build_design, DESIGNS, DesignError, lookup
+from .engine import dask_engine, local_engine, run_cases, scheduler_address, SCHEDULER_ENV
+from .progress import Progress
+
+PROG = 'sweep'
+
+EXAMPLES = f"""\
+examples:
+  # sync time, max power, slip energy over mu x alpha (10 x 6 launches)
+  sweep --set model.clutch.friction_coefficient=0.27:0.45:10 \\
+        --set model.plate.inclined_angle_deg=14:24:6 --out out/sweep/mu_alpha
+
+  # a list, two scenarios, a base params file
+  sweep --set controller.k_p=50,100,200 --scenario launch --scenario reverse \\
+        --params-file my_rig.yaml --out out/sweep/kp
+
+  # Monte Carlo of the plant only (controller and supervisor keep the nominal model)
+  sweep --samples 256 --design sobol --seed 1 \\
+        --range plant_sim:model.clutch.friction_coefficient=0.27:0.45 \\
+        --range plant_sim:model.clutch.kiss_point_offset=-0.5:0.5 --out out/sweep/mc
+
+  # the same sweep on a Dask cluster (dask scheduler; dask worker tcp://HOST:8786)
+  sweep ... --scheduler tcp://HOST:8786        # or export {SCHEDULER_ENV}=tcp://HOST:8786
+
+Rerun the same command with the same --out to resume: finished cases are not run again.
+"""
+
+
+class UsageError(Exception):
+    """A command-line option is malformed (raised instead of argparse's exit)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser that raises UsageError instead of printing usage and exiting."""
+
+    def error(self, message):
+        """
+        Raise UsageError with argparse's message.
+
+        :param message: what argparse found wrong
+        """
+        raise UsageError(message)
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be >= 0, got {value}')
+    return value
+
+
+def build_parser():
+    """Return the argument parser of the ``sweep`` executable."""
+    parser = _Parser(
+        prog=PROG, allow_abbrev=False, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            'Run the closed loop (plant, controller, supervisor; no ROS) over a design of '
+            'parameter values, on this machine (a process pool) or a Dask cluster, and '
+            'write one row per case (inputs, status, KPIs) to DIR/cases.parquet and '
+            'DIR/cases.csv as cases finish. Names are those of the params file '
+            '(model.<dotted>, controller.<gain>, supervisor.<setting>), optionally for one '
+            'node only: plant_sim:NAME, controller:NAME, supervisor:NAME.'),
+        epilog=EXAMPLES + '\n' + tool_text('--params-file', checked='its blocks'))
+    design = parser.add_argument_group('design')
+    design.add_argument('--set', dest='sets', action='append', default=[],
+                        metavar='NAME=LO:HI:N|V1,V2',
+                        help='a grid (N points from LO to HI inclusive) or a list of values; '
+                             'several --set form the full factorial')
+    design.add_argument('--samples', type=_positive_int, metavar='N',
+                        help='N sampled points over the --range box (with --set: each grid '
+                             'point with each sample)')
+    design.add_argument('--design', choices=DESIGNS, default='sobol',
+                        help='sampling design: scrambled Sobol, Latin hypercube, uniform '
+                             'random (scipy.stats.qmc; default: %(default)s)')
+    design.add_argument('--seed', type=int, default=0,
+                        help='seed of the sampling design (default: %(default)s)')
+    design.add_argument('--range', dest='ranges', action='append', default=[],
+                        metavar='NAME=LO:HI', help='a sampled parameter and its interval')
+    design.add_argument('--scenario', dest='scenarios', action='append', metavar='NAME',
+                        help='scenario to run every point in (repeatable; default: launch)')
+    design.add_argument('--params-file', type=Path, metavar='FILE',
+                        help='base params file (default: the packaged one)')
+    run = parser.add_argument_group('execution and results')
+    run.add_argument('--out', type=Path, default=Path('out/sweep'), metavar='DIR',
+                     help='results directory (default: %(default)s); an existing sweep of the '
+                          'same design there is resumed')
+    run.add_argument('--force', action='store_true',
+                     help='discard the results of a different sweep in --out')
+    run.add_argument('--workers', type=_positive_int, metavar='N',
+                     help='local process-pool workers (default: one per core, '
+                          f'{os.cpu_count()} here)')
+    run.add_argument('--scheduler', metavar='ADDRESS',
+                     help='run on the Dask cluster of this scheduler, e.g. tcp://HOST:8786 '
+                          f'(default: ${SCHEDULER_ENV} when set, else the local pool)')
+    run.add_argument('--max-attempts', type=_positive_int, default=3, metavar='N',
+                     help='runs of a case whose worker is lost (default: %(default)s)')
+    run.add_argument('--dry-run', action='store_true',
+                     help='print the number of cases and the first ones; run nothing')
+    return parser
+
+
+def parameter_table():
+    """Return the closed loop's table of sweepable parameters."""
+    from clutch_actuator.core.closed_loop import parameter_table as table
+    return table()
+
+
+def scenario_names():
+    """Return the closed loop's scenario names."""
+    from clutch_actuator.core.closed_loop import SCENARIOS
+    return list(SCENARIOS)
+
+
+def check_scenarios(names, known):
+    """Return the scenarios to run, each checked (one line naming an unknown one)."""
+    names = names or ['launch']
+    for name in names:
+        if name not in known:
+            closest = closest_name(name, known)
+            hint = f' (closest: {closest})' if closest else ''
+            raise DesignError(f'unknown scenario {name!r}{hint}; the scenarios are '
+                              f'{", ".join(known)}')
+    duplicates = sorted({name for name in names if names.count(name) > 1})
+    if duplicates:
+        raise DesignError(f'--scenario {duplicates[0]} is given more than once')
+    return names
+
+
+def make_cases(design, scenarios, params_file):
+    """Return every case: each design point in each scenario, ids ``NNNNNN-scenario``."""
+    return [make_case(f'{index:06d}-{scenario}', scenario, design.overrides(index), params_file)
+            for index in range(len(design.points)) for scenario in scenarios]
+
+
+def _manifest(opts, design, scenarios, cases, params_path, params_sha):
+    return {
+        'fingerprint': results.design_fingerprint(cases, params_sha),
+        'cases': len(cases),
+        'scenarios': scenarios,
+        'params_file': str(params_path),
+        'params_sha256': params_sha,
+        'design': {'set': list(opts.sets), 'range': list(opts.ranges),
+                   'samples': opts.samples, 'design': opts.design if opts.samples else None,
+                   'seed': opts.seed if opts.samples else None, 'names': list(design.names),
+                   'points': len(design.points)},
+        'versions': results.versions(),
+    }
+
+
+def _check_out(out, manifest, force):
+    """Refuse a different sweep in ``out`` unless ``force`` (then discard it)."""
+    old = results.read_manifest(out)
+    has_rows = (Path(out) / results.DATASET).exists()
+    if old is None and not has_rows:
+        return
+    if old is not None and old.get('fingerprint') == manifest['fingerprint']:
+        return
+    if not force:
+        raise DesignError(f'--out {out} holds the results of another sweep (different design, '
+                          f'scenarios or params file): choose another --out, or --force to '
+                          f'discard them')
+    results.clear(out)
+
+
+def _print_dry_run(cases, total):
+    print(f'{total} cases')
+    for case in cases[:10]:
+        settings = ', '.join(f'{k}={v}' for k, v in case['overrides'].items())
+        print(f'{case["case_id"]}: {settings}')
+    if len(cases) > 10:
+        print(f'... ({len(cases) - 10} more)')
+
+
+def _summary(counts, total, out):
+    parts = ', '.join(f'{counts[s]} {s}' for s in STATUSES if counts.get(s))
+    return (f'{PROG}: {total} cases: {parts or "none run"}; results in '
+            f'{out / results.DATASET} and {out / results.CSV}')
+
+
+def prepare(opts):
+    """Check the options and return (design, scenarios, cases, manifest)."""
+    table = parameter_table()
+    design = build_design(opts.sets, opts.ranges, opts.samples, opts.design, opts.seed, table)
+    scenarios = check_scenarios(opts.scenarios, scenario_names())
+    params_path = opts.params_file or default_config_path()
+    try:
+        params_sha = results.file_sha256(params_path)
+    except OSError as err:
+        raise DesignError(f'--params-file {params_path}: {err.strerror or err}') from None
+    cases = make_cases(design, scenarios, opts.params_file)
+    manifest = _manifest(opts, design, scenarios, cases, params_path, params_sha)
+    kinds = {name: lookup(name, table).kind for name in design.names}
+    return design, kinds, cases, manifest
+
+
+def execute(opts, cases, kinds, manifest, runner):
+    """Run the cases not yet in ``--out`` and write their rows; return the status counts."""
+    out = opts.out
+    _check_out(out, manifest, opts.force)
+    done = results.finished_ids(out)
+    todo = [case for case in cases if case['case_id'] not in done]
+    address = scheduler_address(opts.scheduler)
+    engine = dask_engine(address) if address else local_engine(opts.workers)
+    with engine:
+        results.write_manifest(out, dict(manifest, engine=engine.label))
+        writer = results.ResultWriter(out, results.columns(list(kinds.items())))
+        progress = Progress(len(cases), skipped=len(done), prog=PROG)
+        progress.note(f'{len(cases)} cases ({len(done)} done before, {len(todo)} to run) on '
+                      f'{engine.label}')
+        if engine.dashboard:
+            progress.note(f'Dask dashboard: {engine.dashboard}')
+        by_id = {case['case_id']: case for case in todo}
+        counts = Counter()
+
+        def on_result(row):
+            row.update(by_id[row['case_id']]['overrides'])
+            writer.add(row)
+            progress.add(row)
+            counts[row['status']] += 1
+
+        def on_tick():
+            writer.tick()
+            progress.tick()
+
+        try:
+            run_cases(todo, runner, engine, on_result, max_attempts=max(1, opts.max_attempts),
+                      on_tick=on_tick)
+        finally:
+            writer.flush()
+            progress.finish()
+        writer.compact()
+    table = results.read_results(out)
+    return Counter(table.column('status').to_pylist()) if table is not None else counts
+
+
+def main(args=None, runner=None):
+    """
+    Run the ``sweep`` executable.
+
+    :param args: command-line arguments without the program name (default: sys.argv[1:])
+    :param runner: the case runner (default: :func:`..case.run_case`); tests inject theirs
+    :return: exit code
+    """
+    argv = sys.argv[1:] if args is None else [str(a) for a in args]
+    try:
+        opts = build_parser().parse_args(argv)
+        design, kinds, cases, manifest = prepare(opts)
+    except SystemExit as exc:   # --help
+        return exc.code if isinstance(exc.code, int) else 0
+    except (UsageError, DesignError) as err:
+        print(f'{PROG}: error: {err}', file=sys.stderr)
+        return 2
+    for note in design.warnings:
+        print(f'{PROG}: warning: {note}', file=sys.stderr)
+    if opts.dry_run:
+        _print_dry_run(cases, len(cases))
+        return 0
+    try:
+        counts = execute(opts, cases, kinds, manifest, runner or run_case)
+    except DesignError as err:
+        print(f'{PROG}: error: {err}', file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f'{PROG}: error: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f'\n{PROG}: interrupted: the finished cases are in {opts.out}; the same command '
+              f'resumes', file=sys.stderr)
+        return 130
+    print(_summary(counts, len(cases), opts.out), file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
