@@ -109,3 +109,16 @@ def killing_runner(case, marker_dir, victim='000003-launch'):
         os.kill(os.getpid(), signal.SIGKILL)
     busy(0.02)
     return fake_runner(case)
+
+
+def always_killing_runner(case, victim):
+    """Kill the own worker process whenever ``victim`` runs (a case no worker survives)."""
+    if case['case_id'] == victim:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return fake_runner(case)
+
+
+def recording_runner(case, record_dir):
+    """fake_runner that leaves a file named by the case id in ``record_dir``."""
+    (Path(record_dir) / case['case_id']).write_text('ran')
+    return fake_runner(case)

@@ -45,7 +45,10 @@ TOOLS = {
     'design': ('clutch_actuator.tools.design', 'none'),
     'identify': ('clutch_actuator.tools.identify', 'none'),
     'analyze': ('clutch_actuator.tools.analyze', 'ignored'),
+    'sweep': ('clutch_actuator.sweep.cli', 'none'),
 }
+# Tools whose main() takes the arguments without the program name.
+ARGV_WITHOUT_PROG = ('design', 'identify', 'sweep')
 
 
 def help_of_every_executable():
@@ -133,8 +136,8 @@ def test_tool_help_says_which_ros_arguments_and_params_file_it_takes(helps, exe)
     assert expected[TOOLS[exe][1]] in text
     share = Path(get_package_share_directory('clutch_actuator'))
     assert f'{share}/config/clutch_actuator.yaml' in text
-    if exe in ('demo', 'design', 'identify'):
-        option = '--params-file' if exe == 'demo' else '--params'
+    if exe in ('demo', 'design', 'identify', 'sweep'):
+        option = '--params-file' if exe in ('demo', 'sweep') else '--params'
         assert f'Params file: {option} FILE (default: the packaged' in text
 
 
@@ -151,7 +154,7 @@ def test_help_initialises_no_rclpy_creates_no_node_and_opens_no_bus(monkeypatch,
     monkeypatch.setattr(can, 'Bus', forbidden)
     module = (NODE_EXECUTABLES.get(exe) or TOOLS[exe])[0]
     main = importlib.import_module(module).main
-    argv = ['--help'] if exe in ('design', 'identify') else [exe, '--help']
+    argv = ['--help'] if exe in ARGV_WITHOUT_PROG else [exe, '--help']
     try:
         code = main(argv)
     except SystemExit as exit_:
@@ -178,7 +181,7 @@ def test_an_abbreviated_option_is_a_usage_error_not_another_option(monkeypatch, 
     main = importlib.import_module(module).main
     required = {'engage': ['--reset'], 'analyze': ['some.bag'],
                 'lifecycle': ['nodes']}.get(exe, [])
-    argv = ['--hel'] if exe in ('design', 'identify') else [exe, *required, '--hel']
+    argv = ['--hel'] if exe in ARGV_WITHOUT_PROG else [exe, *required, '--hel']
     try:
         code = main(argv)
     except SystemExit as exit_:

@@ -27,7 +27,7 @@ from clutch_actuator.nodes.cli import tool_text
 
 from . import results
 from .case import make_case, run_case, STATUSES
-from .design import build_design, DESIGNS, DesignError, lookup
+from .design import build_design, DesignError, DESIGNS, lookup
 from .engine import dask_engine, local_engine, run_cases, scheduler_address, SCHEDULER_ENV
 from .progress import Progress
 

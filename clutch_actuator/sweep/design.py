@@ -29,11 +29,10 @@ import itertools
 import math
 import warnings
 
+from clutch_actuator.core.config import closest_name
 import numpy as np
 from scipy.stats import qmc
 import yaml
-
-from clutch_actuator.core.config import closest_name
 
 #: The nodes a qualified name may address (``node:name``).
 NODES = ('plant_sim', 'controller', 'supervisor')
@@ -190,7 +189,7 @@ def parse_set(text, table):
     info = lookup(name, table)
     if info.kind == 'list':
         values = [parse_value(name, item, info) for item in value.split(';')]
-    elif value.count(':') == 2:
+    elif ':' in value:
         values = _parse_grid(name, value, info)
     else:
         values = [parse_value(name, item, info) for item in value.split(',')]

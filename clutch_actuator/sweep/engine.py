@@ -105,9 +105,21 @@ def dask_engine(address, timeout=10.0):
                   kind='dask')
 
 
+def _stop(executor, futures, wait_for_running):
+    """
+    Cancel the futures not started yet and shut the executor down.
+
+    (``Executor.shutdown`` of Dask's ClientExecutor has no ``cancel_futures``:
+    the futures are cancelled one by one, which both executors support.)
+    """
+    for future in futures:
+        future.cancel()
+    executor.shutdown(wait=wait_for_running)
+
+
 def _renew(executor, engine):
     """Shut a broken executor down (without waiting) and return a new one."""
-    executor.shutdown(wait=False, cancel_futures=True)
+    _stop(executor, (), False)
     return engine.make_executor()
 
 
@@ -163,5 +175,5 @@ def run_cases(cases, runner, engine, on_result, max_attempts=3, on_tick=None):
             if on_tick is not None:
                 on_tick()
     finally:
-        executor.shutdown(wait=not inflight, cancel_futures=True)
+        _stop(executor, list(inflight), not inflight)
     return restarts

@@ -3,7 +3,7 @@
 """
 Progress of a sweep on stderr: cases done / total, rate, ETA, cases not ok.
 
-On a terminal one line is rewritten in place (``\\r``) at most every
+On a terminal one line is rewritten in place (a carriage return) at most every
 ``tty_period``; otherwise (a log, CI) a full line is printed every
 ``log_period`` seconds. The rate counts the cases finished in this run only
 (a resumed sweep's earlier cases took no time now).

@@ -37,6 +37,10 @@ DATASET = 'cases.parquet'
 CSV = 'cases.csv'
 MANIFEST = 'sweep.yaml'
 
+#: Rows per flushed batch at most, and the age of its oldest row at most [s].
+FLUSH_ROWS = 200
+FLUSH_SECONDS = 5.0
+
 _ARROW = {'float': pa.float64(), 'int': pa.int64(), 'bool': pa.bool_(), 'str': pa.string(),
           'list': pa.string()}
 
@@ -101,20 +105,20 @@ def finished_ids(out):
 class ResultWriter:
     """Append result rows to the Parquet dataset and the CSV of one ``--out`` directory."""
 
-    def __init__(self, out, schema, flush_rows=200, flush_seconds=5.0, clock=time.monotonic):
+    def __init__(self, out, schema, flush_rows=None, flush_seconds=None, clock=time.monotonic):
         """
         Open the writer; the CSV is rewritten from the dataset (resume).
 
         :param out: the ``--out`` directory (created)
         :param schema: the table schema (see :func:`columns`)
-        :param flush_rows: rows per batch at most
-        :param flush_seconds: age of the oldest unflushed row at most
+        :param flush_rows: rows per batch at most (default: FLUSH_ROWS)
+        :param flush_seconds: age of the oldest unflushed row at most (default: FLUSH_SECONDS)
         :param clock: monotonic time source (tests)
         """
         self.out = Path(out)
         self.schema = schema
-        self.flush_rows = flush_rows
-        self.flush_seconds = flush_seconds
+        self.flush_rows = FLUSH_ROWS if flush_rows is None else flush_rows
+        self.flush_seconds = FLUSH_SECONDS if flush_seconds is None else flush_seconds
         self.clock = clock
         self.dataset = self.out / DATASET
         self.dataset.mkdir(parents=True, exist_ok=True)
@@ -173,12 +177,12 @@ class ResultWriter:
         self.batch = []
 
     def compact(self):
-        """Merge the part files into one (at the end of a sweep): fewer files to read."""
+        """Merge the part files into one, rows sorted by case id, and rewrite the CSV so."""
         self.flush()
         parts = sorted(self.dataset.glob('part-*.parquet'))
-        if len(parts) <= 1:
+        if not parts:
             return
-        table = read_results(self.out)
+        table = read_results(self.out).sort_by('case_id')
         name = f'part-{self.next_part:06d}.parquet'
         tmp = self.dataset / (name + '.tmp')
         pq.write_table(table, tmp)
@@ -189,6 +193,7 @@ class ResultWriter:
             part.unlink()
         (self.dataset / name).rename(self.dataset / 'part-000000.parquet')
         self.next_part = 1
+        self._rewrite_csv()
 
 
 def file_sha256(path):
