@@ -8,6 +8,10 @@ on stderr naming what was wrong. The parameter table is a stand-in
 (test/sweep_helpers.py) so the ranges here do not move with the params file.
 """
 
+from pathlib import Path
+import re
+import subprocess
+import sys
 
 from clutch_actuator.sweep import cli
 from clutch_actuator.sweep.design import build_design, DesignError, parse_set
@@ -144,6 +148,7 @@ def test_dry_run_counts_every_point_in_every_scenario(capsys):
     (['--set', f'{MU}=0.3', '--params-file', '/nonexistent/p.yaml'],
      '--params-file /nonexistent/p.yaml: No such file or directory'),
     (['--set', f'{MU}=0.3', '--work'], 'unrecognized arguments: --work'),
+    (['--set', f'{MU}=0.3', '--workers', '0'], 'argument --workers: must be >= 1, got 0'),
 ])
 def test_bad_input_is_one_line_naming_it_and_exit_2(capsys, argv, expected):
     assert expected in refused(capsys, argv + ['--dry-run'])
@@ -160,3 +165,15 @@ def test_help_has_examples_and_the_params_file(capsys):
     assert out.startswith('usage: sweep ')
     assert 'examples:' in out and '--scheduler tcp://HOST:8786' in out
     assert 'Params file: --params-file FILE' in ' '.join(out.split())
+
+
+def test_the_sweep_imports_no_rclpy_and_dask_only_for_a_scheduler():
+    code = ('import sys; import clutch_actuator.sweep.cli, clutch_actuator.sweep.engine, '
+            'clutch_actuator.sweep.results, clutch_actuator.sweep.case; '
+            'print(sorted(m for m in ("rclpy", "distributed") if m in sys.modules))')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60, check=True)
+    assert result.stdout.strip() == '[]'
+    sources = (Path(cli.__file__).parent).glob('*.py')
+    assert not [path.name for path in sources
+                if re.search(r'^\s*(import|from) rclpy', path.read_text(), re.MULTILINE)]

@@ -21,6 +21,7 @@ from collections import Counter
 import os
 from pathlib import Path
 import sys
+import textwrap
 
 from clutch_actuator.core.config import closest_name, default_config_path
 from clutch_actuator.nodes.cli import tool_text
@@ -71,34 +72,44 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _positive_int(text):
+def _integer(text, least):
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f'must be >= 0, got {value}')
+    if value < least:
+        raise argparse.ArgumentTypeError(f'must be >= {least}, got {value}')
     return value
+
+
+def _count(text):
+    """Parse an integer >= 0 (argparse ``type``)."""
+    return _integer(text, 0)
+
+
+def _positive(text):
+    """Parse an integer >= 1 (argparse ``type``)."""
+    return _integer(text, 1)
 
 
 def build_parser():
     """Return the argument parser of the ``sweep`` executable."""
     parser = _Parser(
         prog=PROG, allow_abbrev=False, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=(
+        description=textwrap.fill(
             'Run the closed loop (plant, controller, supervisor; no ROS) over a design of '
             'parameter values, on this machine (a process pool) or a Dask cluster, and '
             'write one row per case (inputs, status, KPIs) to DIR/cases.parquet and '
             'DIR/cases.csv as cases finish. Names are those of the params file '
             '(model.<dotted>, controller.<gain>, supervisor.<setting>), optionally for one '
-            'node only: plant_sim:NAME, controller:NAME, supervisor:NAME.'),
+            'node only: plant_sim:NAME, controller:NAME, supervisor:NAME.', 79),
         epilog=EXAMPLES + '\n' + tool_text('--params-file', checked='its blocks'))
     design = parser.add_argument_group('design')
     design.add_argument('--set', dest='sets', action='append', default=[],
                         metavar='NAME=LO:HI:N|V1,V2',
                         help='a grid (N points from LO to HI inclusive) or a list of values; '
                              'several --set form the full factorial')
-    design.add_argument('--samples', type=_positive_int, metavar='N',
+    design.add_argument('--samples', type=_count, metavar='N',
                         help='N sampled points over the --range box (with --set: each grid '
                              'point with each sample)')
     design.add_argument('--design', choices=DESIGNS, default='sobol',
@@ -118,13 +129,13 @@ def build_parser():
                           'same design there is resumed')
     run.add_argument('--force', action='store_true',
                      help='discard the results of a different sweep in --out')
-    run.add_argument('--workers', type=_positive_int, metavar='N',
+    run.add_argument('--workers', type=_positive, metavar='N',
                      help='local process-pool workers (default: one per core, '
                           f'{os.cpu_count()} here)')
     run.add_argument('--scheduler', metavar='ADDRESS',
                      help='run on the Dask cluster of this scheduler, e.g. tcp://HOST:8786 '
                           f'(default: ${SCHEDULER_ENV} when set, else the local pool)')
-    run.add_argument('--max-attempts', type=_positive_int, default=3, metavar='N',
+    run.add_argument('--max-attempts', type=_positive, default=3, metavar='N',
                      help='runs of a case whose worker is lost (default: %(default)s)')
     run.add_argument('--dry-run', action='store_true',
                      help='print the number of cases and the first ones; run nothing')
@@ -255,7 +266,7 @@ def execute(opts, cases, kinds, manifest, runner):
             progress.tick()
 
         try:
-            run_cases(todo, runner, engine, on_result, max_attempts=max(1, opts.max_attempts),
+            run_cases(todo, runner, engine, on_result, max_attempts=opts.max_attempts,
                       on_tick=on_tick)
         finally:
             writer.flush()

@@ -84,9 +84,14 @@ def lookup(name, table):
 
     :raises DesignError: naming the unknown parameter and the closest known one
     """
-    _, base = split_name(name)
+    node, base = split_name(name)
     if base in table:
-        return table[base]
+        info = table[base]
+        readers = getattr(info, 'nodes', None)
+        if node is not None and readers and node not in readers:
+            raise DesignError(f'{name}: {node} does not read {base} (read by '
+                              f'{", ".join(readers)})')
+        return info
     closest = closest_name(base, table)
     hint = f' (closest: {closest})' if closest else ''
     raise DesignError(f'unknown parameter {base!r}{hint}; the names are those of the params '
