@@ -10,6 +10,7 @@ so these tests do not depend on the simulation's cost or values.
 from concurrent.futures import ProcessPoolExecutor
 import csv
 import functools
+import re
 
 from clutch_actuator.sweep import case as case_module, cli, results
 from clutch_actuator.sweep.engine import Engine, local_engine, run_cases
@@ -204,7 +205,7 @@ def test_a_sweep_on_a_dask_local_cluster_survives_a_killed_worker(tmp_path, caps
     cloudpickle.register_pickle_by_value(sweep_helpers)
     try:
         with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=None) as cluster:
+                                      dashboard_address='127.0.0.1:0') as cluster:
             out = tmp_path / 'sweep'
             runner = functools.partial(killing_runner, marker_dir=tmp_path)
             code = cli.main(['--set', f'{MU}=0.3:0.35:6', '--out', out, '--scheduler',
@@ -214,6 +215,8 @@ def test_a_sweep_on_a_dask_local_cluster_survives_a_killed_worker(tmp_path, caps
         cloudpickle.unregister_pickle_by_value(sweep_helpers)
     assert code == 0, err
     assert f'on Dask cluster {cluster.scheduler_address}, 2 worker threads' in err
+    assert re.search(r'^sweep: Dask dashboard: http://127\.0\.0\.1:\d+/status$', err,
+                     re.MULTILINE), err
     assert (tmp_path / 'killed-000003-launch').exists()       # the kill happened
     rows = table_rows(out)
     assert sorted(rows) == [f'{i:06d}-launch' for i in range(6)]

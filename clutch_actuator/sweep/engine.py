@@ -98,10 +98,12 @@ def dask_engine(address, timeout=10.0):
     except (OSError, TimeoutError) as err:
         raise OSError(f'cannot reach the Dask scheduler at {address}: {err}') from None
     threads = sum(client.nthreads().values())
+    served = 'dashboard' in client.scheduler_info().get('services', {})
     return Engine(make_executor=lambda: client.get_executor(pure=False),
                   window=max(8, 4 * threads),
                   label=f'Dask cluster {client.scheduler.address}, {threads} worker threads',
-                  workers=threads, dashboard=client.dashboard_link, close=client.close,
+                  workers=threads, dashboard=client.dashboard_link if served else None,
+                  close=client.close,
                   kind='dask')
 
 
