@@ -40,6 +40,7 @@ TABLE = {p.name: p for p in (
     FakeParam('supervisor.approach_time', 5.0, 0.1, 60.0, 's', 'approach', 'float'),
     FakeParam('model.motor.pole_pairs', 4, 1, 12, '-', 'poles', 'int'),
     FakeParam('model.allow_self_locking', False, None, None, '-', 'flag', 'bool'),
+    FakeParam('model.clutch.stroke_points', (0.0, 0.001), 0.0, 0.05, 'm', 'stroke', 'list'),
 )}
 SCENARIOS = ['free_motion', 'launch', 'reverse', 'release']
 

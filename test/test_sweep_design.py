@@ -56,6 +56,15 @@ def test_a_list_and_a_single_value_and_an_integer_parameter():
     assert parse_set('model.allow_self_locking=true,false', TABLE)[1] == [True, False]
 
 
+def test_a_list_parameter_takes_yaml_lists_separated_by_semicolons():
+    name, values = parse_set('model.clutch.stroke_points=[0, 0.001];[0, 0.002, 0.004]', TABLE)
+    assert values == [[0, 0.001], [0, 0.002, 0.004]]
+    with pytest.raises(DesignError, match=r'stroke_points = 0.5 is outside its range'):
+        parse_set('model.clutch.stroke_points=[0, 0.5]', TABLE)
+    with pytest.raises(DesignError, match="is not a value of kind list"):
+        parse_set('model.clutch.stroke_points=0.1', TABLE)
+
+
 def test_several_sets_form_the_full_factorial_first_varying_slowest():
     design = build_design([f'{MU}=0.3:0.4:3', f'{ALPHA}=15,20'], table=TABLE)
     assert design.names == (MU, ALPHA)

@@ -38,16 +38,17 @@ EXAMPLES = f"""\
 examples:
   # sync time, max power, slip energy over mu x alpha (10 x 6 launches)
   sweep --set model.clutch.friction_coefficient=0.27:0.45:10 \\
-        --set model.plate.inclined_angle_deg=14:24:6 --out out/sweep/mu_alpha
+        --set model.plate.inclined_angle_deg=12:22:6 --out out/sweep/mu_alpha
 
   # a list, two scenarios, a base params file
-  sweep --set controller.k_p=50,100,200 --scenario launch --scenario reverse \\
+  sweep --set controller.k_p=25,50,100 --scenario launch --scenario reverse \\
         --params-file my_rig.yaml --out out/sweep/kp
 
   # Monte Carlo of the plant only (controller and supervisor keep the nominal model)
   sweep --samples 256 --design sobol --seed 1 \\
         --range plant_sim:model.clutch.friction_coefficient=0.27:0.45 \\
-        --range plant_sim:model.clutch.kiss_point_offset=-0.5:0.5 --out out/sweep/mc
+        --range plant_sim:model.plate.friction.coulomb_pos=0.6:1.0 \\
+        --range plant_sim:model.motor.inertia=0.0002:0.0003 --out out/sweep/mc
 
   # the same sweep on a Dask cluster (dask scheduler; dask worker tcp://HOST:8786)
   sweep ... --scheduler tcp://HOST:8786        # or export {SCHEDULER_ENV}=tcp://HOST:8786

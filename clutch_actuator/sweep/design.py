@@ -24,7 +24,7 @@ parameter's declared range before anything runs: :class:`DesignError` carries
 one line naming what was wrong (the executable prints it and exits 2).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import itertools
 import math
 import warnings
@@ -110,8 +110,14 @@ def check_value(name, value, info):
 
     :raises DesignError: naming the parameter, the value and the range
     """
+    if info.kind == 'list' and isinstance(value, list):
+        for item in value:
+            check_value(name, item, replace(info, kind='float'))
+        return
     if info.kind not in ('float', 'int') or isinstance(value, bool):
         return
+    if not isinstance(value, (int, float)):
+        raise DesignError(f'{name}: {value!r} is not a number')
     if not math.isfinite(value) or (info.low is not None and value < info.low) or \
             (info.high is not None and value > info.high):
         unit = f' {info.unit}' if info.unit and info.unit != '-' else ''
