@@ -23,6 +23,7 @@ workers from the measured per-case cost. The cases are the real closed loop
 """
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import functools
 import os
 from pathlib import Path
@@ -48,7 +49,23 @@ def stand_in_runner(case, seconds):
         for i in range(1000):
             total += i * 1e-9
     return {'case_id': case['case_id'], 'scenario': case['scenario'], 'status': 'ok',
-            'reason': '', 'wall_time_s': seconds, 'worker': f'{os.getpid()}'}
+            'reason': '', 'wall_time_s': seconds, 'cpu_time_s': seconds,
+            'worker': f'{os.getpid()}'}
+
+
+def spin(seconds):
+    """Spin for ``seconds`` of wall time; return the CPU time this process got."""
+    start, cpu = time.perf_counter(), time.process_time()
+    while time.perf_counter() - start < seconds:
+        sum(range(1000))
+    return time.process_time() - cpu
+
+
+def cpu_share(workers, seconds=2.0):
+    """Return the cores ``workers`` spinning processes get now (the rest is others' load)."""
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(spin, [0.05] * workers))       # start the processes
+        return sum(pool.map(spin, [seconds] * workers)) / seconds
 
 
 def have_closed_loop():
@@ -131,7 +148,8 @@ def measure(name, engine_factory, workers, n_per_worker, scenario, runner, rss_o
     engine.close()
     return {'name': name, 'workers': workers, 'cases': len(rows), 'elapsed': elapsed,
             'rate': len(rows) / elapsed, 'startup': startup, 'rss': rss,
-            'case_time': statistics.mean(r['wall_time_s'] for r in rows)}
+            'case_time': statistics.mean(r['wall_time_s'] for r in rows),
+            'case_cpu': statistics.mean(r['cpu_time_s'] for r in rows)}
 
 
 def serial(n, scenario, runner):
@@ -142,7 +160,8 @@ def serial(n, scenario, runner):
     elapsed = time.perf_counter() - start
     return {'name': 'serial', 'workers': 1, 'cases': len(rows), 'elapsed': elapsed,
             'rate': len(rows) / elapsed, 'startup': 0.0,
-            'rss': [psutil.Process().memory_info().rss], 'case_time': elapsed / len(rows)}
+            'rss': [psutil.Process().memory_info().rss], 'case_time': elapsed / len(rows),
+            'case_cpu': statistics.mean(r['cpu_time_s'] for r in rows)}
 
 
 def main():
@@ -162,6 +181,9 @@ def main():
         what = f'a CPU-bound stand-in of {seconds * 1e3:.0f} ms per case'
     print(f'cases: {what}; {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.2f} at start')
+    shares = {n: cpu_share(n) for n in (1, 2)}
+    print(f'cores we get now: {shares[1]:.2f} with 1 spinning process, {shares[2]:.2f} with 2 '
+          f'(the best speed-up of 2 workers now: {shares[2] / shares[1]:.2f}x)')
     base = serial(args.cases, args.scenario, runner)
     figures = [base]
     for workers in (1, 2):
@@ -175,13 +197,13 @@ def main():
                 args.cases, args.scenario, runner, lambda p: dask_rss(p.executor._client)))
     per_case = base['elapsed'] / base['cases']
     print(f'{"engine":8} {"cases":>5} {"cases/s":>8} {"speed-up":>8} {"overhead/case":>13} '
-          f'{"start":>6} {"RSS/worker":>10}')
+          f'{"CPU/case":>9} {"start":>6} {"RSS/worker":>10}')
     for fig in figures:
         overhead = fig['elapsed'] * fig['workers'] / fig['cases'] - per_case
         rss = statistics.mean(fig['rss']) / 2**20
         print(f'{fig["name"]:8} {fig["cases"]:5d} {fig["rate"]:8.2f} '
               f'{fig["rate"] / base["rate"]:7.2f}x {overhead * 1e3:10.1f} ms '
-              f'{fig["startup"]:5.1f}s {rss:7.0f} MiB')
+              f'{fig["case_cpu"] * 1e3:6.0f} ms {fig["startup"]:5.1f}s {rss:7.0f} MiB')
     print(f'serial cost per case: {per_case * 1e3:.1f} ms (run_case wall time '
           f'{base["case_time"] * 1e3:.1f} ms)')
     dask2 = next((f for f in figures if f['name'] == 'dask 2'), None)

@@ -110,10 +110,11 @@ def run_case(case, simulate=None):
     :param simulate: the closed loop (default:
         :func:`clutch_actuator.core.closed_loop.simulate`); tests inject their own
     :return: dict with case_id, scenario, status, reason, the metric columns,
-        wall_time_s and worker (the engine adds the inputs and attempts)
+        wall_time_s, cpu_time_s (of the thread that ran it) and worker (the engine adds
+        the inputs and attempts)
     """
     simulate = _default_simulate if simulate is None else simulate
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.thread_time()
     row = {'case_id': case['case_id'], 'scenario': case['scenario']}
     metrics = {}
     try:
@@ -128,6 +129,7 @@ def run_case(case, simulate=None):
     row.update(status=status, reason=' '.join(reason.split()))
     row.update(metric_columns(metrics))
     row['wall_time_s'] = time.perf_counter() - start
+    row['cpu_time_s'] = time.thread_time() - cpu_start
     row['worker'] = worker_name()
     return row
 
@@ -137,5 +139,5 @@ def lost_row(case, attempts, reason):
     row = {'case_id': case['case_id'], 'scenario': case['scenario'], 'status': 'error',
            'reason': f'worker lost on {attempts} attempts: {reason}'}
     row.update(metric_columns({}))
-    row.update(wall_time_s=None, worker=None, attempts=attempts)
+    row.update(wall_time_s=None, cpu_time_s=None, worker=None, attempts=attempts)
     return row

@@ -52,7 +52,7 @@ def columns(inputs):
     :param inputs: list of (input column name, ParamInfo kind), in design order
     :return: pyarrow.Schema: case_id, scenario, the inputs, status, reason, the KPIs,
         final_state, self_locked, diverged, samples, sim_wall_time_s, wall_time_s,
-        attempts, worker
+        cpu_time_s, attempts, worker
     """
     fields = [pa.field('case_id', pa.string()), pa.field('scenario', pa.string())]
     fields += [pa.field(name, _ARROW.get(kind, pa.string())) for name, kind in inputs]
@@ -61,7 +61,8 @@ def columns(inputs):
     fields += [pa.field('final_state', pa.string()), pa.field('self_locked', pa.bool_()),
                pa.field('diverged', pa.bool_()), pa.field('samples', pa.int64()),
                pa.field('sim_wall_time_s', pa.float64()), pa.field('wall_time_s', pa.float64()),
-               pa.field('attempts', pa.int64()), pa.field('worker', pa.string())]
+               pa.field('cpu_time_s', pa.float64()), pa.field('attempts', pa.int64()),
+               pa.field('worker', pa.string())]
     return pa.schema(fields)
 
 

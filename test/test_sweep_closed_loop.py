@@ -1,0 +1,82 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The sweep on the real closed loop (clutch_actuator.core.closed_loop), end to end.
+
+Few cases each (a launch is about 0.3 s of CPU after the plant kernel is
+compiled): the rows must be those of :func:`closed_loop.simulate` called
+directly, value for value, and the parameter names of the help's examples must
+be names of the parameter table.
+"""
+
+import re
+
+from clutch_actuator.core.closed_loop import parameter_table, simulate
+from clutch_actuator.sweep import cli, results
+from clutch_actuator.sweep.case import metric_columns, run_case
+from clutch_actuator.sweep.design import build_design
+import pytest
+
+MU = 'model.clutch.friction_coefficient'
+ALPHA = 'model.plate.inclined_angle_deg'
+
+
+def test_the_names_of_the_help_examples_are_parameters():
+    names = re.findall(r'--(?:set|range) (\S+?)=', cli.EXAMPLES)
+    assert len(names) >= 5
+    table = parameter_table()
+    for text in re.findall(r'--(?:set|range) (\S+=\S+)', cli.EXAMPLES):
+        option = '--set' if f'--set {text}' in cli.EXAMPLES else '--range'
+        if option == '--set':
+            build_design([text], table=table)
+        else:
+            build_design([], [text], samples=2, table=table)
+
+
+def test_a_node_qualified_name_must_name_a_node_that_reads_it(capsys):
+    assert cli.main(['--set', 'plant_sim:controller.k_p=10', '--dry-run']) == 2
+    assert capsys.readouterr().err == ('sweep: error: plant_sim:controller.k_p: plant_sim does '
+                                       'not read controller.k_p (read by controller)\n')
+    assert cli.main(['--set', 'model.clutch.friction_coefficient=0.3:1.2:4', '--dry-run']) == 2
+    assert capsys.readouterr().err == ('sweep: error: model.clutch.friction_coefficient = 1.2 '
+                                       'is outside its range [0.05, 1]\n')
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_a_sweep_on_the_closed_loop_gives_the_rows_of_simulate(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    code = cli.main(['--set', f'plant_sim:{MU}=0.3,0.42', '--scenario', 'launch',
+                     '--scenario', 'release', '--out', out, '--workers', '2'])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    rows = {row['case_id']: row for row in results.read_results(out).to_pylist()}
+    assert sorted(rows) == ['000000-launch', '000000-release', '000001-launch',
+                            '000001-release']
+    for case_id, mu in (('000000-launch', 0.3), ('000001-release', 0.42)):
+        row = rows[case_id]
+        scenario = case_id.split('-')[1]
+        direct = metric_columns(simulate(scenario, {f'plant_sim:{MU}': mu}).metrics)
+        assert row[f'plant_sim:{MU}'] == mu and row['scenario'] == scenario
+        assert row['status'] == 'ok', row['reason']
+        assert {k: row[k] for k in direct if k not in ('sim_wall_time_s', 'real_time_factor')} \
+            == {k: v for k, v in direct.items() if k not in ('sim_wall_time_s',
+                                                             'real_time_factor')}
+    assert rows['000000-launch']['final_state'] == 'ENGAGED'
+    assert rows['000000-release']['release_time_s'] > 0.0
+    # Another friction coefficient of the plant, another launch.
+    assert rows['000000-launch']['sync_time_s'] != rows['000001-launch']['sync_time_s']
+
+
+@pytest.mark.timeout(60)
+def test_a_refused_design_and_a_bad_value_are_results_not_crashes():
+    refused = run_case({'case_id': 'a', 'scenario': 'launch', 'params_file': None,
+                        'overrides': {ALPHA: 5.0}})
+    assert refused['status'] == 'refused'
+    assert refused['reason'].startswith('DesignError: ')
+    bad = run_case({'case_id': 'b', 'scenario': 'launch', 'params_file': None,
+                    'overrides': {'model.motor.resistance': -1.0}})
+    assert bad['status'] == 'refused' and 'model.motor.resistance' in bad['reason']
+    unknown = run_case({'case_id': 'c', 'scenario': 'no_such_scenario', 'params_file': None,
+                        'overrides': {}})
+    assert unknown['status'] == 'refused' and 'no_such_scenario' in unknown['reason']
