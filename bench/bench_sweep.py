@@ -81,18 +81,6 @@ def cases(n, scenario, tag):
     return [make_case(f'{tag}-{i:06d}', scenario, {MU: mu}) for i, mu in enumerate(mus)]
 
 
-def timed(engine, batch, runner):
-    rows = []
-    start = time.perf_counter()
-    run_cases(batch, runner, engine, rows.append)
-    elapsed = time.perf_counter() - start
-    bad = [r for r in rows if r['status'] != 'ok']
-    if bad:
-        print(f'  note: {len(bad)} of {len(rows)} cases not ok, e.g. {bad[0]["status"]}: '
-              f'{bad[0]["reason"]}')
-    return elapsed, rows
-
-
 class Pinned:
     """An engine whose executor is made once and kept (warm-up and timing share it)."""
 
@@ -125,7 +113,7 @@ def local_cluster_engine(workers):
     """Start a LocalCluster of single-threaded worker processes; return its engine."""
     from distributed import LocalCluster
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+                           dashboard_address='127.0.0.1:0')
     engine = dask_engine(cluster.scheduler_address)
     close = engine.close
 
@@ -136,38 +124,77 @@ def local_cluster_engine(workers):
     return engine
 
 
-def measure(name, engine_factory, workers, n_per_worker, scenario, runner, rss_of):
-    start = time.perf_counter()
-    engine = engine_factory()
-    pinned = Pinned(engine)
-    timed(pinned.view(), cases(workers, scenario, f'{name}-warm'), runner)
-    startup = time.perf_counter() - start
-    elapsed, rows = timed(pinned.view(), cases(n_per_worker * workers, scenario, name), runner)
-    rss = rss_of(pinned)
-    pinned.executor.shutdown(wait=True)
-    engine.close()
-    return {'name': name, 'workers': workers, 'cases': len(rows), 'elapsed': elapsed,
-            'rate': len(rows) / elapsed, 'startup': startup, 'rss': rss,
-            'case_time': statistics.mean(r['wall_time_s'] for r in rows),
-            'case_cpu': statistics.mean(r['cpu_time_s'] for r in rows)}
+class Serial:
+    """The serial engine: the runner called here, one case after another."""
+
+    workers = 1
+
+    def __init__(self, runner, scenario):
+        runner(cases(1, scenario, 'serial-warm')[0])     # imports, JIT
+        self.startup = 0.0
+
+    def run(self, batch, runner):
+        return [runner(case) for case in batch]
+
+    def rss(self):
+        return [psutil.Process().memory_info().rss]
+
+    def close(self):
+        pass
 
 
-def serial(n, scenario, runner):
-    runner(cases(1, scenario, 'serial-warm')[0])     # imports, JIT
-    batch = cases(n, scenario, 'serial')
-    start = time.perf_counter()
-    rows = [runner(case) for case in batch]
-    elapsed = time.perf_counter() - start
-    return {'name': 'serial', 'workers': 1, 'cases': len(rows), 'elapsed': elapsed,
-            'rate': len(rows) / elapsed, 'startup': 0.0,
-            'rss': [psutil.Process().memory_info().rss], 'case_time': elapsed / len(rows),
-            'case_cpu': statistics.mean(r['cpu_time_s'] for r in rows)}
+class Parallel:
+    """A pool or Dask engine, started and warmed up (one case per worker) once."""
+
+    def __init__(self, factory, workers, rss_of, runner, scenario):
+        start = time.perf_counter()
+        self.engine = factory()
+        self.pinned = Pinned(self.engine)
+        self.workers = workers
+        self.rss_of = rss_of
+        self.run(cases(workers, scenario, 'warm'), runner)
+        self.startup = time.perf_counter() - start
+
+    def run(self, batch, runner):
+        rows = []
+        run_cases(batch, runner, self.pinned.view(), rows.append)
+        return rows
+
+    def rss(self):
+        return self.rss_of(self.pinned)
+
+    def close(self):
+        self.pinned.executor.shutdown(wait=True)
+        self.engine.close()
+
+
+def round_of(engines, per_worker, scenario, runner, index):
+    """Time one batch on every engine; return {name: (elapsed, rows)}."""
+    out = {}
+    for name, engine in engines.items():
+        batch = cases(per_worker * engine.workers, scenario, f'{name}-{index}')
+        start = time.perf_counter()
+        rows = engine.run(batch, runner)
+        out[name] = (time.perf_counter() - start, rows)
+        bad = [r for r in rows if r['status'] != 'ok']
+        if bad:
+            print(f'  note: {name}: {len(bad)} of {len(rows)} cases not ok, e.g. '
+                  f'{bad[0]["status"]}: {bad[0]["reason"]}')
+    return out
+
+
+def spread(values, scale=1.0, digits=2):
+    values = [v * scale for v in values]
+    return (f'{statistics.median(values):.{digits}f} '
+            f'[{min(values):.{digits}f}-{max(values):.{digits}f}]')
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('--cases', type=int, default=12,
-                        help='timed cases per worker (default: %(default)s)')
+    parser.add_argument('--cases', type=int, default=4,
+                        help='timed cases per worker and round (default: %(default)s)')
+    parser.add_argument('--rounds', type=int, default=5,
+                        help='rounds, every engine once per round (default: %(default)s)')
     parser.add_argument('--scenario', default='launch', help='closed-loop scenario')
     parser.add_argument('--stand-in', type=float, default=None, metavar='SECONDS',
                         help='use a CPU-bound stand-in of this cost per case')
@@ -184,34 +211,42 @@ def main():
     shares = {n: cpu_share(n) for n in (1, 2)}
     print(f'cores we get now: {shares[1]:.2f} with 1 spinning process, {shares[2]:.2f} with 2 '
           f'(the best speed-up of 2 workers now: {shares[2] / shares[1]:.2f}x)')
-    base = serial(args.cases, args.scenario, runner)
-    figures = [base]
+    engines = {'serial': Serial(runner, args.scenario)}
     for workers in (1, 2):
-        figures.append(measure(f'pool {workers}', functools.partial(local_engine, workers),
-                               workers, args.cases, args.scenario, runner,
-                               lambda p: pool_rss(p.executor)))
+        engines[f'pool {workers}'] = Parallel(functools.partial(local_engine, workers), workers,
+                                              lambda p: pool_rss(p.executor), runner,
+                                              args.scenario)
     if not args.skip_dask:
         for workers in (1, 2):
-            figures.append(measure(
-                f'dask {workers}', functools.partial(local_cluster_engine, workers), workers,
-                args.cases, args.scenario, runner, lambda p: dask_rss(p.executor._client)))
-    per_case = base['elapsed'] / base['cases']
-    print(f'{"engine":8} {"cases":>5} {"cases/s":>8} {"speed-up":>8} {"overhead/case":>13} '
+            engines[f'dask {workers}'] = Parallel(
+                functools.partial(local_cluster_engine, workers), workers,
+                lambda p: dask_rss(p.executor._client), runner, args.scenario)
+    rounds = [round_of(engines, args.cases, args.scenario, runner, i)
+              for i in range(args.rounds)]
+    serial_cost = [r['serial'][0] / len(r['serial'][1]) for r in rounds]
+    print(f'{args.rounds} rounds of {args.cases} cases per worker; median [min-max] over the '
+          "rounds; speed-up and overhead paired with the same round's serial run")
+    print(f'{"engine":8} {"cases/s":>18} {"speed-up":>18} {"overhead/case [ms]":>22} '
           f'{"CPU/case":>9} {"start":>6} {"RSS/worker":>10}')
-    for fig in figures:
-        overhead = fig['elapsed'] * fig['workers'] / fig['cases'] - per_case
-        rss = statistics.mean(fig['rss']) / 2**20
-        print(f'{fig["name"]:8} {fig["cases"]:5d} {fig["rate"]:8.2f} '
-              f'{fig["rate"] / base["rate"]:7.2f}x {overhead * 1e3:10.1f} ms '
-              f'{fig["case_cpu"] * 1e3:6.0f} ms {fig["startup"]:5.1f}s {rss:7.0f} MiB')
-    print(f'serial cost per case: {per_case * 1e3:.1f} ms (run_case wall time '
-          f'{base["case_time"] * 1e3:.1f} ms)')
-    dask2 = next((f for f in figures if f['name'] == 'dask 2'), None)
-    best = dask2 or figures[-1]
-    efficiency = best['rate'] / base['rate'] / best['workers']
-    overhead = max(0.0, best['elapsed'] * best['workers'] / best['cases'] - per_case)
-    print(f'10^5 cases, from {per_case * 1e3:.1f} ms per case + {overhead * 1e3:.1f} ms '
-          f'overhead ({best["name"]}, per-worker efficiency {efficiency:.2f}):')
+    overheads = {}
+    for name, engine in engines.items():
+        rates = [len(r[name][1]) / r[name][0] for r in rounds]
+        speedups = [rate / (1.0 / cost) for rate, cost in zip(rates, serial_cost)]
+        overheads[name] = [r[name][0] * engine.workers / len(r[name][1]) - cost
+                           for r, cost in zip(rounds, serial_cost)]
+        cpu = statistics.mean(row['cpu_time_s'] for r in rounds for row in r[name][1])
+        rss = statistics.mean(engine.rss()) / 2**20
+        print(f'{name:8} {spread(rates):>18} {spread(speedups):>17}x '
+              f'{spread(overheads[name], 1e3, 1):>22} {cpu * 1e3:6.0f} ms '
+              f'{engine.startup:5.1f}s {rss:7.0f} MiB')
+    for engine in engines.values():
+        engine.close()
+    per_case = statistics.median(serial_cost)
+    best = 'dask 2' if 'dask 2' in engines else 'pool 2'
+    overhead = max(0.0, statistics.median(overheads[best]))
+    print(f'serial cost per case: {spread(serial_cost, 1e3, 1)} ms')
+    print(f'10^5 cases on N workers, from {per_case * 1e3:.1f} ms per case + '
+          f'{overhead * 1e3:.1f} ms overhead ({best}, median), without start-up:')
     for workers in (1, 2, 8, 32, 128):
         hours = 1e5 * (per_case + overhead) / workers / 3600
         print(f'  {workers:4d} workers: {hours:7.2f} h')
