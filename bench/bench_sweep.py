@@ -61,11 +61,9 @@ def spin(seconds):
     return time.process_time() - cpu
 
 
-def cpu_share(workers, seconds=2.0):
+def cpu_share(pool, workers, seconds=0.5):
     """Return the cores ``workers`` spinning processes get now (the rest is others' load)."""
-    with ProcessPoolExecutor(workers) as pool:
-        list(pool.map(spin, [0.05] * workers))       # start the processes
-        return sum(pool.map(spin, [seconds] * workers)) / seconds
+    return sum(pool.map(spin, [seconds] * workers)) / seconds
 
 
 def have_closed_loop():
@@ -77,7 +75,7 @@ def have_closed_loop():
 
 
 def cases(n, scenario, tag):
-    mus = [0.27 + 0.18 * i / max(1, n - 1) for i in range(n)]
+    mus = [round(0.27 + 0.18 * i / max(1, n - 1), 9) for i in range(n)]
     return [make_case(f'{tag}-{i:06d}', scenario, {MU: mu}) for i, mu in enumerate(mus)]
 
 
@@ -168,9 +166,9 @@ class Parallel:
         self.engine.close()
 
 
-def round_of(engines, per_worker, scenario, runner, index):
-    """Time one batch on every engine; return {name: (elapsed, rows)}."""
-    out = {}
+def round_of(engines, per_worker, scenario, runner, index, spinners):
+    """Time one batch on every engine; return {name: (elapsed, rows)} and the core share."""
+    out = {'share': cpu_share(spinners, 2) / cpu_share(spinners, 1)}
     for name, engine in engines.items():
         batch = cases(per_worker * engine.workers, scenario, f'{name}-{index}')
         start = time.perf_counter()
@@ -208,9 +206,8 @@ def main():
         what = f'a CPU-bound stand-in of {seconds * 1e3:.0f} ms per case'
     print(f'cases: {what}; {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.2f} at start')
-    shares = {n: cpu_share(n) for n in (1, 2)}
-    print(f'cores we get now: {shares[1]:.2f} with 1 spinning process, {shares[2]:.2f} with 2 '
-          f'(the best speed-up of 2 workers now: {shares[2] / shares[1]:.2f}x)')
+    spinners = ProcessPoolExecutor(2)
+    list(spinners.map(spin, [0.05] * 2))       # start the processes
     engines = {'serial': Serial(runner, args.scenario)}
     for workers in (1, 2):
         engines[f'pool {workers}'] = Parallel(functools.partial(local_engine, workers), workers,
@@ -221,17 +218,23 @@ def main():
             engines[f'dask {workers}'] = Parallel(
                 functools.partial(local_cluster_engine, workers), workers,
                 lambda p: dask_rss(p.executor._client), runner, args.scenario)
-    rounds = [round_of(engines, args.cases, args.scenario, runner, i)
+    rounds = [round_of(engines, args.cases, args.scenario, runner, i, spinners)
               for i in range(args.rounds)]
+    spinners.shutdown()
+    possible = [r['share'] for r in rounds]
+    print(f'the best speed-up of 2 processes on these shared cores, measured each round (CPU '
+          f'that 2 spinning processes got / what 1 got): {spread(possible)}x')
     serial_cost = [r['serial'][0] / len(r['serial'][1]) for r in rounds]
     print(f'{args.rounds} rounds of {args.cases} cases per worker; median [min-max] over the '
           "rounds; speed-up and overhead paired with the same round's serial run")
     print(f'{"engine":8} {"cases/s":>18} {"speed-up":>18} {"overhead/case [ms]":>22} '
           f'{"CPU/case":>9} {"start":>6} {"RSS/worker":>10}')
     overheads = {}
+    efficiency = {}
     for name, engine in engines.items():
         rates = [len(r[name][1]) / r[name][0] for r in rounds]
         speedups = [rate / (1.0 / cost) for rate, cost in zip(rates, serial_cost)]
+        efficiency[name] = [s / min(engine.workers, p) for s, p in zip(speedups, possible)]
         overheads[name] = [r[name][0] * engine.workers / len(r[name][1]) - cost
                            for r, cost in zip(rounds, serial_cost)]
         cpu = statistics.mean(row['cpu_time_s'] for r in rounds for row in r[name][1])
@@ -241,6 +244,10 @@ def main():
               f'{engine.startup:5.1f}s {rss:7.0f} MiB')
     for engine in engines.values():
         engine.close()
+    for name in ('pool 2', 'dask 2'):
+        if name in efficiency:
+            print(f'{name}: speed-up / the best possible that round: '
+                  f'{spread(efficiency[name])}')
     per_case = statistics.median(serial_cost)
     best = 'dask 2' if 'dask 2' in engines else 'pool 2'
     overhead = max(0.0, statistics.median(overheads[best]))
