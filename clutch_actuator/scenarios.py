@@ -23,12 +23,11 @@ interface 'replay', :class:`clutch_actuator.can.canlog.ReplayBus`): the
 regression test of the graph against a recorded device.
 """
 
-from dataclasses import dataclass, field
-import math
 import time
 
-from clutch_actuator.core import kpi
-from clutch_actuator.core.supervisor import State
+from clutch_actuator.core.closed_loop import scenario_metrics
+from clutch_actuator.core.experiments import (  # noqa: F401 (the graph's names for them)
+    free_motion_target, Scenario, SCENARIOS)
 from clutch_actuator.nodes.bringup import bag_can_log_overrides, build_graph, DEFAULT_NAMESPACE
 from clutch_actuator.nodes.common import (
     COMMAND_QOS, CONTROL_QOS, make_executor, MONITOR_QOS, sec_to_stamp, spin_until_complete,
@@ -43,41 +42,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
-
-
-def free_motion_target(t):
-    """Return the free-motion reference: hold home, then a 0.5 Hz sine from 0.1 s."""
-    if t < 0.1:
-        return -3.0, 0.0, 0.0
-    w = 2.0 * math.pi * 0.5
-    x = t - 0.1
-    return -2.0 + 0.8 * math.sin(w * x), 0.8 * w * math.cos(w * x), -0.8 * w * w * math.sin(w * x)
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A named experiment: duration, commands, overrides, and whether the supervisor runs."""
-
-    name: str
-    duration: float
-    commands: tuple = ()            # (time s, command code, target torque, engage time)
-    overrides: dict = field(default_factory=dict)  # node -> {param: value}
-    target: object = None           # callable(t) -> (p, v, a) replacing the supervisor
-    settle_time: float = 1.0
-    description: str = ''
-
-
-SCENARIOS = {
-    'free_motion': Scenario('free_motion', 6.0, target=free_motion_target, settle_time=1.0,
-                            description='position tracking in free motion (Fig. 15)'),
-    'launch': Scenario('launch', 10.0, commands=((0.2, EngagementCommand.LAUNCH, 0.0, 0.0),),
-                       settle_time=0.5, description='self-energizing launch (Fig. 16)'),
-    'reverse': Scenario('reverse', 10.0,
-                        commands=((0.2, EngagementCommand.LAUNCH, 0.0, 0.0),),
-                        overrides={'plant_sim': {'model.drivetrain.engine_speed': -18.0}},
-                        settle_time=0.5,
-                        description='reverse rotation, de-energizing (Fig. 17)'),
-}
 
 
 class ScenarioDriver(Node):
@@ -95,7 +59,7 @@ class ScenarioDriver(Node):
         self.scenario = scenario
         self.joints, self.drive, self.ctl = {}, {}, {}
         self.statuses = []
-        self.last_stamp = -1.0
+        self.last_stamp = self.last_drive = self.last_ctl = -1.0
         self.cmd_pub = self.create_publisher(EngagementCommand, 'engagement_command',
                                              COMMAND_QOS)
         self.target_pub = None
@@ -141,8 +105,7 @@ class ScenarioDriver(Node):
         t = stamp_to_sec(msg.header.stamp)
         self.joints[t] = (msg.position[0], msg.velocity[0], msg.effort[0])
         self.last_stamp = max(self.last_stamp, t)
-        if self.last_stamp >= self.scenario.duration and not self.finished.done():
-            self.finished.set_result(True)
+        self._check_finished()
         if self.target_pub is not None:
             for when in ((t, t + self.dt) if self.sequence == 0 else (t + self.dt,)):
                 p, v, a = self.scenario.target(when)
@@ -154,11 +117,24 @@ class ScenarioDriver(Node):
                 self.target_pub.publish(target)
 
     def _on_drive(self, msg):
-        self.drive[stamp_to_sec(msg.header.stamp)] = (tuple(msg.velocity), tuple(msg.effort))
+        t = stamp_to_sec(msg.header.stamp)
+        self.drive[t] = (tuple(msg.velocity), tuple(msg.effort))
+        self.last_drive = max(self.last_drive, t)
+        self._check_finished()
 
     def _on_ctl(self, msg):
-        self.ctl[stamp_to_sec(msg.header.stamp)] = (msg.voltage, msg.error, msg.saturated,
-                                                    msg.reference)
+        t = stamp_to_sec(msg.header.stamp)
+        self.ctl[t] = (msg.voltage, msg.error, msg.saturated, msg.reference)
+        self.last_ctl = max(self.last_ctl, t)
+        self._check_finished()
+
+    def _check_finished(self):
+        # Done once the sample at the scenario's end came on all three topics, so the
+        # series ends there whatever order the executor took the callbacks in.
+        end = self.scenario.duration - 1e-9
+        if min(self.last_stamp, self.last_drive, self.last_ctl) >= end and \
+                not self.finished.done():
+            self.finished.set_result(True)
 
     def _on_status(self, msg):
         self.statuses.append((stamp_to_sec(msg.header.stamp), msg.state, msg.kiss_point_detected,
@@ -166,7 +142,9 @@ class ScenarioDriver(Node):
 
     def series(self):
         """Return the collected samples as numpy arrays on the common time base."""
-        times = sorted(set(self.joints) & set(self.drive) & set(self.ctl))
+        end = self.scenario.duration + 1e-9
+        times = sorted(t for t in set(self.joints) & set(self.drive) & set(self.ctl)
+                       if t <= end)
         out = {'t': np.array(times)}
         out['position'] = np.array([self.joints[t][0] for t in times])
         out['input_speed'] = np.array([self.drive[t][0][0] for t in times])
@@ -291,13 +269,8 @@ def run_scenario(scenario, params_file=None, wall_timeout=600.0, domain_id=None,
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-    kiss = next((t for t, _, detected, _ in statuses if detected), None)
-    kt = nodes[0].params.motor.torque_constant
-    metrics = kpi.engagement_kpis(series['t'], series['slip'], series['output_torque'],
-                                  series['output_speed'], series['voltage'],
-                                  series['effort'] / kt, series['error'], series['saturated'],
-                                  kiss_time=kiss, settle_time=scenario.settle_time)
-    metrics['final_state'] = State(statuses[-1][1]).name if statuses else None
+    metrics = scenario_metrics(series, statuses, scenario.settle_time,
+                               nodes[0].params.motor.torque_constant)
     metrics['samples'] = int(series['t'].size)
     metrics['wall_time_s'] = wall
     metrics['real_time_factor'] = scenario.duration / wall if wall > 0 else None

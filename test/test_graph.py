@@ -323,7 +323,7 @@ def test_controller_interpolates_between_coarse_targets(ros_context):
             msg.header.stamp = sec_to_stamp(t)
             targets.publish(msg)
             h.spin(0.005)
-        assert len(controller.targets) == len(knots)
+        assert len(controller.targets.targets) == len(knots)
         samples = [1.0 + 0.001 * k for k in range(1, 61)]
         for t in samples:
             h.advance(t, position=q.sample(t)[0])
@@ -390,7 +390,7 @@ def test_controller_target_book_replaces_resends_and_holds_at_the_ends(ros_conte
         target(1.00, 0.0)                   # out of order
         for _ in range(40):                 # resent again and again: one entry
             target(1.01, 1.0)
-        assert sorted(t for t, _, _ in controller.targets) == [1.00, 1.01, 1.02]
+        assert sorted(t for t, _, _ in controller.targets.targets) == [1.00, 1.01, 1.02]
         assert controller._target_at(0.5)[1] == (0.0, 0.0, 0.0)     # before all: the first
         assert controller._target_at(1.01)[1] == (1.0, 0.0, 0.0)    # at a stamp: that one
         assert controller._target_at(3.0)[1] == (2.0, 0.0, 0.0)     # after all: the newest

@@ -149,7 +149,7 @@ def bounds_from_params(params, gains):
                   force_points=tuple(params.clutch.normal_force_points))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)   # built at every sample: slots, not frozen (5x faster)
 class ControlOutput:
     """One controller update: the command and the quantities of ControllerState."""
 
@@ -231,7 +231,7 @@ class SlidingModeController:
         if target is None:
             return self.safe('no position target received', period)
         ref, ref_v, ref_a = target
-        if not all(math.isfinite(x) for x in (ref, ref_v, ref_a)):
+        if not (math.isfinite(ref) and math.isfinite(ref_v) and math.isfinite(ref_a)):
             return self.safe('non-finite position target', period)
         if not (math.isfinite(position) and math.isfinite(velocity)
                 and math.isfinite(measured_at)):
@@ -264,7 +264,8 @@ class SlidingModeController:
         z = de + g.k_p * e + g.k_i * integral
         v = (g.k_v * z + b.p1 * (ref_a + g.k_p * de + g.k_i * e)
              + (b.p2 * abs(w) + b.p3 + b.p4(position)) * sat(z / g.boundary_layer))
-        if not all(math.isfinite(x) for x in (v, z, integral, w)):
+        if not (math.isfinite(v) and math.isfinite(z) and math.isfinite(integral)
+                and math.isfinite(w)):
             return self.safe(f'control law result not finite (V = {v!r}, z = {z!r}); '
                              f'integral and filter reset', period, ref, position)
         saturated = abs(v) > self.v_max
@@ -275,6 +276,31 @@ class SlidingModeController:
             self.integral = integral
         self.last = ControlOutput(v, saturated, ref, position, e, z, period, '')
         return self.last
+
+    def cycle(self, t, position, velocity, measured_at, reference, period, lookahead=0.0):
+        """
+        Run one update as the node does: the supervisor's motor_off, the law, the last check.
+
+        :param reference: (t, (p, v, a), motor_off) from the target book, or None
+        :param period: the node's sample period, reported with a safe output [s]
+        :return: :class:`ControlOutput` whose voltage is finite and within the supply
+        """
+        target = reference[1] if reference is not None else None
+        if reference is not None and reference[2]:
+            self.reset()
+            out = self.safe('motor off (supervisor safe state)', period, target[0], position)
+        else:
+            out = self.step(t, position, velocity, measured_at, target, lookahead)
+        return self.checked(out)
+
+    def checked(self, out):
+        """Return ``out``, or 0 V with the reason if its voltage is not finite or too large."""
+        if math.isfinite(out.voltage) and abs(out.voltage) <= self.v_max:
+            return out
+        # The last check before the motor: whatever happened in the law, 0 V goes out.
+        self.reset()
+        return self.safe(f'law output {out.voltage!r} V not finite or beyond the supply; '
+                         f'law state reset', out.period, out.reference, out.position)
 
 
 def implausible_input(position, velocity, target):

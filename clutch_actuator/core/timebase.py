@@ -56,6 +56,9 @@ def _scaled_int(x, scale, what):
     :param scale: a positive int
     :param what: the quantity's name for the error message
     """
+    if type(x) is float and math.isfinite(x):       # the common case, without the ABCs
+        num, den = x.as_integer_ratio()
+        return (2 * num * scale + den) // (2 * den)
     if isinstance(x, int):
         return x * scale
     if isinstance(x, numbers.Integral):

@@ -23,6 +23,7 @@ nearer sample over such an interval and is total.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -79,10 +80,29 @@ def hermite5(t0, state0, t1, state1, t):
         return tuple(state0)
     if t >= t1:
         return tuple(state1)
+    c = hermite5_coefficients(t0, state0, t1, state1)
+    if c is None:
+        return tuple(state0) if t - t0 < t1 - t else tuple(state1)
+    return _evaluate(c, t - t0)
+
+
+def hermite5_coefficients(t0, state0, t1, state1):
+    """
+    Return the coefficients :func:`hermite5` evaluates between two samples, or None.
+
+    None when the interval lies outside [:data:`MIN_DURATION`, :data:`MAX_DURATION`]
+    (hermite5 then holds the nearer sample). For a caller that evaluates one interval
+    at many times (the controller's target book): ``evaluate(c, t - t0)``.
+    """
     h = t1 - t0
     if not MIN_DURATION <= h <= MAX_DURATION:
-        return tuple(state0) if t - t0 < t1 - t else tuple(state1)
-    return _evaluate(quintic_coefficients(h, *state0, *state1), t - t0)
+        return None
+    return quintic_coefficients(h, *state0, *state1)
+
+
+def evaluate(c, x):
+    """Return (position, velocity, acceleration) of coefficients ``c`` at ``x`` after the start."""
+    return _evaluate(c, x)
 
 
 @dataclass(frozen=True)
@@ -126,9 +146,13 @@ class Quintic:
             return self.start, self.v0, self.a0
         if t >= self.t_end:
             return self.end, 0.0, 0.0
-        c = quintic_coefficients(self.duration, self.start, self.v0, self.a0, self.end, 0.0,
-                                 0.0)
-        return _evaluate(c, t - self.t0)
+        return _evaluate(self._coefficients, t - self.t0)
+
+    @functools.cached_property
+    def _coefficients(self):
+        # Computed once per segment: sample() runs at every sample of the supervisor.
+        return quintic_coefficients(self.duration, self.start, self.v0, self.a0, self.end,
+                                    0.0, 0.0)
 
     def extent(self):
         """

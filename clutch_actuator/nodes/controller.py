@@ -30,7 +30,6 @@ supervisor publishes them a cycle ahead), so the result does not depend on
 message arrival order; a repeated sample is answered again with the same output.
 """
 
-import bisect
 from dataclasses import fields
 import math
 import time
@@ -38,7 +37,7 @@ import time
 from clutch_actuator import graph
 from clutch_actuator.core.controller import (
     bounds_from_params, ControllerGains, SlidingModeController)
-from clutch_actuator.core.trajectory import hermite5
+from clutch_actuator.core.targets import TargetBook
 from clutch_actuator.core.watchdog import watchdog_timing
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
@@ -50,14 +49,6 @@ from clutch_actuator_interfaces.msg import ControllerState, PositionTarget
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-
-_SAME_TIME = 1e-7       # stamps closer than this [s] are the same sample
-TARGETS_KEPT = 16       # position targets kept, the newest by stamp
-
-
-def _stamp(target):
-    return target[0]
-
 
 TOPICS = graph.node_topics('controller')
 
@@ -121,7 +112,7 @@ class ControllerNode(GuardedNode, Node):
         self.lockstep = bool(values['lockstep'])
         self.period = 1.0 / values['rate']
         self.measurement = None     # (stamp s, position, velocity, stamp ns)
-        self.targets = []           # (stamp s, (p, v, a), motor_off), ascending stamps
+        self.targets = TargetBook()     # (stamp s, (p, v, a), motor_off), ascending stamps
         self.sequence = 0
         self.answered = None        # lockstep: stamp of the last answered sample
         self.last_msgs = None
@@ -192,16 +183,8 @@ class ControllerNode(GuardedNode, Node):
             self._update(*self._clock_now(), self._target_at(stamp), from_sample=True)
 
     def _on_target(self, msg):
-        target = (stamp_to_sec(msg.header.stamp),
-                  (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
-        book = self.targets
-        i = bisect.bisect_left(book, target[0] - _SAME_TIME, key=_stamp)
-        if i < len(book) and book[i][0] <= target[0] + _SAME_TIME:
-            book[i] = target                     # sent again (lockstep resend): replace
-        else:
-            book.insert(i, target)               # almost always at the end
-            if len(book) > TARGETS_KEPT:
-                del book[0]
+        self.targets.add(stamp_to_sec(msg.header.stamp),
+                         (msg.position, msg.velocity, msg.acceleration), msg.motor_off)
         if self.lockstep:
             self._lockstep_update()
 
@@ -221,29 +204,11 @@ class ControllerNode(GuardedNode, Node):
 
     def _target_for(self, stamp):
         """Lockstep: the reference of this sample, once a target at or after it has come."""
-        if not self.targets or self.targets[-1][0] < stamp - 0.25 * self.period:
-            return None
-        return self._target_at(stamp)
+        return self.targets.at(stamp) if self.targets.ready_for(stamp, self.period) else None
 
     def _target_at(self, t):
-        """
-        Return the reference at ``t`` as (t, (p, v, a), motor_off), or None without targets.
-
-        Between the two targets around ``t`` (by stamp) the quintic Hermite
-        through both (position, velocity, acceleration) samples; at a target's
-        stamp that target; after the newest the newest is held, before the
-        oldest the oldest. motor_off holds if either of the two says so.
-        """
-        book = self.targets
-        i = bisect.bisect_right(book, t + _SAME_TIME, key=_stamp)   # book[:i] at or before t
-        if i == 0:
-            return book[0] if book else None
-        before = book[i - 1]
-        if i == len(book) or t - before[0] <= _SAME_TIME:
-            return before
-        after = book[i]
-        state = hermite5(before[0], before[1], after[0], after[1], t)
-        return t, state, before[2] or after[2]
+        """Return the reference at ``t`` as (t, (p, v, a), motor_off), or None without targets."""
+        return self.targets.at(t)
 
     def _clock_now(self):
         """Return the node's clock as (float s, int ns)."""
@@ -274,13 +239,8 @@ class ControllerNode(GuardedNode, Node):
             out = self.ctl.step(now, math.nan, math.nan, now, None)
         else:
             stamp, position, velocity, _ = self.measurement
-            target = target_msg[1] if target_msg is not None else None
-            if target_msg is not None and target_msg[2]:
-                self.ctl.reset()
-                out = self.ctl.safe('motor off (supervisor safe state)', self.period,
-                                    target[0], position)
-            else:
-                out = self.ctl.step(now, position, velocity, stamp, target, lookahead)
+            out = self.ctl.cycle(now, position, velocity, stamp, target_msg, self.period,
+                                 lookahead)
         self.stats['updates'] += 1
         if from_sample:
             self.stats['sample_updates'] += 1
@@ -301,12 +261,9 @@ class ControllerNode(GuardedNode, Node):
         self._publish(out, now_ns)
 
     def _publish(self, out, stamp_ns):
-        if not (math.isfinite(out.voltage) and abs(out.voltage) <= self.ctl.v_max):
-            # The last check before the motor: whatever happened in the law, 0 V goes out.
-            self.ctl.reset()
-            out = self.ctl.safe(f'law output {out.voltage!r} V not finite or beyond the '
-                                f'supply; law state reset', out.period, out.reference,
-                                out.position)
+        checked = self.ctl.checked(out)
+        if checked is not out:
+            out = checked
             self.last_fault = out.fault
         v, state = self._out
         v.data = float(out.voltage)

@@ -41,6 +41,7 @@ import math
 from clutch_actuator import graph
 from clutch_actuator.core.supervisor import (
     Action, Command, Fault, Measurement, State, Supervisor, SupervisorConfig, TRANSITIONS)
+from clutch_actuator.core.targets import TargetCadence
 from clutch_actuator.core.watchdog import SilenceMonitor, watchdog_timing
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
@@ -156,7 +157,7 @@ class SupervisorNode(GuardedNode, Node):
         self.status_every = max(1, round(1.0 / (values['status_rate'] * self.dt)))
         # How far ahead a target is stamped: the TCU cycle in whole samples.
         self.horizon = max(1, round(values['target_period'] / self.dt)) * self.dt
-        self.target_until = None    # stamp of the newest cycle target sent [s]; None: none yet
+        self.cadence = TargetCadence(self.horizon, self.dt)
         self.joints = collections.OrderedDict()     # stamp -> position (lockstep pairing)
         self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out)
         self.latest_drive = (0.0, 0.0, 0.0, 0.0)
@@ -381,14 +382,8 @@ class SupervisorNode(GuardedNode, Node):
         w_in, w_out, t_in, t_out = drive
         status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out),
                                t=stamp)
-        if self.target_until is None:                 # the first sample: its own target too
-            self._publish_target(stamp, status.motor_off)
-        if self.target_until is None or stamp + self.dt > self.target_until + 1e-9:
-            # The next sample would lie beyond the newest target: send the next
-            # cycle's. By time, not by counting samples, so a sample this node
-            # missed cannot leave the controller waiting (in lockstep: forever).
-            self._publish_target(stamp + self.horizon, status.motor_off)
-            self.target_until = stamp + self.horizon
+        for t in self.cadence.due(stamp):
+            self._publish_target(t, status.motor_off)
         self.samples += 1
         self._publish_status(status, force=self.samples % self.status_every == 0)
 
@@ -419,8 +414,7 @@ class SupervisorNode(GuardedNode, Node):
         # Every status computed, published or not: the Engage goal's kiss and lock-up
         # times at the sensors' resolution, and its end.
         self.engage.update(status, self.sup.time, self.sup.sync_since)
-        key = (status.state, status.detail, status.command_count, status.kiss_point_detected,
-               status.fault_code, status.motor_off)
+        key = status.change_key
         if status.state == State.FAULT and (self.last_status is None or
                                             self.last_status.state != State.FAULT):
             self.get_logger().error(f'{status.detail}; RESET clears it')
