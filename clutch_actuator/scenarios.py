@@ -6,15 +6,11 @@ The paper's experiments as named scenarios, run through the node graph.
 Each scenario composes the graph (``nodes.bringup.build_graph``) in lockstep
 simulated time with a driver node that commands it as a user would
 (EngagementCommand on ``engagement_command``, or position targets for the
-free-motion test) and collects what the graph publishes. KPIs come from
-:mod:`clutch_actuator.core.kpi`.
-
-* ``free_motion`` (Sec. V-C, Fig. 15): position tracking in the clearance, the
-  controller alone; the reference starts at 0.1 s with a jump, which saturates
-  the voltage for a moment as in the paper.
-* ``launch`` (Sec. V-D, Fig. 16): LAUNCH at 0.2 s from home, 3 rad before the kiss
-  point.
-* ``reverse`` (Sec. V-E, Fig. 17): the same with the engine turning backwards.
+free-motion test) and collects what the graph publishes. The scenarios are
+defined ROS-free in :mod:`clutch_actuator.core.experiments` (``free_motion``,
+``launch``, ``reverse``, ``release``), where the closed loop without ROS
+(:mod:`clutch_actuator.core.closed_loop`) takes them too; the KPIs come from
+:func:`clutch_actuator.core.closed_loop.scenario_metrics` for both.
 
 Over CAN (``backend='can'``) a run recorded into a bag also writes the raw CAN
 log of the bridge beside it (``<bag>.blf``), and ``can_replay=LOG`` runs the

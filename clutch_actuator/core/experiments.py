@@ -45,6 +45,9 @@ class Scenario:
     description: str = ''
 
 
+PAPER_SCENARIOS = ('free_motion', 'launch', 'reverse')
+"""The paper's experiments (Figs. 15-17): what ``make demo`` runs by default."""
+
 RELEASE_AT = 7.0
 """Time of the ``release`` scenario's DISENGAGE [s]: the launch has engaged by then."""
 

@@ -31,6 +31,7 @@ from clutch_actuator.core.config import default_config_path, warn_to_stderr
 from clutch_actuator.core.errors import ClutchActuatorError
 from clutch_actuator.nodes.bringup import DEFAULT_NAMESPACE
 from clutch_actuator.nodes.cli import check_params_file, non_ros_args, tool_text
+from clutch_actuator.core.experiments import PAPER_SCENARIOS
 from clutch_actuator.scenarios import run_scenario, SCENARIOS
 
 COLUMNS = [('kiss_time_s', 'kiss s', '{:.3f}'), ('sync_time_s', 'sync s', '{:.3f}'),
@@ -89,7 +90,7 @@ def main(args=None):
     out.mkdir(parents=True, exist_ok=True)
     metrics, bags = {}, {}
     try:
-        for name in opts.scenario or list(ALL):
+        for name in opts.scenario or DEFAULT:
             print(f'{name}: {ALL[name]} ...', flush=True)
             bag = None
             if not opts.no_record:
@@ -139,6 +140,8 @@ IDENTIFICATION = {
 }
 ALL = {**{name: desc for name, (_, desc) in IDENTIFICATION.items()},
        **{name: sc.description for name, sc in SCENARIOS.items()}}
+DEFAULT = [*IDENTIFICATION, *PAPER_SCENARIOS]
+"""What runs without --scenario: the identification runs and the paper's experiments."""
 
 
 def drop_inapplicable(scenario, metrics):
