@@ -56,7 +56,13 @@ def test_statuses_of_the_injected_closed_loop():
     assert rows[7]['sync_time_s'] is None and rows[7]['worker'].endswith(':' + str(
         __import__('os').getpid()))
     locked = fake_runner(make('l', overrides={MU: 0.9, ALPHA: 20.0}))
-    assert locked['status'] == 'self_locked' and 'eq. (22)' in locked['reason']
+    assert (locked['status'], locked['reason']) == (
+        'self_locked', 'the clutch did not open after DISENGAGE (self-locking: condition (22) '
+        'violated)')
+    assert case_module.classify('launch', {'self_locked': True, 'amplification_ratio': -0.5,
+                                           'engaged_time_s': 6.0}) == (
+        'self_locked', 'negative amplification T_c/T_a = -0.5 while slipping: the friction '
+        'drives the plate by itself (condition (22) violated)')
     free = case_module.classify('free_motion', {'engaged_time_s': None, 'final_state': 'HOLD'})
     assert free == ('ok', '')
     assert case_module.classify('launch', {'engaged_time_s': 1.0, 'final_state': 'FAULT'})[0] \

@@ -11,7 +11,8 @@ status        meaning
 ============  ===============================================================
 ok            the scenario ran to its end (engaged, where it engages)
 not_engaged   a launch/reverse/release never reached ENGAGED, or ended in FAULT
-self_locked   the clutch stayed closed after DISENGAGE (mu_max >= 2 tan alpha)
+self_locked   the closed loop's ``self_locked``: a negative measured amplification
+              T_c/T_a, or a clutch that stayed closed after DISENGAGE (condition (22))
 diverged      a sample of the simulation was not finite
 refused       the closed loop refused the parameters (ConfigError, ParameterError,
               DesignError): the message says which and why
@@ -72,8 +73,13 @@ def classify(scenario, metrics):
     if metrics.get('diverged'):
         return 'diverged', 'a sample of the simulation is not finite'
     if metrics.get('self_locked'):
-        return 'self_locked', ('the clutch did not open after DISENGAGE '
-                               '(self-locking: mu_max >= 2 tan(alpha), eq. (22))')
+        ratio = metrics.get('amplification_ratio')
+        if ratio is not None and ratio < 0.0:
+            return 'self_locked', (f'negative amplification T_c/T_a = {ratio:.3g} while '
+                                   f'slipping: the friction drives the plate by itself '
+                                   f'(condition (22) violated)')
+        return 'self_locked', ('the clutch did not open after DISENGAGE (self-locking: '
+                               'condition (22) violated)')
     final = metrics.get('final_state')
     if scenario in ENGAGING_SCENARIOS:
         if metrics.get('engaged_time_s') is None:
