@@ -1,7 +1,11 @@
 # SPDX-FileCopyrightText: 2026 clutch_actuator contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-Stand-ins for the closed loop in the sweep tests: a parameter table and runners.
+Stand-ins for the closed loop in the sweep tests: parameter ranges and runners.
+
+TABLE fixes the entries the tests depend on (a few names, ranges, one integer and
+one list parameter), over the closed loop's own table, so that the packaged params
+file still passes the sweep's check of its keys.
 
 The runners are module-level functions (picklable by reference for a process
 pool; the Dask test registers this module to be pickled by value, since a
@@ -43,6 +47,12 @@ TABLE = {p.name: p for p in (
     FakeParam('model.clutch.stroke_points', (0.0, 0.001), 0.0, 0.05, 'm', 'stroke', 'list'),
 )}
 SCENARIOS = ['free_motion', 'launch', 'reverse', 'release']
+
+
+def parameter_table():
+    """Return the closed loop's table with the stand-ins above in place of its entries."""
+    from clutch_actuator.core.closed_loop import parameter_table as real
+    return {**real(), **TABLE}
 
 
 def fake_simulate(scenario, overrides=None, params_file=None):

@@ -17,6 +17,7 @@ from clutch_actuator.sweep import cli
 from clutch_actuator.sweep.design import build_design, DesignError, parse_set
 import numpy as np
 import pytest
+import sweep_helpers
 from sweep_helpers import SCENARIOS, TABLE
 
 MU = 'model.clutch.friction_coefficient'
@@ -25,7 +26,7 @@ ALPHA = 'model.plate.inclined_angle_deg'
 
 @pytest.fixture(autouse=True)
 def fake_closed_loop(monkeypatch):
-    monkeypatch.setattr(cli, 'parameter_table', lambda: TABLE)
+    monkeypatch.setattr(cli, 'parameter_table', sweep_helpers.parameter_table)
     monkeypatch.setattr(cli, 'scenario_names', lambda: list(SCENARIOS))
 
 
@@ -61,7 +62,7 @@ def test_a_list_parameter_takes_yaml_lists_separated_by_semicolons():
     assert values == [[0, 0.001], [0, 0.002, 0.004]]
     with pytest.raises(DesignError, match=r'stroke_points = 0.5 is outside its range'):
         parse_set('model.clutch.stroke_points=[0, 0.5]', TABLE)
-    with pytest.raises(DesignError, match="is not a value of kind list"):
+    with pytest.raises(DesignError, match='is not a value of kind list'):
         parse_set('model.clutch.stroke_points=0.1', TABLE)
 
 

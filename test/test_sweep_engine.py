@@ -18,7 +18,7 @@ from clutch_actuator.sweep.progress import duration, Progress
 import pyarrow.parquet as pq
 import pytest
 import sweep_helpers
-from sweep_helpers import fake_runner, killing_runner, SCENARIOS, TABLE
+from sweep_helpers import fake_runner, killing_runner, SCENARIOS
 
 MU = 'model.clutch.friction_coefficient'
 ALPHA = 'model.plate.inclined_angle_deg'
@@ -26,7 +26,7 @@ ALPHA = 'model.plate.inclined_angle_deg'
 
 @pytest.fixture(autouse=True)
 def fake_closed_loop(monkeypatch):
-    monkeypatch.setattr(cli, 'parameter_table', lambda: TABLE)
+    monkeypatch.setattr(cli, 'parameter_table', sweep_helpers.parameter_table)
     monkeypatch.setattr(cli, 'scenario_names', lambda: list(SCENARIOS))
 
 

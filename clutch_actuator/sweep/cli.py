@@ -23,7 +23,10 @@ from pathlib import Path
 import sys
 import textwrap
 
-from clutch_actuator.core.config import closest_name, default_config_path
+from clutch_actuator.core.config import (
+    closest_name, default_config_path, params_file_entries, STRICT_PARAMETER,
+    unknown_parameter_message, UnknownParameterError, warn_to_stderr)
+from clutch_actuator.core.errors import ConfigError
 from clutch_actuator.nodes.cli import tool_text
 
 from . import results
@@ -33,6 +36,9 @@ from .engine import dask_engine, local_engine, run_cases, scheduler_address, SCH
 from .progress import Progress
 
 PROG = 'sweep'
+#: The keys of the base params file that are checked against the parameter table.
+PREFIXES = ('model', 'controller', 'supervisor')
+CHECKED = 'its model.*, controller.* and supervisor.* keys'
 
 EXAMPLES = f"""\
 examples:
@@ -104,7 +110,7 @@ def build_parser():
             'DIR/cases.csv as cases finish. Names are those of the params file '
             '(model.<dotted>, controller.<gain>, supervisor.<setting>), optionally for one '
             'node only: plant_sim:NAME, controller:NAME, supervisor:NAME.', 79),
-        epilog=EXAMPLES + '\n' + tool_text('--params-file', checked='its blocks'))
+        epilog=EXAMPLES + '\n' + tool_text('--params-file', checked=CHECKED))
     design = parser.add_argument_group('design')
     design.add_argument('--set', dest='sets', action='append', default=[],
                         metavar='NAME=LO:HI:N|V1,V2',
@@ -170,6 +176,30 @@ def check_scenarios(names, known):
     return names
 
 
+def check_params_file(path, table):
+    """
+    Refuse a key of the base params file that the closed loop would silently ignore.
+
+    Every ``model.*``, ``controller.*`` and ``supervisor.*`` key, in any block, must be
+    a name of the parameter table (other keys are the nodes' own settings, which the
+    closed loop does not read); ``strict_parameters: false`` in ``/**`` makes it a
+    warning, as for the nodes.
+
+    :raises ConfigError: unreadable file; UnknownParameterError naming the key, its
+        line and the closest name
+    """
+    entries = params_file_entries(str(path))
+    unknown = [e for e in entries if e.name.split('.')[0] in PREFIXES and e.name not in table]
+    if not unknown:
+        return
+    problems = [unknown_parameter_message(e, PROG, list(table)) for e in unknown]
+    strict = [e.value for e in entries if e.block == '/**' and e.name == STRICT_PARAMETER]
+    if not strict or strict[-1] is not False:
+        raise UnknownParameterError(problems)
+    for problem in problems:
+        warn_to_stderr(PROG)(problem)
+
+
 def make_cases(design, scenarios, params_file):
     """Return every case: each design point in each scenario, ids ``NNNNNN-scenario``."""
     return [make_case(f'{index:06d}-{scenario}', scenario, design.overrides(index), params_file)
@@ -231,6 +261,10 @@ def prepare(opts):
         params_sha = results.file_sha256(params_path)
     except OSError as err:
         raise DesignError(f'--params-file {params_path}: {err.strerror or err}') from None
+    try:
+        check_params_file(params_path, table)
+    except ConfigError as err:
+        raise DesignError(' '.join(str(err).split())) from None
     cases = make_cases(design, scenarios, opts.params_file)
     manifest = _manifest(opts, design, scenarios, cases, params_path, params_sha)
     kinds = {name: lookup(name, table).kind for name in design.names}
