@@ -137,6 +137,9 @@ class Serial:
     def rss(self):
         return [psutil.Process().memory_info().rss]
 
+    def pids(self):
+        return []
+
     def close(self):
         pass
 
@@ -144,7 +147,7 @@ class Serial:
 class Parallel:
     """A pool or Dask engine, started and warmed up (one case per worker) once."""
 
-    def __init__(self, factory, workers, rss_of, runner, scenario):
+    def __init__(self, factory, workers, rss_of, pids_of, runner, scenario):
         start = time.perf_counter()
         self.engine = factory()
         self.pinned = Pinned(self.engine)
@@ -152,6 +155,10 @@ class Parallel:
         self.rss_of = rss_of
         self.run(cases(workers, scenario, 'warm'), runner)
         self.startup = time.perf_counter() - start
+        self.worker_pids = pids_of(self.pinned)
+
+    def pids(self):
+        return self.worker_pids
 
     def run(self, batch, runner):
         rows = []
@@ -166,14 +173,22 @@ class Parallel:
         self.engine.close()
 
 
+def cpu_seconds(pids):
+    """Return the CPU seconds of this process (all threads) and the worker processes ``pids``.
+
+    (A LocalCluster's scheduler runs in this process, so its CPU counts too.)
+    """
+    return time.process_time() + sum(sum(psutil.Process(pid).cpu_times()[:2]) for pid in pids)
+
+
 def round_of(engines, per_worker, scenario, runner, index, spinners):
-    """Time one batch on every engine; return {name: (elapsed, rows)} and the core share."""
+    """Time one batch on every engine; return {name: (elapsed, rows, CPU)} and the core share."""
     out = {'share': cpu_share(spinners, 2) / cpu_share(spinners, 1)}
     for name, engine in engines.items():
         batch = cases(per_worker * engine.workers, scenario, f'{name}-{index}')
-        start = time.perf_counter()
+        cpu, start = cpu_seconds(engine.pids()), time.perf_counter()
         rows = engine.run(batch, runner)
-        out[name] = (time.perf_counter() - start, rows)
+        out[name] = (time.perf_counter() - start, rows, cpu_seconds(engine.pids()) - cpu)
         bad = [r for r in rows if r['status'] != 'ok']
         if bad:
             print(f'  note: {name}: {len(bad)} of {len(rows)} cases not ok, e.g. '
@@ -211,13 +226,16 @@ def main():
     engines = {'serial': Serial(runner, args.scenario)}
     for workers in (1, 2):
         engines[f'pool {workers}'] = Parallel(functools.partial(local_engine, workers), workers,
-                                              lambda p: pool_rss(p.executor), runner,
+                                              lambda p: pool_rss(p.executor),
+                                              lambda p: list(p.executor._processes), runner,
                                               args.scenario)
     if not args.skip_dask:
         for workers in (1, 2):
             engines[f'dask {workers}'] = Parallel(
                 functools.partial(local_cluster_engine, workers), workers,
-                lambda p: dask_rss(p.executor._client), runner, args.scenario)
+                lambda p: dask_rss(p.executor._client),
+                lambda p: list(p.executor._client.run(os.getpid).values()), runner,
+                args.scenario)
     rounds = [round_of(engines, args.cases, args.scenario, runner, i, spinners)
               for i in range(args.rounds)]
     spinners.shutdown()
@@ -228,9 +246,8 @@ def main():
     print(f'{args.rounds} rounds of {args.cases} cases per worker; median [min-max] over the '
           "rounds; speed-up and overhead paired with the same round's serial run")
     print(f'{"engine":8} {"cases/s":>18} {"speed-up":>18} {"overhead/case [ms]":>22} '
-          f'{"CPU/case":>9} {"start":>6} {"RSS/worker":>10}')
-    overheads = {}
-    efficiency = {}
+          f'{"CPU/case":>9} {"CPU overhead":>13} {"start":>6} {"RSS/worker":>10}')
+    overheads, efficiency, cpu_overhead, case_cpu = {}, {}, {}, {}
     for name, engine in engines.items():
         rates = [len(r[name][1]) / r[name][0] for r in rounds]
         speedups = [rate / (1.0 / cost) for rate, cost in zip(rates, serial_cost)]
@@ -238,25 +255,35 @@ def main():
         overheads[name] = [r[name][0] * engine.workers / len(r[name][1]) - cost
                            for r, cost in zip(rounds, serial_cost)]
         cpu = statistics.mean(row['cpu_time_s'] for r in rounds for row in r[name][1])
+        case_cpu[name] = cpu
+        # CPU of this process and the workers beyond the cases' own: the engine's work.
+        cpu_overhead[name] = statistics.median(
+            (r[name][2] - sum(row['cpu_time_s'] for row in r[name][1])) / len(r[name][1])
+            for r in rounds)
         rss = statistics.mean(engine.rss()) / 2**20
         print(f'{name:8} {spread(rates):>18} {spread(speedups):>17}x '
               f'{spread(overheads[name], 1e3, 1):>22} {cpu * 1e3:6.0f} ms '
-              f'{engine.startup:5.1f}s {rss:7.0f} MiB')
+              f'{cpu_overhead[name] * 1e3:7.1f} ms {engine.startup:5.1f}s {rss:7.0f} MiB')
     for engine in engines.values():
         engine.close()
     for name in ('pool 2', 'dask 2'):
         if name in efficiency:
+            c, o = case_cpu[name], max(0.0, cpu_overhead[name])
             print(f'{name}: speed-up / the best possible that round: '
-                  f'{spread(efficiency[name])}')
-    per_case = statistics.median(serial_cost)
+                  f'{spread(efficiency[name])}; on 2 free cores, from the CPU it takes '
+                  f'(2 c / (c + o), c = {c * 1e3:.0f} ms per case, o = {o * 1e3:.1f} ms): '
+                  f'{2 * c / (c + o):.2f}x')
+    print(f'serial wall time per case: {spread(serial_cost, 1e3, 1)} ms (CPU '
+          f'{case_cpu["serial"] * 1e3:.0f} ms: the rest is other load on these cores)')
     best = 'dask 2' if 'dask 2' in engines else 'pool 2'
-    overhead = max(0.0, statistics.median(overheads[best]))
-    print(f'serial cost per case: {spread(serial_cost, 1e3, 1)} ms')
-    print(f'10^5 cases on N workers, from {per_case * 1e3:.1f} ms per case + '
-          f'{overhead * 1e3:.1f} ms overhead ({best}, median), without start-up:')
+    c, o = case_cpu['serial'], max(0.0, cpu_overhead[best])
+    wall = statistics.median(serial_cost) + max(0.0, statistics.median(overheads[best]))
+    print(f'10^5 cases on N dedicated workers, from the CPU per case ({c * 1e3:.0f} ms) and '
+          f"the engine's CPU per case ({best}: {o * 1e3:.1f} ms), without start-up; in "
+          f"brackets from this run's wall times ({wall * 1e3:.0f} ms per case and worker):")
     for workers in (1, 2, 8, 32, 128):
-        hours = 1e5 * (per_case + overhead) / workers / 3600
-        print(f'  {workers:4d} workers: {hours:7.2f} h')
+        print(f'  {workers:4d} workers: {1e5 * (c + o) / workers / 3600:7.2f} h  '
+              f'[{1e5 * wall / workers / 3600:.2f} h]')
     print(f'load average at the end: {os.getloadavg()[0]:.2f} (the cores are shared: '
           f'run it a few times)')
 
