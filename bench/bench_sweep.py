@@ -236,6 +236,11 @@ def main():
                 lambda p: dask_rss(p.executor._client),
                 lambda p: list(p.executor._client.run(os.getpid).values()), runner,
                 args.scenario)
+    # This process's CPU while every engine idles (the LocalClusters' schedulers and the
+    # clients live here): subtracted from each batch's CPU by its duration.
+    before = cpu_seconds([])
+    time.sleep(2.0)
+    background = (cpu_seconds([]) - before) / 2.0
     rounds = [round_of(engines, args.cases, args.scenario, runner, i, spinners)
               for i in range(args.rounds)]
     spinners.shutdown()
@@ -245,6 +250,8 @@ def main():
     serial_cost = [r['serial'][0] / len(r['serial'][1]) for r in rounds]
     print(f'{args.rounds} rounds of {args.cases} cases per worker; median [min-max] over the '
           "rounds; speed-up and overhead paired with the same round's serial run")
+    print("CPU overhead: CPU of this process and the workers beyond the cases' own, less "
+          f'the background of the idle engines here ({background * 1e3:.0f} ms/s)')
     print(f'{"engine":8} {"cases/s":>18} {"speed-up":>18} {"overhead/case [ms]":>22} '
           f'{"CPU/case":>9} {"CPU overhead":>13} {"start":>6} {"RSS/worker":>10}')
     overheads, efficiency, cpu_overhead, case_cpu = {}, {}, {}, {}
@@ -258,8 +265,8 @@ def main():
         case_cpu[name] = cpu
         # CPU of this process and the workers beyond the cases' own: the engine's work.
         cpu_overhead[name] = statistics.median(
-            (r[name][2] - sum(row['cpu_time_s'] for row in r[name][1])) / len(r[name][1])
-            for r in rounds)
+            (r[name][2] - background * r[name][0] - sum(row['cpu_time_s'] for row in r[name][1]))
+            / len(r[name][1]) for r in rounds)
         rss = statistics.mean(engine.rss()) / 2**20
         print(f'{name:8} {spread(rates):>18} {spread(speedups):>17}x '
               f'{spread(overheads[name], 1e3, 1):>22} {cpu * 1e3:6.0f} ms '
