@@ -212,7 +212,13 @@ def main():
     parser.add_argument('--stand-in', type=float, default=None, metavar='SECONDS',
                         help='use a CPU-bound stand-in of this cost per case')
     parser.add_argument('--skip-dask', action='store_true', help='serial and pool only')
+    parser.add_argument('--dask-profiler', choices=('on', 'off'), default='on',
+                        help="Dask workers' statistical profiler (distributed.worker.profile."
+                             'enabled; default: %(default)s, as Dask)')
     args = parser.parse_args()
+    if args.dask_profiler == 'off':
+        import dask
+        dask.config.set({'distributed.worker.profile.enabled': False})
     if args.stand_in is None and have_closed_loop():
         runner, what = run_case, f'the closed loop, scenario {args.scenario}'
     else:
@@ -220,7 +226,7 @@ def main():
         runner = functools.partial(stand_in_runner, seconds=seconds)
         what = f'a CPU-bound stand-in of {seconds * 1e3:.0f} ms per case'
     print(f'cases: {what}; {os.cpu_count()} cores, load average '
-          f'{os.getloadavg()[0]:.2f} at start')
+          f'{os.getloadavg()[0]:.2f} at start; Dask profiler {args.dask_profiler}')
     spinners = ProcessPoolExecutor(2)
     list(spinners.map(spin, [0.05] * 2))       # start the processes
     engines = {'serial': Serial(runner, args.scenario)}
