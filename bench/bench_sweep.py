@@ -174,7 +174,8 @@ class Parallel:
 
 
 def cpu_seconds(pids):
-    """Return the CPU seconds of this process (all threads) and the worker processes ``pids``.
+    """
+    Return the CPU seconds of this process (all threads) and the worker processes ``pids``.
 
     (A LocalCluster's scheduler runs in this process, so its CPU counts too.)
     """
