@@ -154,6 +154,31 @@ def test_a_node_qualified_override_reaches_that_node_alone():
         assert params.clutch.friction_coefficient == 0.3
 
 
+def test_a_factor_scales_a_number_or_every_element_of_a_list():
+    base = ClosedLoop('launch')
+    loop = ClosedLoop('launch', {'plant_sim:model.clutch.normal_force_points*': 1.25,
+                                 'model.drivetrain.engine_inertia*': 2.0,
+                                 'model.drivetrain.engine_inertia': 0.2})
+    assert loop.plant_params.clutch.normal_force_points == tuple(
+        1.25 * f for f in base.plant_params.clutch.normal_force_points)
+    assert loop.sup.params.clutch.normal_force_points == \
+        base.sup.params.clutch.normal_force_points
+    # The factor scales the value set by the other override, whatever the dict's order.
+    assert loop.plant_params.drivetrain.engine_inertia == loop.ctl.params.drivetrain. \
+        engine_inertia == 0.4
+
+
+@pytest.mark.parametrize('key, value, error, match', [
+    ('model.allow_self_locking*', 2.0, ConfigError, 'a factor scales a number'),
+    ('model.clutch.radius*', -1.0, ParameterError, 'a positive, finite factor'),
+    ('model.clutch.radius*', float('nan'), ParameterError, 'a positive, finite factor'),
+    ('model.clutch.radius*', 100.0, ParameterError, 'model.clutch.radius'),
+])
+def test_bad_factors_are_refused_naming_them(key, value, error, match):
+    with pytest.raises(error, match=match):
+        ClosedLoop('launch', {key: value})
+
+
 def test_integral_values_are_taken_for_integer_parameters():
     loop = ClosedLoop('launch', {'supervisor.kiss_confirm_samples': 7.0})
     assert loop.sup.config.kiss_confirm_samples == 7

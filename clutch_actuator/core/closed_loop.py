@@ -122,23 +122,36 @@ def parameter_table():
     return table
 
 
+FACTOR = '*'
+"""Suffix of an override key that scales the value instead of setting it: ``name*``."""
+
+
 def split_name(key):
-    """Return ``(node or None, name)`` of an override key: ``plant_sim:model.x`` or ``model.x``."""
+    """
+    Return ``(node or None, name, factor)`` of an override key.
+
+    ``plant_sim:model.x`` or ``model.x`` sets the value; ``model.x*`` multiplies the
+    value it would have (a number, or each element of a list such as
+    ``model.clutch.normal_force_points``) by the override: a factor (``factor`` True).
+    """
     node, colon, name = key.rpartition(':')
-    return (node if colon else None), name
+    factor = name.endswith(FACTOR)
+    return (node if colon else None), name.rstrip(FACTOR) if factor else name, factor
 
 
 def check_overrides(overrides, table=None):
     """
-    Check override names against the table; return {key: (node or None, name)}.
+    Check override names against the table; return {key: (node or None, name, factor)}.
 
-    :raises ConfigError: an unknown name (with the closest known one) or node, or a
-        node that does not read the parameter
+    :raises ConfigError: an unknown name (with the closest known one) or node, a
+        node that does not read the parameter, a factor on a parameter that is no
+        number or list of numbers
+    :raises ParameterError: a factor that is not a positive, finite number
     """
     table = parameter_table() if table is None else table
     out = {}
     for key in overrides or {}:
-        node, name = split_name(str(key))
+        node, name, factor = split_name(str(key))
         if name not in table:
             close = difflib.get_close_matches(name, list(table), n=1)
             hint = f'; did you mean {close[0]}?' if close else ''
@@ -149,7 +162,15 @@ def check_overrides(overrides, table=None):
         if node is not None and node not in table[name].nodes:
             raise ConfigError(f'{key!r}: {node} does not read {name} (read by '
                               f'{", ".join(table[name].nodes)})')
-        out[key] = (node, name)
+        if factor:
+            value = overrides[key]
+            if table[name].kind not in ('float', 'list'):
+                raise ConfigError(f'{key!r}: a factor scales a number or a list of numbers; '
+                                  f'{name} is {table[name].kind}')
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not (math.isfinite(value) and value > 0):
+                raise ParameterError(key, value, 'a positive, finite factor')
+        out[key] = (node, name, factor)
     return out
 
 
@@ -169,7 +190,8 @@ def node_values(params_file=None, overrides=None, scenario=None):
     Return {node: {name: value}} as the graph's nodes would declare them.
 
     :param params_file: ROS params file (None: the packaged config)
-    :param overrides: {key: value}, keys as :func:`check_overrides` takes them
+    :param overrides: {key: value}, keys as :func:`check_overrides` takes them; a
+        factor (``name*``) applies after every value set
     :param scenario: a :class:`~clutch_actuator.core.experiments.Scenario` whose
         ``overrides`` apply before ``overrides``
     :raises ConfigError: unreadable params file, unknown override name
@@ -187,9 +209,15 @@ def node_values(params_file=None, overrides=None, scenario=None):
             for name, value in scenario.overrides.get(node, {}).items():
                 if name in mine:
                     mine[name] = value
-        for key, (only, name) in checked.items():
-            if name in mine and only in (None, node):
+        for key, (only, name, factor) in checked.items():
+            if name in mine and only in (None, node) and not factor:
                 mine[name] = _coerce(table[name], overrides[key])
+        for key, (only, name, factor) in checked.items():
+            # Factors last: they scale whatever the node would take.
+            if name in mine and only in (None, node) and factor:
+                base, k = mine[name], float(overrides[key])
+                mine[name] = [float(v) * k for v in base] if isinstance(base, (list, tuple)) \
+                    else float(base) * k
         values[node] = mine
     return values
 

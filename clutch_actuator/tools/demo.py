@@ -29,9 +29,9 @@ import sys
 
 from clutch_actuator.core.config import default_config_path, warn_to_stderr
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.core.experiments import PAPER_SCENARIOS
 from clutch_actuator.nodes.bringup import DEFAULT_NAMESPACE
 from clutch_actuator.nodes.cli import check_params_file, non_ros_args, tool_text
-from clutch_actuator.core.experiments import PAPER_SCENARIOS
 from clutch_actuator.scenarios import run_scenario, SCENARIOS
 
 COLUMNS = [('kiss_time_s', 'kiss s', '{:.3f}'), ('sync_time_s', 'sync s', '{:.3f}'),
