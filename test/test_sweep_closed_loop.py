@@ -24,12 +24,11 @@ ALPHA = 'model.plate.inclined_angle_deg'
 
 
 def test_the_names_of_the_help_examples_are_parameters():
-    names = re.findall(r'--(?:set|range) (\S+?)=', cli.EXAMPLES)
-    assert len(names) >= 5
+    found = re.findall(r"--(set|range) '?([^'\s]+=[^'\s]+)", cli.EXAMPLES)
+    assert len(found) >= 6
     table = parameter_table()
-    for text in re.findall(r'--(?:set|range) (\S+=\S+)', cli.EXAMPLES):
-        option = '--set' if f'--set {text}' in cli.EXAMPLES else '--range'
-        if option == '--set':
+    for option, text in found:
+        if option == 'set':
             build_design([text], table=table)
         else:
             build_design([], [text], samples=2, table=table)
@@ -93,6 +92,39 @@ def test_a_sweep_on_the_closed_loop_gives_the_rows_of_simulate(tmp_path, capsys)
     assert rows['000000-release']['release_time_s'] > 0.0
     # Another friction coefficient of the plant, another launch.
     assert rows['000000-launch']['sync_time_s'] != rows['000001-launch']['sync_time_s']
+
+
+def test_factors_scale_numbers_and_lists_and_must_be_positive(capsys):
+    assert cli.main(['--set', 'plant_sim:model.clutch.normal_force_points*=0.9,1.1', '--range',
+                     'model.motor.inertia*=0.8:1.2', '--samples', '2', '--dry-run']) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == '4 cases'
+    assert out[1].startswith('000000-launch: plant_sim:model.clutch.normal_force_points*=0.9, '
+                             'model.motor.inertia*=')
+    for argv, line in (
+            (['--set', 'model.sensors.seed*=2'], 'sweep: error: model.sensors.seed*: a factor '
+             'scales a number or a list of numbers; model.sensors.seed is of kind int'),
+            (['--set', 'model.plate.inertia*=0,1'], 'sweep: error: model.plate.inertia* = 0: '
+             'a factor must be a positive, finite number'),
+            (['--set', 'model.plate.inertia**=1'], 'sweep: error: unknown parameter '
+             "'model.plate.inertia*' (closest: model.plate.inertia)")):
+        assert cli.main(argv + ['--dry-run']) == 2
+        assert capsys.readouterr().err.startswith(line)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(60)
+def test_a_factor_case_runs_as_the_closed_loop_scales_it():
+    key = 'plant_sim:model.clutch.normal_force_points*'
+    row = run_case({'case_id': 'f', 'scenario': 'launch', 'params_file': None,
+                    'overrides': {key: 1.2}})
+    direct = metric_columns(simulate('launch', {key: 1.2}).metrics)
+    assert row['status'] == 'ok', row['reason']
+    assert row['sync_time_s'] == direct['sync_time_s']
+    assert row['max_power_w'] == direct['max_power_w']
+    refused = run_case({'case_id': 'g', 'scenario': 'launch', 'params_file': None,
+                        'overrides': {'model.plate.inertia*': 1e6}})
+    assert refused['status'] == 'refused' and 'model.plate.inertia' in refused['reason']
 
 
 @pytest.mark.timeout(60)

@@ -54,7 +54,8 @@ examples:
   sweep --samples 256 --design sobol --seed 1 \\
         --range plant_sim:model.clutch.friction_coefficient=0.27:0.45 \\
         --range plant_sim:model.plate.friction.coulomb_pos=0.6:1.0 \\
-        --range plant_sim:model.motor.inertia=0.0002:0.0003 --out out/sweep/mc
+        --range 'plant_sim:model.motor.inertia*=0.8:1.2' \\
+        --range 'plant_sim:model.clutch.normal_force_points*=0.9:1.1' --out out/sweep/mc
 
   # the same sweep on a Dask cluster (dask scheduler; dask worker tcp://HOST:8786)
   sweep ... --scheduler tcp://HOST:8786        # or export {SCHEDULER_ENV}=tcp://HOST:8786
@@ -109,7 +110,8 @@ def build_parser():
             'write one row per case (inputs, status, KPIs) to DIR/cases.parquet and '
             'DIR/cases.csv as cases finish. Names are those of the params file '
             '(model.<dotted>, controller.<gain>, supervisor.<setting>), optionally for one '
-            'node only: plant_sim:NAME, controller:NAME, supervisor:NAME.', 79),
+            'node only: plant_sim:NAME, controller:NAME, supervisor:NAME; NAME* makes the '
+            'values factors on the parameter (a number or each element of a list).', 79),
         epilog=EXAMPLES + '\n' + tool_text('--params-file', checked=CHECKED))
     design = parser.add_argument_group('design')
     design.add_argument('--set', dest='sets', action='append', default=[],

@@ -13,6 +13,9 @@ keep their nominal model, Assumption 3).
 
 * ``--set NAME=LO:HI:N``: N points from LO to HI inclusive (numpy.linspace);
 * ``--set NAME=V1,V2,V3``: a list (one value: a fixed override);
+* ``NAME*`` in place of a name: the values are factors on the parameter (a
+  number, or each element of a list such as a spring characteristic), e.g.
+  ``--range plant_sim:model.plate.inertia*=0.8:1.2``;
 * several ``--set``: the full factorial, the first one varying slowest;
 * ``--samples N --design sobol|lhs|random --seed S --range NAME=LO:HI``: N
   points of a seeded quasi-random (scipy.stats.qmc) or pseudo-random design
@@ -38,6 +41,8 @@ import yaml
 NODES = ('plant_sim', 'controller', 'supervisor')
 #: The sampling designs of ``--design``.
 DESIGNS = ('sobol', 'lhs', 'random')
+#: Suffix of a name whose values scale the parameter (``model.plate.inertia*``).
+FACTOR = '*'
 
 
 class DesignError(Exception):
@@ -82,16 +87,28 @@ def lookup(name, table):
     """
     Return the table entry of a (possibly node-qualified) parameter name.
 
+    ``NAME*`` is a factor: its values multiply the parameter (a number, or every
+    element of a list) after everything else set it, as the closed loop takes it;
+    the entry returned is then a positive float without bounds (the closed loop
+    checks the scaled value).
+
     :raises DesignError: naming the unknown parameter and the closest known one
     """
     node, base = split_name(name)
+    factor = base.endswith(FACTOR)
+    base = base[:-len(FACTOR)] if factor else base
     if base in table:
         info = table[base]
         readers = getattr(info, 'nodes', None)
         if node is not None and readers and node not in readers:
             raise DesignError(f'{name}: {node} does not read {base} (read by '
                               f'{", ".join(readers)})')
-        return info
+        if not factor:
+            return info
+        if info.kind not in ('float', 'list'):
+            raise DesignError(f'{name}: a factor scales a number or a list of numbers; '
+                              f'{base} is of kind {info.kind}')
+        return replace(info, kind='float', low=None, high=None, unit='factor')
     closest = closest_name(base, table)
     hint = f' (closest: {closest})' if closest else ''
     raise DesignError(f'unknown parameter {base!r}{hint}; the names are those of the params '
@@ -118,6 +135,8 @@ def check_value(name, value, info):
         return
     if not isinstance(value, (int, float)):
         raise DesignError(f'{name}: {value!r} is not a number')
+    if name.endswith(FACTOR) and not (math.isfinite(value) and value > 0.0):
+        raise DesignError(f'{name} = {value:g}: a factor must be a positive, finite number')
     if not math.isfinite(value) or (info.low is not None and value < info.low) or \
             (info.high is not None and value > info.high):
         unit = f' {info.unit}' if info.unit and info.unit != '-' else ''
