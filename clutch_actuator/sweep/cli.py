@@ -44,7 +44,7 @@ EXAMPLES = f"""\
 examples:
   # sync time, max power, slip energy over mu x alpha (10 x 6 launches)
   sweep --set model.clutch.friction_coefficient=0.27:0.45:10 \\
-        --set model.plate.inclined_angle_deg=12:22:6 --out out/sweep/mu_alpha
+        --set model.plate.inclined_angle_deg=14:24:6 --out out/sweep/mu_alpha
 
   # a list, two scenarios, a base params file
   sweep --set controller.k_p=25,50,100 --scenario launch --scenario reverse \\
