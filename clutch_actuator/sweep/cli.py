@@ -38,7 +38,7 @@ from .progress import Progress
 PROG = 'sweep'
 #: The keys of the base params file that are checked against the parameter table.
 PREFIXES = ('model', 'controller', 'supervisor')
-CHECKED = 'its model.*, controller.* and supervisor.* keys'
+CHECKED = 'its model, controller and supervisor trees'
 
 EXAMPLES = f"""\
 examples:
