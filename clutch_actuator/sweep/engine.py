@@ -61,7 +61,6 @@ class Engine:
     workers: int
     dashboard: Optional[str] = None
     close: Callable[[], None] = field(default=lambda: None)
-    kind: str = 'local'
 
     def __enter__(self):
         """Return the engine."""
@@ -103,8 +102,7 @@ def dask_engine(address, timeout=10.0):
                   window=max(8, 4 * threads),
                   label=f'Dask cluster {client.scheduler.address}, {threads} worker threads',
                   workers=threads, dashboard=client.dashboard_link if served else None,
-                  close=client.close,
-                  kind='dask')
+                  close=client.close)
 
 
 def _stop(executor, futures, wait_for_running):
@@ -165,10 +163,12 @@ def run_cases(cases, runner, engine, on_result, max_attempts=3, on_tick=None):
                 except (Exception, CancelledError) as err:  # noqa: B902 - the worker, not the case
                     broken = broken or (isinstance(err, BrokenProcessPool) and gen == generation)
                     if count >= max_attempts:
+                        del attempts[case['case_id']]
                         on_result(lost_row(case, count, f'{type(err).__name__}: {err}'))
                     else:
                         pending.appendleft(case)
                     continue
+                del attempts[case['case_id']]
                 row['attempts'] = count
                 on_result(row)
             if broken:
