@@ -73,6 +73,13 @@ def test_a_launch_engages_and_reports_its_kpis():
     assert m['samples'] == 10001 and m['real_time_factor'] > 0
 
 
+def test_reverse_rotation_de_energizes_and_is_not_self_locking():
+    m = simulate('reverse').metrics
+    # mu / (2 tan(alpha) + mu) = 0.38 / (0.499 + 0.38) = 0.43 (friction aside): below one.
+    assert 0.2 < m['amplification_ratio'] < 0.6
+    assert m['self_locked'] is False
+
+
 def test_the_release_scenario_measures_how_long_the_clutch_takes_to_open():
     m = simulate('release').metrics
     assert m['final_state'] == 'DISENGAGED'

@@ -406,27 +406,31 @@ def scenario_metrics(series, statuses, settle_time, kt):
 
 def amplification_ratio(series, plate_speed=1e-3, min_link_torque=1e-3):
     """
-    Return T_c / T_a measured while slipping quasi-statically (eq. (16)'s steady state), or None.
+    Return |T_c| / T_a measured while slipping quasi-statically (eq. (16)'s steady state), or None.
 
     The median over the samples that slip with the plate at rest (|plate velocity| below
     ``plate_speed`` [rad/s]) and a link torque above ``min_link_torque`` [N*m]; None with fewer
-    than :data:`AMPLIFICATION_MIN_SAMPLES` such samples.
+    than :data:`AMPLIFICATION_MIN_SAMPLES` such samples. The clutch torque counts by its
+    magnitude, T_a with its sign (positive: the link pushes the plate into engagement): forward
+    slip gives eq. (16), reverse slip the de-energized ratio mu / (2 tan(alpha) + mu) (both
+    positive); a negative ratio means the link holds the plate back, self-locking.
     """
     ta = series['true_link_torque']
     still = np.abs(series['true_plate_velocity']) < plate_speed
     use = (series['true_phase'] == SLIPPING) & still & (np.abs(ta) > min_link_torque)
     if np.count_nonzero(use) < AMPLIFICATION_MIN_SAMPLES:
         return None
-    return float(np.median(series['true_clutch_torque'][use] / ta[use]))
+    return float(np.median(np.abs(series['true_clutch_torque'][use]) / ta[use]))
 
 
 def self_locked(ratio, released, opened_after):
     """
     Return whether the run self-locked, or None when it cannot tell.
 
-    Self-locked: the measured amplification ratio is negative (the clutch's friction
-    drives the plate into engagement by itself, so the motor must hold it back:
-    condition (22) violated, eq. (16) below zero), or a DISENGAGE never opened the clutch.
+    Self-locked: the measured amplification ratio is negative (the link holds the plate
+    back: the clutch's friction drives it into engagement by itself, condition (22)
+    violated, eq. (16) below zero; in either slip direction, since the ratio takes |T_c|),
+    or a DISENGAGE never opened the clutch.
 
     :param ratio: :func:`amplification_ratio`, or None
     :param released: a DISENGAGE came during the run
