@@ -1,0 +1,342 @@
+# SPDX-FileCopyrightText: 2026 clutch_actuator contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+A sweep's results read back: the table of cases and the design it came from.
+
+A results directory holds ``cases.parquet`` (one Parquet file, or a directory of
+Parquet files read as one pyarrow dataset; ``cases.csv`` is read when there is
+no Parquet) and ``sweep.yaml``, the design. No ROS, no pandas: columns become
+numpy arrays (numbers as float with NaN for null, text as ``str`` with ``''``
+for null, flags as bool with null read as False).
+
+What is read from ``sweep.yaml`` (every key optional):
+
+* ``kind``: ``grid``, ``list``, ``sobol``, ``lhs`` or ``random``;
+* ``scenarios``: the scenario names run;
+* ``parameters``: the swept parameters, a mapping ``name -> spec`` or a list of
+  mappings with a ``name`` key; the spec (``values``, ``low``/``high``,
+  ``count``, ...) is shown as it is in the report;
+* ``base_params`` (or ``params``): the base params file; its ``model`` block
+  gives the fixed values (R_c, r_p, alpha, mu) of the boundary lines;
+* ``samples``, ``seed``: shown in the report.
+
+Without ``sweep.yaml`` (or without ``parameters``) the swept parameters are the
+table's columns with a dotted name that are no case, status or KPI column.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from clutch_actuator.core.config import describe, read_model_block
+from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.core.params import from_dict, ModelParams
+import numpy as np
+import yaml
+
+TABLE = 'cases.parquet'
+TABLE_CSV = 'cases.csv'
+DESIGN = 'sweep.yaml'
+
+#: Statuses the sweep gives a case, in the order the report lists them.
+STATUSES = ('ok', 'not_engaged', 'self_locked', 'diverged', 'refused', 'error')
+#: Designs whose cases sample uncertainty ranges (a Monte Carlo), not a grid.
+RANDOM_KINDS = ('sobol', 'lhs', 'random')
+
+KPI_COLUMNS = ('kiss_time_s', 'sync_time_s', 'tracking_rms_rad', 'steady_state_error_rad',
+               'max_power_w', 'slip_energy_j', 'peak_current_a', 'max_voltage_v',
+               'time_saturated_s', 'engaged_time_s', 'release_time_s', 'amplification_ratio')
+TEXT_COLUMNS = ('scenario', 'status', 'reason', 'final_state', 'worker')
+FLAG_COLUMNS = ('self_locked', 'diverged')
+CASE_COLUMNS = ('case_id', 'samples', 'wall_time_s', 'attempts') + TEXT_COLUMNS + FLAG_COLUMNS
+REQUIRED = ('case_id', 'scenario', 'status')
+#: The paper's symbols of the parameters its equations name (axis labels).
+SYMBOLS = {'clutch.friction_coefficient': r'$\mu$',
+           'clutch.friction_coefficient_max': r'$\mu_{max}$',
+           'clutch.friction_coefficient_min': r'$\mu_{min}$',
+           'plate.inclined_angle_deg': r'$\alpha$', 'clutch.radius': r'$R_c$',
+           'plate.pinion_radius': r'$r_p$'}
+
+
+class ResultsError(ClutchActuatorError):
+    """A results directory cannot be read: the message names what is missing or wrong."""
+
+
+@dataclass
+class Parameter:
+    """
+    A swept parameter.
+
+    :param name: column name, exactly as in the table (``model.clutch.radius``,
+        ``plant_sim:model.drivetrain.engine_inertia``)
+    :param dotted: the model parameter it names (``clutch.radius``), or None when
+        it is no model parameter (a controller gain, ...)
+    :param unit: unit from the parameter tree (``''`` when unknown)
+    :param description: one sentence from the parameter tree (``''`` when unknown)
+    :param spec: what ``sweep.yaml`` says about it (shown as it is)
+    """
+
+    name: str
+    dotted: object = None
+    unit: str = ''
+    description: str = ''
+    spec: object = None
+
+    @property
+    def label(self):
+        """Axis label: the paper's symbol (mu, alpha), the name and the unit."""
+        symbol = SYMBOLS.get(self.dotted)
+        text = f'{symbol}: {self.name}' if symbol else self.name
+        return f'{text} [{self.unit}]' if self.unit else text
+
+
+@dataclass
+class Results:
+    """
+    The cases of a sweep and its design.
+
+    :param path: the results directory
+    :param table: the file or directory the cases were read from
+    :param columns: column name -> numpy array, one entry per case
+    :param parameters: the swept parameters, in the design's order
+    :param kind: the design kind (``grid``, ``sobol``, ...; ``''`` when not stated)
+    :param design: ``sweep.yaml`` as read ({} when absent)
+    :param base: the base ModelParams (the defaults when the design names none)
+    :param notes: what was noticed while reading (duplicates, an unreadable base file)
+    """
+
+    path: Path
+    table: Path
+    columns: dict
+    parameters: list
+    kind: str = ''
+    design: dict = field(default_factory=dict)
+    base: object = None
+    notes: list = field(default_factory=list)
+
+    def __len__(self):
+        """Return the number of cases."""
+        return len(self.columns['case_id'])
+
+    def column(self, name):
+        """Return a column, or an all-NaN float column when the table has none."""
+        if name in self.columns:
+            return self.columns[name]
+        return np.full(len(self), np.nan)
+
+    @property
+    def scenarios(self):
+        """Scenario names present, in the design's order and then as they first appear."""
+        present = list(dict.fromkeys(self.columns['scenario']))
+        stated = [s for s in self.design.get('scenarios') or [] if s in present]
+        return stated + [s for s in present if s not in stated]
+
+    def parameter(self, name):
+        """
+        Return the swept parameter named ``name``.
+
+        The exact column name, else the only one whose model name (or name) ends with
+        it (``clutch.friction_coefficient`` finds ``model.clutch.friction_coefficient``).
+
+        :raises ResultsError: no or several swept parameters match
+        """
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        found = [p for p in self.parameters
+                 if (p.dotted and (p.dotted == name or ('model.' + p.dotted).endswith(name)))
+                 or p.name.endswith(name)]
+        if len(found) == 1:
+            return found[0]
+        swept = ', '.join(p.name for p in self.parameters) or 'none'
+        what = 'matches several swept parameters' if found else 'is not a swept parameter'
+        raise ResultsError(f'{name!r} {what} (swept: {swept})')
+
+
+def model_name(name):
+    """
+    Return the model parameter a column names, or None.
+
+    ``plant_sim:model.clutch.radius`` and ``model.clutch.radius`` name
+    ``clutch.radius``; a name outside the model tree gives None.
+    """
+    dotted = name.split(':', 1)[1] if ':' in name else name
+    if dotted.startswith('model.'):
+        dotted = dotted[len('model.'):]
+    return dotted if dotted in _MODEL_ROWS else None
+
+
+_MODEL_ROWS = {row['name']: row for row in describe()}
+
+
+def _parameter(name, spec=None):
+    dotted = model_name(name)
+    row = _MODEL_ROWS.get(dotted, {})
+    return Parameter(name, dotted, row.get('unit', ''), row.get('description', ''), spec)
+
+
+def find_table(path):
+    """
+    Return the table file (or dataset directory) in a results directory.
+
+    :raises ResultsError: the directory does not exist or holds no table
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ResultsError(f'results directory {path} does not exist')
+    if not path.is_dir():
+        raise ResultsError(f'{path} is not a directory (expected a sweep results directory)')
+    for name in (TABLE, TABLE_CSV):
+        if (path / name).exists():
+            return path / name
+    raise ResultsError(f'{path} holds no results table ({TABLE} or {TABLE_CSV})')
+
+
+def _read_arrow(table_path):
+    import pyarrow as pa
+    try:
+        if table_path.suffix == '.csv':
+            from pyarrow import csv
+            return csv.read_csv(table_path)
+        from pyarrow import parquet
+        if table_path.is_dir() and not any(table_path.rglob('*.parquet')):
+            return pa.table({})
+        return parquet.read_table(table_path)
+    except (OSError, pa.ArrowException) as err:
+        raise ResultsError(f'cannot read {table_path}: {err}') from None
+
+
+def _flag(value):
+    """Return a table flag as bool: null and NaN are False, text is read as a YAML bool."""
+    if isinstance(value, str):
+        return value.strip().lower() in ('true', 'yes', '1')
+    return bool(value) if value is not None and value == value else False
+
+
+def _to_numpy(col, name):
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    kind = col.type
+    if name in TEXT_COLUMNS or pa.types.is_string(kind) or pa.types.is_large_string(kind):
+        return np.array(['' if v is None else str(v) for v in col.to_pylist()], dtype=object)
+    if name in FLAG_COLUMNS or pa.types.is_boolean(kind):
+        if pa.types.is_null(kind):
+            return np.zeros(len(col), dtype=bool)
+        return np.array([_flag(v) for v in col.to_pylist()], dtype=bool)
+    if pa.types.is_null(kind):
+        return np.full(len(col), np.nan)
+    try:
+        values = pc.fill_null(col.cast(pa.float64()), np.nan).to_numpy()
+    except pa.ArrowException:
+        return np.array(['' if v is None else str(v) for v in col.to_pylist()], dtype=object)
+    if name == 'case_id' and np.all(np.isfinite(values)):
+        return values.astype(np.int64)
+    return values
+
+
+def _read_design(path):
+    design_path = path / DESIGN
+    if not design_path.exists():
+        return {}, [f"no {DESIGN}: the swept parameters are taken from the table's columns"]
+    try:
+        design = yaml.safe_load(design_path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise ResultsError(f'cannot read {design_path}: {err}') from None
+    if not isinstance(design, dict):
+        raise ResultsError(f'{design_path}: expected a mapping, got {type(design).__name__}')
+    return design, []
+
+
+def _design_parameters(design):
+    """Return (name, spec) of the parameters the design lists, in its order."""
+    listed = design.get('parameters')
+    if isinstance(listed, dict):
+        return list(listed.items())
+    if isinstance(listed, list):
+        out = []
+        for item in listed:
+            if isinstance(item, dict) and 'name' in item:
+                out.append((str(item['name']), {k: v for k, v in item.items() if k != 'name'}))
+            elif isinstance(item, str):
+                out.append((item, None))
+        return out
+    return []
+
+
+def _base_params(path, design, notes):
+    """Return the base ModelParams of the design (the defaults when none is named)."""
+    base_file = design.get('base_params') or design.get('params')
+    if not base_file:
+        return ModelParams()
+    base_file = Path(base_file)
+    if not base_file.is_absolute() and not base_file.exists():
+        base_file = path / base_file
+    try:
+        block = read_model_block(base_file, 'sweep report')
+        if isinstance(block, dict):
+            block['allow_self_locking'] = True
+        return from_dict(block, partial=True)
+    except ClutchActuatorError as err:
+        notes.append(f'base params {base_file} not used ({err}); fixed values are the '
+                     'defaults')
+        return ModelParams()
+
+
+def load_results(path):
+    """
+    Read a results directory.
+
+    Rows with the same ``case_id`` and scenario (a case written again after a
+    retry) are kept once, the last one read.
+
+    :param path: the directory the sweep wrote
+    :return: :class:`Results`
+    :raises ResultsError: no directory, no table, an unreadable table or design, a
+        table without the case_id, scenario or status column
+    """
+    path = Path(path)
+    table_path = find_table(path)
+    design, notes = _read_design(path)
+    arrow = _read_arrow(table_path)
+    if arrow.num_columns == 0 or arrow.num_rows == 0:
+        columns = {name: _to_numpy(arrow.column(name), name) for name in arrow.column_names}
+        for name in REQUIRED:
+            columns.setdefault(name, np.array([], dtype=object if name != 'case_id' else float))
+    else:
+        missing = [name for name in REQUIRED if name not in arrow.column_names]
+        if missing:
+            raise ResultsError(f'{table_path}: no column {", ".join(missing)} (is it a sweep '
+                               'results table?)')
+        columns = {name: _to_numpy(arrow.column(name), name) for name in arrow.column_names}
+    columns = _deduplicate(columns, notes)
+    listed = _design_parameters(design)
+    if listed:
+        parameters = [_parameter(name, spec) for name, spec in listed if name in columns]
+        absent = [name for name, _ in listed if name not in columns]
+        if absent and len(columns['case_id']):
+            notes.append(f'in {DESIGN} but not in the table: {", ".join(absent)}')
+    else:
+        parameters = [_parameter(name) for name in columns
+                      if '.' in name and name not in CASE_COLUMNS and name not in KPI_COLUMNS]
+    parameters = [p for p in parameters if columns[p.name].dtype != object]
+    base = _base_params(path, design, notes)
+    return Results(path, table_path, columns, parameters, str(design.get('kind') or ''),
+                   design, base, notes)
+
+
+def _deduplicate(columns, notes):
+    ids, scenarios = columns['case_id'], columns['scenario']
+    if not len(ids):
+        return columns
+    last = {}
+    for i, key in enumerate(zip(ids.tolist(), scenarios.tolist())):
+        last[key] = i
+    if len(last) == len(ids):
+        return columns
+    keep = np.array(sorted(last.values()))
+    notes.append(f'{len(ids) - keep.size} row(s) repeat a case already in the table (a '
+                 'retried case written twice); the last one read is kept')
+    return {name: values[keep] for name, values in columns.items()}
+
+
+__all__ = ['CASE_COLUMNS', 'KPI_COLUMNS', 'Parameter', 'RANDOM_KINDS', 'Results',
+           'ResultsError', 'STATUSES', 'find_table', 'load_results', 'model_name']
