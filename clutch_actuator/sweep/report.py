@@ -370,7 +370,7 @@ def slices(results, mask, others, gridded):
         sel = mask.copy()
         for n, v in zip(names, combo):
             sel &= results.column(n) == v
-        fixed = dict(zip(names, combo))
+        fixed = {n: float(v) for n, v in zip(names, combo)}
         out.append((fixed, sel, ', '.join(f'{n} = {v:g}' for n, v in fixed.items())))
     return out
 
@@ -766,7 +766,7 @@ def fig10_figure(results, marks):
         label = (r'eq. (16), one line per $\mu$' if k == 0 else None) if many else \
             rf'eq. (16), $\mu$ = {value:g}'
         right.plot(grid, shown, color=color(value), linewidth=1.4, label=label,
-                   gid=f'eq16:{value!r}')
+                   gid=f'eq16:{float(value)!r}')
     if mus.size > 1:
         from matplotlib.cm import ScalarMappable
         fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=right,
