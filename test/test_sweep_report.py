@@ -7,10 +7,11 @@ import json
 import math
 
 from clutch_actuator.core.design import torque_amplification
-from clutch_actuator.sweep.report import (
-    boundary_lines, case_marks, DEFAULT_ENGAGE_WITHIN, fig10_figure, main, map_figure,
-    monte_carlo, role, write_report)
-from clutch_actuator.sweep.results import load_results, ResultsError
+from clutch_actuator.sweep.amplification import fig10_figure
+from clutch_actuator.sweep.maps import boundary_lines, map_figure
+from clutch_actuator.sweep.montecarlo import DEFAULT_ENGAGE_WITHIN, monte_carlo
+from clutch_actuator.sweep.report import main, write_report
+from clutch_actuator.sweep.report_data import case_marks, load_results, ResultsError, role
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -424,3 +425,65 @@ def test_main_exit_codes_and_one_line_errors(grid_dir, tmp_path, capsys):
         pq.write_table(pa.table({'case_id': [1], 'scenario': ['launch']}),
                        bad / 'cases.parquet')
         load_results(bad)
+
+
+def test_reads_the_part_files_and_manifest_the_sweep_writes(tmp_path):
+    from clutch_actuator.core.config import default_config_path
+    params = yaml.safe_load(default_config_path().read_text())
+    params['/**']['ros__parameters']['model']['plate']['inclined_angle_deg'] = 16.0
+    params_file = tmp_path / 'base.yaml'
+    params_file.write_text(yaml.safe_dump(params))
+    rows = []
+    for i, mu in enumerate([0.30, 0.40, 0.50, 0.60]):
+        locked = locks(mu, 16.0)
+        rows.append({'case_id': f'{i:06d}-launch', 'scenario': 'launch', MU: mu,
+                     'status': 'self_locked' if locked else 'ok', 'reason': '',
+                     'sync_time_s': 6.0, 'max_power_w': 1.0, 'slip_energy_j': 1.0,
+                     'peak_current_a': 1.0, 'self_locked': locked, 'sim_wall_time_s': 0.1})
+    path = tmp_path / 'sweep'
+    (path / 'cases.parquet').mkdir(parents=True)
+    pq.write_table(pa.Table.from_pylist(rows[:2]), path / 'cases.parquet' / 'part-000000.parquet')
+    pq.write_table(pa.Table.from_pylist(rows[2:]), path / 'cases.parquet' / 'part-000001.parquet')
+    (path / 'cases.parquet' / 'part-000002.parquet.tmp').write_bytes(b'half a part')
+    (path / 'sweep.yaml').write_text(yaml.safe_dump({
+        'fingerprint': '0' * 64, 'cases': 4, 'scenarios': ['launch'],
+        'params_file': str(params_file), 'params_sha256': '0' * 64,
+        'design': {'set': [f'{MU}=0.3,0.4,0.5,0.6'], 'range': [], 'samples': None,
+                   'design': None, 'seed': None, 'names': [MU], 'points': 4}}))
+    summary = write_report(path, tmp_path / 'out')
+    design = summary['design']
+    assert (design['kind'], design['kind_stated'], design['base_params']) == \
+        ('grid', True, str(params_file))
+    assert [(p['name'], p['spec']) for p in design['parameters']] == \
+        [(MU, '--set 0.3,0.4,0.5,0.6')]
+    fig = figure_of(summary, 'profile_launch.png')
+    # alpha = 16 deg from the base params file: mu_crit = 2 tan(16 deg) = 0.5735
+    assert fig['data']['boundary'][0]['at'] == pytest.approx(2 * math.tan(math.radians(16)))
+    assert [c['case_id'] for c in fig['data']['marked_cases']] == ['000003-launch']
+    assert summary['self_locking']['launch']['both'] == 1
+    assert summary['self_locking']['launch']['observed_only'] == 0
+    text = (tmp_path / 'out' / 'report.md').read_text()
+    assert '`' + MU + '`' in text and '--set 0.3,0.4,0.5,0.6' in text
+    # a sampled design is a Monte Carlo of its kind
+    manifest = yaml.safe_load((path / 'sweep.yaml').read_text())
+    manifest['design'].update(samples=4, design='lhs', seed=3, set=[],
+                              range=[f'{MU}=0.3:0.6'])
+    (path / 'sweep.yaml').write_text(yaml.safe_dump(manifest))
+    summary = write_report(path, tmp_path / 'out2')
+    assert (summary['design']['kind'], summary['design']['seed']) == ('lhs', 3)
+    assert summary['design']['parameters'][0]['spec'] == '--range 0.3:0.6'
+    assert summary['monte_carlo']['launch']['runs'] == 4
+
+
+def test_reads_the_csv_when_there_is_no_parquet(tmp_path):
+    path = tmp_path / 'csv'
+    path.mkdir()
+    lines = ['case_id,scenario,' + MU + ',status,reason,sync_time_s,self_locked']
+    lines += [f'{i},launch,{mu},ok,,{6 + mu},False' for i, mu in enumerate([0.3, 0.4])]
+    lines += ['2,launch,0.5,self_locked,closed,,True']
+    (path / 'cases.csv').write_text('\n'.join(lines) + '\n')
+    results = load_results(path)
+    assert results.columns['case_id'].tolist() == [0, 1, 2]
+    assert case_marks(results).tolist() == ['', '', 'self_locked']
+    np.testing.assert_allclose(results.column('sync_time_s')[:2], [6.3, 6.4])
+    assert np.isnan(results.column('sync_time_s')[2])

@@ -4,27 +4,28 @@
 A sweep's results read back: the table of cases and the design it came from.
 
 A results directory holds ``cases.parquet`` (one Parquet file, or a directory of
-Parquet files read as one pyarrow dataset; ``cases.csv`` is read when there is
-no Parquet) and ``sweep.yaml``, the design. No ROS, no pandas: columns become
+part files, ``*.parquet``, read as one table; ``cases.csv`` is read when there
+is no Parquet) and ``sweep.yaml``, the design. No ROS, no pandas: columns become
 numpy arrays (numbers as float with NaN for null, text as ``str`` with ``''``
 for null, flags as bool with null read as False).
 
-What is read from ``sweep.yaml`` (every key optional):
+``sweep.yaml`` is read in the form the ``sweep`` executable writes it:
+``scenarios``, ``params_file`` (the base params; its ``model`` block gives the
+fixed values of the boundary lines: R_c, r_p, alpha, mu), and ``design`` with
+``names`` (the swept columns, in order), ``set`` and ``range`` (the options as
+given, shown per parameter), ``samples``, ``design`` (sobol, lhs or random when
+sampled; a grid otherwise) and ``seed``. A flat form is read too: ``kind``
+(grid, list, sobol, lhs, random), ``parameters`` (a mapping name -> spec, or a
+list of names or of mappings with a ``name``), ``base_params``, ``samples``,
+``seed``. Every key is optional.
 
-* ``kind``: ``grid``, ``list``, ``sobol``, ``lhs`` or ``random``;
-* ``scenarios``: the scenario names run;
-* ``parameters``: the swept parameters, a mapping ``name -> spec`` or a list of
-  mappings with a ``name`` key; the spec (``values``, ``low``/``high``,
-  ``count``, ...) is shown as it is in the report;
-* ``base_params`` (or ``params``): the base params file; its ``model`` block
-  gives the fixed values (R_c, r_p, alpha, mu) of the boundary lines;
-* ``samples``, ``seed``: shown in the report.
-
-Without ``sweep.yaml`` (or without ``parameters``) the swept parameters are the
-table's columns with a dotted name that are no case, status or KPI column.
+Without ``sweep.yaml`` (or without the names) the swept parameters are the
+table's numeric columns with a dotted name that are no case, status or KPI
+column. Case ids are kept as the table has them (integers or text).
 """
 
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 
 from clutch_actuator.core.config import describe, read_model_block
@@ -47,8 +48,19 @@ KPI_COLUMNS = ('kiss_time_s', 'sync_time_s', 'tracking_rms_rad', 'steady_state_e
                'time_saturated_s', 'engaged_time_s', 'release_time_s', 'amplification_ratio')
 TEXT_COLUMNS = ('scenario', 'status', 'reason', 'final_state', 'worker')
 FLAG_COLUMNS = ('self_locked', 'diverged')
-CASE_COLUMNS = ('case_id', 'samples', 'wall_time_s', 'attempts') + TEXT_COLUMNS + FLAG_COLUMNS
+CASE_COLUMNS = (('case_id', 'samples', 'wall_time_s', 'sim_wall_time_s', 'attempts')
+                + TEXT_COLUMNS + FLAG_COLUMNS)
 REQUIRED = ('case_id', 'scenario', 'status')
+#: Case marks of the figures, in priority order: mark -> (hatch, marker, legend text).
+MARKS = {
+    'self_locked': ('xxx', 'X', 'self-locked'),
+    'not_engaged': ('///', 'P', 'ENGAGED not reached'),
+    'failed': ('...', 'v', 'diverged, refused or error'),
+}
+#: The model parameters of eqs (22) and (27): mu (simulated), mu_max, alpha.
+MU_NAMES = ('clutch.friction_coefficient', 'clutch.friction_coefficient_max')
+MU_NOMINAL, MU_MAX = MU_NAMES
+ALPHA_NAME = 'plate.inclined_angle_deg'
 #: The paper's symbols of the parameters its equations name (axis labels).
 SYMBOLS = {'clutch.friction_coefficient': r'$\mu$',
            'clutch.friction_coefficient_max': r'$\mu_{max}$',
@@ -192,15 +204,21 @@ def find_table(path):
 
 
 def _read_arrow(table_path):
+    """Read the table: a CSV, a Parquet file, or the ``*.parquet`` part files of a directory."""
     import pyarrow as pa
     try:
         if table_path.suffix == '.csv':
             from pyarrow import csv
             return csv.read_csv(table_path)
         from pyarrow import parquet
-        if table_path.is_dir() and not any(table_path.rglob('*.parquet')):
+        if not table_path.is_dir():
+            return parquet.read_table(table_path)
+        # Part files only: a part being written is '*.parquet.tmp' until it is complete.
+        parts = sorted(table_path.rglob('*.parquet'))
+        if not parts:
             return pa.table({})
-        return parquet.read_table(table_path)
+        return pa.concat_tables([parquet.read_table(part) for part in parts],
+                                promote_options='default')
     except (OSError, pa.ArrowException) as err:
         raise ResultsError(f'cannot read {table_path}: {err}') from None
 
@@ -216,6 +234,8 @@ def _to_numpy(col, name):
     import pyarrow as pa
     import pyarrow.compute as pc
     kind = col.type
+    if name == 'case_id':
+        return np.array([_case_id(v) for v in col.to_pylist()] or [], dtype=object)
     if name in TEXT_COLUMNS or pa.types.is_string(kind) or pa.types.is_large_string(kind):
         return np.array(['' if v is None else str(v) for v in col.to_pylist()], dtype=object)
     if name in FLAG_COLUMNS or pa.types.is_boolean(kind):
@@ -228,9 +248,16 @@ def _to_numpy(col, name):
         values = pc.fill_null(col.cast(pa.float64()), np.nan).to_numpy()
     except pa.ArrowException:
         return np.array(['' if v is None else str(v) for v in col.to_pylist()], dtype=object)
-    if name == 'case_id' and np.all(np.isfinite(values)):
-        return values.astype(np.int64)
     return values
+
+
+def _case_id(value):
+    """Return a case id as an int when it is an integral number, else as text."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, (int, str)):
+        return value
+    return str(value)
 
 
 def _read_design(path):
@@ -246,8 +273,28 @@ def _read_design(path):
     return design, []
 
 
+def _sweep_block(design):
+    """Return the ``design`` block the sweep executable writes ({} for the flat form)."""
+    block = design.get('design')
+    return block if isinstance(block, dict) else {}
+
+
+def _option_specs(block, name):
+    """Return the ``--set``/``--range`` texts of a parameter, e.g. ``set 0.27:0.45:10``."""
+    out = []
+    for option in ('set', 'range'):
+        for text in block.get(option) or []:
+            head, sep, tail = str(text).partition('=')
+            if sep and head.strip() == name:
+                out.append(f'--{option} {tail.strip()}')
+    return '; '.join(out) or None
+
+
 def _design_parameters(design):
     """Return (name, spec) of the parameters the design lists, in its order."""
+    block = _sweep_block(design)
+    if block.get('names'):
+        return [(str(name), _option_specs(block, str(name))) for name in block['names']]
     listed = design.get('parameters')
     if isinstance(listed, dict):
         return list(listed.items())
@@ -262,9 +309,27 @@ def _design_parameters(design):
     return []
 
 
+def design_facts(design):
+    """
+    Return what the report states of a design: kind, samples, seed and base params file.
+
+    :param design: ``sweep.yaml`` as read (either form, see the module docstring)
+    :return: dict ``kind`` (``''`` when not stated), ``samples``, ``seed``, ``base_params``
+    """
+    block = _sweep_block(design)
+    kind = design.get('kind')
+    if not kind and block:
+        kind = block.get('design') if block.get('samples') else 'grid'
+    return {'kind': str(kind or ''),
+            'samples': design.get('samples', block.get('samples')),
+            'seed': design.get('seed', block.get('seed')),
+            'base_params': (design.get('base_params') or design.get('params_file')
+                            or design.get('params'))}
+
+
 def _base_params(path, design, notes):
     """Return the base ModelParams of the design (the defaults when none is named)."""
-    base_file = design.get('base_params') or design.get('params')
+    base_file = design_facts(design)['base_params']
     if not base_file:
         return ModelParams()
     base_file = Path(base_file)
@@ -285,8 +350,9 @@ def load_results(path):
     """
     Read a results directory.
 
-    Rows with the same ``case_id`` and scenario (a case written again after a
-    retry) are kept once, the last one read.
+    Rows with the same ``case_id`` and scenario (a case written twice, by a kill
+    while the sweep compacts its part files) are kept once, the first one read, as
+    the sweep's own reader does.
 
     :param path: the directory the sweep wrote
     :return: :class:`Results`
@@ -300,7 +366,7 @@ def load_results(path):
     if arrow.num_columns == 0 or arrow.num_rows == 0:
         columns = {name: _to_numpy(arrow.column(name), name) for name in arrow.column_names}
         for name in REQUIRED:
-            columns.setdefault(name, np.array([], dtype=object if name != 'case_id' else float))
+            columns.setdefault(name, np.array([], dtype=object))
     else:
         missing = [name for name in REQUIRED if name not in arrow.column_names]
         if missing:
@@ -319,7 +385,7 @@ def load_results(path):
                       if '.' in name and name not in CASE_COLUMNS and name not in KPI_COLUMNS]
     parameters = [p for p in parameters if columns[p.name].dtype != object]
     base = _base_params(path, design, notes)
-    return Results(path, table_path, columns, parameters, str(design.get('kind') or ''),
+    return Results(path, table_path, columns, parameters, design_facts(design)['kind'],
                    design, base, notes)
 
 
@@ -327,16 +393,163 @@ def _deduplicate(columns, notes):
     ids, scenarios = columns['case_id'], columns['scenario']
     if not len(ids):
         return columns
-    last = {}
+    first = {}
     for i, key in enumerate(zip(ids.tolist(), scenarios.tolist())):
-        last[key] = i
-    if len(last) == len(ids):
+        first.setdefault(key, i)
+    if len(first) == len(ids):
         return columns
-    keep = np.array(sorted(last.values()))
+    keep = np.array(sorted(first.values()))
     notes.append(f'{len(ids) - keep.size} row(s) repeat a case already in the table (a '
-                 'retried case written twice); the last one read is kept')
+                 'case written twice); the first one read is kept')
     return {name: values[keep] for name, values in columns.items()}
 
 
-__all__ = ['CASE_COLUMNS', 'KPI_COLUMNS', 'Parameter', 'RANDOM_KINDS', 'Results',
-           'ResultsError', 'STATUSES', 'find_table', 'load_results', 'model_name']
+# -- What the report reads from the cases ----------------------------------------------------
+
+def role(param):
+    """Return ``mu``, ``alpha`` or None: what a swept parameter is for eq. (27)."""
+    if param is None:
+        return None
+    if param.dotted in MU_NAMES:
+        return 'mu'
+    if param.dotted == ALPHA_NAME:
+        return 'alpha'
+    return None
+
+
+def case_marks(results):
+    """
+    Return each case's mark: ``self_locked``, ``not_engaged``, ``failed`` or ``''``.
+
+    From the status and the ``self_locked`` and ``diverged`` flags; a case with
+    several gets the first of :data:`MARKS`.
+    """
+    status = results.columns['status']
+    marks = np.full(len(results), '', dtype=object)
+    failed = np.isin(status, ('diverged', 'refused', 'error'))
+    if 'diverged' in results.columns:
+        failed |= results.columns['diverged'].astype(bool)
+    marks[failed] = 'failed'
+    marks[status == 'not_engaged'] = 'not_engaged'
+    locked = status == 'self_locked'
+    if 'self_locked' in results.columns:
+        locked |= results.columns['self_locked'].astype(bool)
+    marks[locked] = 'self_locked'
+    return marks
+
+
+def distinct(values):
+    """Return the sorted distinct finite values of a float array."""
+    values = np.asarray(values, dtype=float)
+    return np.unique(values[np.isfinite(values)])
+
+
+def nanmedian(values):
+    """Return the median of the finite values, NaN when there is none."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else math.nan
+
+
+def base_value(params, dotted):
+    """Return the value of a dotted model parameter (``clutch.radius``) of ModelParams."""
+    obj = params
+    for part in dotted.split('.'):
+        obj = getattr(obj, part)
+    return float(obj)
+
+
+def fixed_values(results, fixed):
+    """
+    Return ``value(dotted)``: a slice's fixed value of a model parameter, else the base.
+
+    :param fixed: column name -> value of the swept parameters held fixed
+    """
+    by_dotted = {}
+    for p in results.parameters:
+        if p.name in fixed and p.dotted and p.dotted not in by_dotted:
+            by_dotted[p.dotted] = float(fixed[p.name])
+
+    def value(dotted):
+        return by_dotted[dotted] if dotted in by_dotted else base_value(results.base, dotted)
+    return value
+
+
+def case_values(results, dotted, mask):
+    """Return a model parameter per case of ``mask``: its swept column, else the base value."""
+    for p in results.parameters:
+        if p.dotted == dotted:
+            return results.column(p.name)[mask].astype(float)
+    return np.full(int(np.count_nonzero(mask)), base_value(results.base, dotted))
+
+
+def varying(results, mask):
+    """Return the swept parameters that take more than one value among the cases of ``mask``."""
+    return [p for p in results.parameters if distinct(results.column(p.name)[mask]).size > 1]
+
+
+def design_kind(results):
+    """Return the design kind: the stated one, else ``grid`` or ``scattered`` from the cases."""
+    if results.kind:
+        return results.kind
+    if not results.parameters or not len(results):
+        return 'grid'
+    names = [p.name for p in results.parameters]
+    combos = {tuple(results.column(n)[i] for n in names) for i in range(len(results))}
+    product = math.prod(distinct(results.column(n)).size or 1 for n in names)
+    return 'grid' if product <= len(combos) else 'scattered'
+
+
+def status_counts(results, examples=3):
+    """
+    Return per scenario each status's count, share and example reasons.
+
+    :param examples: most distinct reasons listed per status
+    :return: dict scenario -> status -> {``count``, ``share``, ``examples``: list of
+        {``case_id``, ``reason``}}; statuses in :data:`STATUSES` order, others after
+    """
+    out = {}
+    ids = np.asarray(results.columns['case_id'])
+    reasons = results.columns.get('reason', np.full(len(results), '', dtype=object))
+    for scenario in results.scenarios:
+        sel = results.columns['scenario'] == scenario
+        present = list(dict.fromkeys(results.columns['status'][sel]))
+        order = [s for s in STATUSES if s in present]
+        order += [s for s in present if s not in STATUSES]
+        total = int(np.count_nonzero(sel))
+        out[scenario] = {}
+        for status in order:
+            hit = sel & (results.columns['status'] == status)
+            seen = {}
+            for i in np.flatnonzero(hit):
+                if reasons[i] and reasons[i] not in seen and len(seen) < examples:
+                    seen[reasons[i]] = ids[i]
+            count = int(np.count_nonzero(hit))
+            out[scenario][status] = {'count': count, 'share': count / total,
+                                     'examples': [{'case_id': c, 'reason': r}
+                                                  for r, c in seen.items()]}
+    return out
+
+
+def design_summary(results):
+    """Return the design as data: kind, scenarios, cases, and each swept parameter's range."""
+    params = []
+    for p in results.parameters:
+        values = distinct(results.column(p.name))
+        params.append({'name': p.name, 'model_name': p.dotted, 'unit': p.unit,
+                       'description': p.description, 'distinct_values': int(values.size),
+                       'min': float(values.min()) if values.size else None,
+                       'max': float(values.max()) if values.size else None,
+                       'spec': p.spec})
+    facts = design_facts(results.design)
+    return {'kind': design_kind(results), 'kind_stated': bool(results.kind),
+            'scenarios': results.scenarios, 'cases': len(results),
+            'samples': facts['samples'], 'seed': facts['seed'],
+            'base_params': facts['base_params'], 'parameters': params}
+
+
+__all__ = ['ALPHA_NAME', 'CASE_COLUMNS', 'KPI_COLUMNS', 'MARKS', 'MU_MAX', 'MU_NAMES',
+           'MU_NOMINAL', 'Parameter', 'RANDOM_KINDS', 'Results', 'ResultsError', 'STATUSES',
+           'base_value', 'case_marks', 'case_values', 'design_facts', 'design_kind',
+           'design_summary', 'distinct', 'find_table', 'fixed_values', 'load_results',
+           'model_name', 'nanmedian', 'role', 'status_counts', 'varying']
