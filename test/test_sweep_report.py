@@ -5,6 +5,7 @@
 import itertools
 import json
 import math
+from pathlib import Path
 
 from clutch_actuator.core.design import torque_amplification
 from clutch_actuator.sweep.amplification import fig10_figure
@@ -487,3 +488,72 @@ def test_reads_the_csv_when_there_is_no_parquet(tmp_path):
     assert case_marks(results).tolist() == ['', '', 'self_locked']
     np.testing.assert_allclose(results.column('sync_time_s')[:2], [6.3, 6.4])
     assert np.isnan(results.column('sync_time_s')[2])
+
+
+# --- against the closed loop --------------------------------------------------------------
+
+def simulated_rows(points):
+    """Launch each (mu, alpha) in the closed loop; rows as the sweep writes them."""
+    from clutch_actuator.core.closed_loop import simulate
+    from clutch_actuator.sweep.report_data import KPI_COLUMNS
+    rows = []
+    for i, (mu, alpha) in enumerate(points):
+        metrics = simulate('launch', overrides={
+            MU: mu, 'model.clutch.friction_coefficient_max': max(mu, 0.45), ALPHA: alpha,
+            'model.allow_self_locking': True}).metrics
+        status = 'self_locked' if metrics['self_locked'] else \
+            'ok' if metrics['engaged_time_s'] is not None else 'not_engaged'
+        rows.append({'case_id': i, 'scenario': 'launch', MU: mu, ALPHA: alpha,
+                     'status': status, 'reason': '', 'final_state': metrics['final_state'],
+                     'self_locked': bool(metrics['self_locked']),
+                     'diverged': bool(metrics['diverged']),
+                     **{k: metrics.get(k) for k in KPI_COLUMNS}})
+    return rows
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_fig10_and_the_boundary_from_closed_loop_launches(tmp_path):
+    # beyond mu = 2 tan(alpha): 2 tan 12 = 0.425, 2 tan 14 = 0.499, 2 tan 16 = 0.573
+    points = [(0.30, 12.0), (0.45, 12.0), (0.38, 14.0), (0.55, 14.0), (0.45, 16.0),
+              (0.60, 16.0)]
+    rows = simulated_rows(points)
+    assert [r['self_locked'] for r in rows] == [locks(mu, a) for mu, a in points]
+    path = write_results(tmp_path / 'sim', rows, {
+        'kind': 'grid', 'scenarios': ['launch'], 'parameters': {MU: None, ALPHA: None}})
+    summary = write_report(path, tmp_path / 'out')
+    fig10 = figure_of(summary, 'fig10.png')['data']
+    drawn = [p for p in fig10['points'] if p['drawn']]
+    assert sorted(p['case_id'] for p in drawn) == [0, 2, 4]
+    for p in drawn:
+        # the simulation has the worm-shaft friction and return springs (16) neglects
+        assert p['eq16'] == pytest.approx(torque_amplification(p['mu'], p['alpha_deg'], R, R))
+        assert abs(p['deviation']) < 0.2
+        # T_a / T_c above (16) by (T_fa + T_rs) / T_c: a few hundredths at the 80 N*m clamp
+        assert 0.0 < p['inverse_offset'] < 0.06
+    assert fig10['self_locked_case_ids'] == [1, 3, 5]
+    assert summary['self_locking']['launch'] == {
+        'both': 3, 'predicted_only': 0, 'observed_only': 0, 'neither': 3,
+        'predicted_only_ids': [], 'observed_only_ids': []}
+    marked = figure_of(summary, 'map_launch.png')['data']['marked_cells']
+    assert {(c['x'], c['y']) for c in marked} == {(mu, a) for mu, a in points if locks(mu, a)}
+
+
+def test_python_dash_m_runs_the_report(grid_dir, tmp_path):
+    import os
+    import subprocess
+    import sys
+    source = str(Path(__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [source] + os.environ.get('PYTHONPATH', '').split(os.pathsep)))
+    done = subprocess.run([sys.executable, '-m', 'clutch_actuator.sweep.report', str(grid_dir),
+                           '--out', str(tmp_path / 'o')], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f'wrote {tmp_path / "o" / "report.md"}: 2 figure(s)')
+    done = subprocess.run([sys.executable, '-m', 'clutch_actuator.sweep.report',
+                           str(tmp_path / 'nothing')], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert done.returncode == 2
+    assert done.stderr == f'sweep-report: error: results directory {tmp_path / "nothing"} ' \
+        'does not exist\n'

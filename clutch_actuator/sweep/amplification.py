@@ -43,6 +43,13 @@ def fig10_figure(results, marks):
     ``amplification_ratio`` of the forward cases (scenarios :data:`FORWARD_SCENARIOS`)
     as points and the forward cases that self-locked on the top edge.
 
+    The comparison with eq. (16) is given per point as the relative deviation
+    Upsilon_sim / Upsilon_16 - 1 and as the offset of the inverse, T_a / T_c (sim) -
+    T_a / T_c (16): the simulated plate torque also carries the worm-shaft friction
+    and the return spring that (16) neglects, (T_fa + T_rs) / T_c, a nearly constant
+    offset of the inverse that makes the relative deviation grow toward the boundary,
+    where (16)'s gamma_2 - gamma_1 goes to 0.
+
     :return: (matplotlib Figure, data dict with the points and their eq. (16) values)
     :raises Skipped: alpha is not swept, or no forward case measured Upsilon or self-locked
     """
@@ -120,7 +127,9 @@ def fig10_figure(results, marks):
         from matplotlib.cm import ScalarMappable
         fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=right,
                      label=r'friction coefficient $\mu$ [-] (lines and points)')
-    finite = np.isfinite(ups)
+    # Self-locked cases measure T_c / T_a < 0 (the motor holds the plate back): drawn as
+    # X on the top edge, not on the log axis.
+    finite = np.isfinite(ups) & (ups > 0) & ~locked
     expected = np.asarray([torque_amplification(a, b, c, d) for a, b, c, d in
                            zip(mu, alpha, r_c, r_p)], dtype=float)
     if finite.any():
@@ -146,17 +155,24 @@ def fig10_figure(results, marks):
                     else ' (lines; the points use their own R_c, r_p)'))
     ids = np.asarray(results.columns['case_id'])[fwd]
     scen = results.columns['scenario'][fwd]
-    points = [{'case_id': c, 'scenario': s, 'mu': float(a), 'alpha_deg': float(b),
-               'simulated': float(u), 'eq16': float(e),
-               'deviation': float(u / e - 1.0) if math.isfinite(e) and e else None}
-              for c, s, a, b, u, e in zip(ids, scen, mu, alpha, ups, expected)
-              if math.isfinite(u)]
+    points = []
+    for c, s, a, b, u, e, d in zip(ids, scen, mu, alpha, ups, expected, finite):
+        if not math.isfinite(u):
+            continue
+        compared = bool(d and math.isfinite(e) and e > 0)
+        points.append({'case_id': c, 'scenario': s, 'mu': float(a), 'alpha_deg': float(b),
+                       'simulated': float(u), 'eq16': float(e), 'drawn': bool(d),
+                       'deviation': float(u / e - 1.0) if compared else None,
+                       'inverse_offset': float(1.0 / u - 1.0 / e) if compared else None})
     devs = np.array([p['deviation'] for p in points if p['deviation'] is not None])
+    offsets = np.array([p['inverse_offset'] for p in points if p['inverse_offset'] is not None])
     data = {'alpha': alpha_p.name, 'mu_curves': [float(v) for v in mus], 'points': points,
             'self_locked_case_ids': ids[locked].tolist(),
             'self_locked_eq16_finite': int(np.count_nonzero(np.isfinite(expected[locked]))),
             'median_abs_deviation': float(np.median(np.abs(devs))) if devs.size else None,
-            'max_abs_deviation': float(np.max(np.abs(devs))) if devs.size else None}
+            'max_abs_deviation': float(np.max(np.abs(devs))) if devs.size else None,
+            'inverse_offset': ({'median': float(np.median(offsets)), 'min': float(offsets.min()),
+                                'max': float(offsets.max())} if offsets.size else None)}
     return fig, data
 
 

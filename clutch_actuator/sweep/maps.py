@@ -379,18 +379,25 @@ def _heatmap_panel(fig, ax, cells, kpi, label):
                 if not math.isfinite(z[j, i]):
                     continue
                 if (float(xs[i]), float(ys[j])) in hatched:
-                    ax.text(xs[i], ys[j], f'{z[j, i]:.3g}', ha='center', va='center',
+                    ax.text(xs[i], ys[j], _cell_text(z[j, i]), ha='center', va='center',
                             fontsize='x-small', color='k', zorder=4,
                             bbox={'boxstyle': 'round,pad=0.15', 'facecolor': 'w',
                                   'edgecolor': 'none', 'alpha': 0.85})
                 else:
-                    ax.text(xs[i], ys[j], f'{z[j, i]:.3g}', ha='center', va='center',
+                    ax.text(xs[i], ys[j], _cell_text(z[j, i]), ha='center', va='center',
                             fontsize='x-small', color='k' if z[j, i] > middle else 'w')
     for cell in cells['marked']:
         i, j = int(np.searchsorted(xs, cell['x'])), int(np.searchsorted(ys, cell['y']))
         ax.add_patch(Rectangle((xe[i], ye[j]), xe[i + 1] - xe[i], ye[j + 1] - ye[j],
                                fill=False, hatch=MARKS[cell['mark']][0], edgecolor='0.15',
                                linewidth=0.0, zorder=3, gid=f'mark:{cell["mark"]}'))
+
+
+def _cell_text(value):
+    """Return a cell's value in at most about five characters (no exponent below 1e5)."""
+    if 1e3 <= abs(value) < 1e5:
+        return f'{value:.0f}'
+    return f'{value:.3g}'
 
 
 def _scatter_panel(fig, ax, x, y, v, marks, label):

@@ -41,7 +41,7 @@ from clutch_actuator.sweep.maps import (
 from clutch_actuator.sweep.montecarlo import (
     DEFAULT_ENGAGE_WITHIN, LAUNCH_SCENARIOS, monte_carlo, montecarlo_figure, QUANTILES)
 from clutch_actuator.sweep.report_data import (
-    case_marks, design_kind, design_summary, distinct, load_results, RANDOM_KINDS,
+    case_marks, design_kind, design_summary, distinct, load_results, MARKS, RANDOM_KINDS,
     ResultsError, status_counts, varying)
 import numpy as np
 import yaml
@@ -147,6 +147,12 @@ def _maps(results, x, y, marks, out, figures, skipped):
                                       _map_text(data, subtitle), data))
 
 
+def _mark_names(which):
+    """Return the marks as text with their hatch (``which`` 0) or marker (1)."""
+    return ', '.join(f'{text} ({style[which]})' for text, style in
+                     ((v[2], v[:2]) for v in MARKS.values()))
+
+
 def _map_text(data, subtitle):
     kind = data['display']
     text = (f'Sync time, max power, slip energy and peak current of {data["cases"]} '
@@ -154,16 +160,14 @@ def _map_text(data, subtitle):
     if kind == 'heatmap':
         text += ('One cell per pair of values (its value written in it when the grid is '
                  'small); gray: no value (the KPI does not apply, or no case). Hatched '
-                 'cells hold a case that self-locked (xxx), did not reach ENGAGED (///) or '
-                 'diverged, was refused or raised (...). ')
+                 f'cells hold a case: {_mark_names(0)}. ')
         if subtitle.startswith('median'):
             text += ('The other swept parameters take more than '
                      f'{MAX_SLICES} combinations: each cell is the median over them, and '
                      'hatched when any of its cases is marked. ')
     else:
         text += ('A scattered design: each point is one case colored by its own value '
-                 '(not interpolated); hollow gray: no value; markers: self-locked (X), '
-                 'ENGAGED not reached (P), diverged, refused or error (v). ')
+                 f'(not interpolated); hollow gray: no value; markers: {_mark_names(1)}. ')
     if data['boundary']:
         text += 'Red: ' + '; '.join(b['label'] for b in data['boundary']) + '. '
     else:
@@ -185,8 +189,8 @@ def _profile(results, scenario, xp, mask, marks, out, figures, skipped):
         skipped.append((f'profile panel {kpi}', scenario, why))
     text = (f'Sync time, max power, slip energy and peak current of {data["cases"]} case(s) '
             f'against {xp.name}, the only swept parameter that varies: each case a dot, '
-            'the line through the medians per value, marked cases on the x axis '
-            '(X self-locked, P ENGAGED not reached, v diverged, refused or error).')
+            f'the line through the medians per value, marked cases on the x axis '
+            f'({_mark_names(1)}).')
     if data['boundary']:
         text += ' Red: ' + '; '.join(b['label'] for b in data['boundary']) + '.'
     figures.append(FigureInfo(name, 'profile', scenario, f'KPIs over {xp.name}', text, data))
@@ -206,16 +210,22 @@ def _fig10(results, marks, out, figures, skipped):
             'the right (colored); the red band violates (22). Right: the torque '
             'amplification Upsilon = T_c / T_a of eq. (16) over alpha for '
             f'mu = {", ".join(f"{m:g}" for m in data["mu_curves"])} (lines, infinite left '
-            f'of mu = 2 tan(alpha)) and {len(data["points"])} simulated ratio(s) of the '
-            'forward cases (points, T_c / T_a measured while slipping, colored by mu)')
+            f'of mu = 2 tan(alpha)) and {sum(p["drawn"] for p in data["points"])} simulated '
+            'ratio(s) of the forward cases (points, T_c / T_a measured while slipping, '
+            'colored by mu)')
     if data['self_locked_case_ids']:
         text += (f'; {len(data["self_locked_case_ids"])} forward case(s) self-locked (X on '
-                 'the top edge)')
+                 'the top edge; they measure T_c / T_a < 0 or none: the motor holds the '
+                 'plate back)')
     text += '. '
     if dev is not None:
+        off = data['inverse_offset']
         text += (f'Simulation against eq. (16): median |deviation| {dev:.1%}, max '
-                 f'{data["max_abs_deviation"]:.1%} (the simulation has the worm-shaft '
-                 'friction and the return springs that (16) neglects). ')
+                 f'{data["max_abs_deviation"]:.1%}; in the inverse, T_a / T_c (simulation) '
+                 f'- T_a / T_c (16) = {off["median"]:.3g} (median; {off["min"]:.3g} to '
+                 f'{off["max"]:.3g}): the plate torque also carries the worm-shaft friction '
+                 'and the return spring that (16) neglects, (T_fa + T_rs) / T_c, which '
+                 'weighs more as gamma_2 - gamma_1 goes to 0 near the boundary. ')
     text += 'Reverse cases are not drawn: they slip de-energizing, not by (16).'
     figures.append(FigureInfo('fig10.png', 'fig10', 'launch', 'Fig. 10 from simulation',
                               text, data))
@@ -412,8 +422,10 @@ def markdown(summary, figures):
               "design is a scatter colored by each case's own value (no interpolation "
               'across the self-locking boundary).',
               '- Marks: self-locked (status self_locked or the self_locked flag), ENGAGED '
-              'not reached (status not_engaged), failed (diverged, refused, error); a cell '
-              'with several shows the first.',
+              'not reached (status not_engaged), refused (status refused: the closed loop '
+              'rejected the parameters, e.g. (22) with mu_max), diverged or error (status '
+              'diverged or error, or the diverged flag); a cell with several shows the '
+              'first in this order.',
               '- Boundary: eq. (22) 1 - mu_max R_c / (2 r_p tan alpha) > 0, with R_c = r_p '
               'eq. (27) mu_max < 2 tan alpha (`core.design.admissible_alpha_deg`, '
               '`gamma2`); R_c, r_p and a fixed mu or alpha from the slice, else the base '
@@ -487,3 +499,7 @@ def main(args=None):
     print(f'wrote {out / "report.md"}: {len(summary["figures"])} figure(s), '
           f'{len(summary["skipped"])} skipped')
     return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -55,7 +55,8 @@ REQUIRED = ('case_id', 'scenario', 'status')
 MARKS = {
     'self_locked': ('xxx', 'X', 'self-locked'),
     'not_engaged': ('///', 'P', 'ENGAGED not reached'),
-    'failed': ('...', 'v', 'diverged, refused or error'),
+    'refused': ('\\\\\\', 's', 'refused (parameters rejected)'),
+    'failed': ('...', 'v', 'diverged or error'),
 }
 #: The model parameters of eqs (22) and (27): mu (simulated), mu_max, alpha.
 MU_NAMES = ('clutch.friction_coefficient', 'clutch.friction_coefficient_max')
@@ -419,17 +420,18 @@ def role(param):
 
 def case_marks(results):
     """
-    Return each case's mark: ``self_locked``, ``not_engaged``, ``failed`` or ``''``.
+    Return each case's mark: ``self_locked``, ``not_engaged``, ``refused``, ``failed`` or ``''``.
 
-    From the status and the ``self_locked`` and ``diverged`` flags; a case with
-    several gets the first of :data:`MARKS`.
+    From the status and the ``self_locked`` and ``diverged`` flags (``failed``: diverged
+    or error); a case with several gets the first of :data:`MARKS`.
     """
     status = results.columns['status']
     marks = np.full(len(results), '', dtype=object)
-    failed = np.isin(status, ('diverged', 'refused', 'error'))
+    failed = np.isin(status, ('diverged', 'error'))
     if 'diverged' in results.columns:
         failed |= results.columns['diverged'].astype(bool)
     marks[failed] = 'failed'
+    marks[status == 'refused'] = 'refused'
     marks[status == 'not_engaged'] = 'not_engaged'
     locked = status == 'self_locked'
     if 'self_locked' in results.columns:
