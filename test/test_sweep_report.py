@@ -109,15 +109,22 @@ def test_boundary_curve_is_mu_equal_two_tan_alpha_both_ways(grid_dir):
     results = load_results(grid_dir)
     mu_p, alpha_p = results.parameter(MU), results.parameter(ALPHA)
     assert (role(mu_p), role(alpha_p)) == ('mu', 'alpha')
-    value = {'clutch.radius': R, 'plate.pinion_radius': R}.__getitem__
-    (line,) = boundary_lines(mu_p, alpha_p, value, (0.2, 0.6), (5.0, 25.0))
+    fixed = {'clutch.radius': R, 'plate.pinion_radius': R,
+             'clutch.friction_coefficient_max': 0.45}
+    line, design = boundary_lines(mu_p, alpha_p, fixed.__getitem__, (0.2, 0.6), (5.0, 25.0))
     assert line['axis'] is None and '2 tan(alpha) (27)' in line['label']
     np.testing.assert_allclose(2.0 * np.tan(np.radians(line['y'])), line['x'], rtol=1e-12)
-    (line,) = boundary_lines(alpha_p, mu_p, value, (5.0, 25.0), (0.2, 0.6))
+    # the design condition on the fixed mu_max: alpha > atan(mu_max / 2) = 12.68 deg
+    assert design['axis'] == 'y' and 'design condition' in design['label']
+    assert design['at'] == pytest.approx(math.degrees(math.atan(0.45 / 2)))
+    np.testing.assert_allclose(design['y'], design['at'])
+    line, design = boundary_lines(alpha_p, mu_p, fixed.__getitem__, (5.0, 25.0), (0.2, 0.6))
     np.testing.assert_allclose(line['y'], 2.0 * np.tan(np.radians(line['x'])), rtol=1e-12)
+    assert design['axis'] == 'x'
+    np.testing.assert_allclose(design['x'], math.degrees(math.atan(0.45 / 2)))
     # R_c != r_p: eq. (22), mu R_c = 2 r_p tan(alpha)
-    value = {'clutch.radius': 0.1, 'plate.pinion_radius': 0.05}.__getitem__
-    (line,) = boundary_lines(mu_p, alpha_p, value, (0.2, 0.6), (5.0, 25.0))
+    fixed.update({'clutch.radius': 0.1, 'plate.pinion_radius': 0.05})
+    line, _ = boundary_lines(mu_p, alpha_p, fixed.__getitem__, (0.2, 0.6), (5.0, 25.0))
     assert '(22)' in line['label']
     np.testing.assert_allclose(line['x'] * 0.1, 2 * 0.05 * np.tan(np.radians(line['y'])),
                                rtol=1e-12)
@@ -557,3 +564,10 @@ def test_python_dash_m_runs_the_report(grid_dir, tmp_path):
     assert done.returncode == 2
     assert done.stderr == f'sweep-report: error: results directory {tmp_path / "nothing"} ' \
         'does not exist\n'
+    # ROS-free: the report and what it imports never load rclpy
+    code = ('import sys; from clutch_actuator.sweep.report import write_report; '
+            f'write_report({str(grid_dir)!r}, {str(tmp_path / "o3")!r}); '
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags')))")
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert (done.returncode, done.stdout) == (0, '[]\n'), done.stderr

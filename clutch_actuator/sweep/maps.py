@@ -19,6 +19,7 @@ One figure per scenario (and slice), one panel per KPI of :data:`MAP_KPIS`:
 """
 
 import math
+import textwrap
 
 from clutch_actuator.core.design import admissible_alpha_deg, gamma2
 from clutch_actuator.sweep.report_data import (
@@ -83,7 +84,10 @@ def boundary_lines(xp, yp, value, xlim, ylim=None):
     where the simulated clutch self-locks (Upsilon of eq. (16) infinite). Drawn as:
 
     * mu and alpha on the axes: alpha_min(mu) (:func:`admissible_alpha_deg`) over a mu
-      axis, or mu = gamma_2(alpha) / R_c (:func:`gamma2`) over an alpha axis;
+      axis, or mu = gamma_2(alpha) / R_c (:func:`gamma2`) over an alpha axis; when the
+      axis is the simulated mu, also the design condition on the fixed mu_max, a line
+      at alpha_min(mu_max) (the closed loop refuses the cases below it unless
+      ``model.allow_self_locking``);
     * only mu on an axis: a line at mu = gamma_2(alpha) / R_c for the fixed alpha;
     * only alpha on an axis: a line at alpha_min(mu_max), and one at alpha_min(mu) of
       the simulated mu when it differs.
@@ -119,6 +123,23 @@ def boundary_lines(xp, yp, value, xlim, ylim=None):
             lines.append({'label': 'boundary ' + equation(symbol(mu_p)), 'x': alpha,
                           'y': np.asarray(gamma2(alpha, r_p), dtype=float) / r_c,
                           'at': None, 'axis': None})
+        if mu_p.dotted == MU_NOMINAL:
+            # The design condition on mu_max (fixed here), which the closed loop enforces
+            # unless model.allow_self_locking: the cases below it are refused.
+            mu_max = value(MU_MAX)
+            at = admissible_alpha_deg(mu_max, r_c, r_p)
+            axis, span, other = ('y', ylim, xlim) if rx == 'mu' else ('x', xlim, ylim)
+            label = f'design condition {equation("mu_max")} at mu_max = {mu_max:g}: ' \
+                    f'alpha > {at:.4g} deg'
+            if span is not None and not span[0] <= at <= span[1]:
+                label += ' (outside the plotted range)'
+            ends = np.asarray(other, dtype=float)
+            line = {'label': label, 'at': float(at), 'axis': axis}
+            if axis == 'y':
+                line.update(x=ends, y=np.array([at, at]))
+            else:
+                line.update(x=np.array([at, at]), y=ends)
+            lines.append(line)
         return lines
     for axis, p, other in (('x', xp, ylim), ('y', yp, xlim)):
         if role(p) == 'mu':
@@ -336,7 +357,7 @@ def map_figure(results, scenario, xp, yp, sel, fixed, subtitle, gridded_design, 
     no_value = any(not np.isfinite(v).all() for k, v in values.items() if k not in skipped)
     _mark_legend(fig, axes.flat, used, scatter=not gridded_design, no_value=no_value)
     title = f'Sweep: KPI maps, scenario {scenario}'
-    fig.suptitle(title + (f'\n({subtitle})' if subtitle else ''))
+    fig.suptitle(title + ('\n' + textwrap.fill(f'({subtitle})', 120) if subtitle else ''))
     data = {'x': xp.name, 'y': yp.name, 'fixed': fixed, 'display':
             'heatmap' if gridded_design else 'scatter', 'cases': int(np.count_nonzero(sel)),
             'skipped_kpis': skipped,
