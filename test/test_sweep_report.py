@@ -571,3 +571,17 @@ def test_python_dash_m_runs_the_report(grid_dir, tmp_path):
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           timeout=120, env=env)
     assert (done.returncode, done.stdout) == (0, '[]\n'), done.stderr
+
+
+def test_a_one_value_override_column_is_the_fixed_value(tmp_path):
+    rows = [{'case_id': i, 'scenario': 'launch', ALPHA: a,
+             'model.clutch.friction_coefficient_max': 0.6,
+             'controller:model.clutch.friction_coefficient_max': 0.3,
+             'status': 'ok', 'reason': '', 'sync_time_s': 6.0, 'max_power_w': 1.0,
+             'slip_energy_j': 1.0, 'peak_current_a': 1.0} for i, a in enumerate([14.0, 17.0])]
+    summary = write_report(write_results(tmp_path / 'r', rows), tmp_path / 'o')
+    lines = figure_of(summary, 'profile_launch.png')['data']['boundary']
+    # mu_max = 0.6 from the column the plant gets (not the controller's 0.3):
+    # alpha_min = atan(0.3) = 16.7 deg; the base mu 0.38 self-locks below 10.76 deg
+    assert [ln['at'] for ln in lines] == pytest.approx(
+        [math.degrees(math.atan(0.3)), math.degrees(math.atan(0.19))])

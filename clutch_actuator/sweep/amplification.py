@@ -16,7 +16,7 @@ import math
 from clutch_actuator.core.design import gain_characteristics, releasable, torque_amplification
 from clutch_actuator.sweep.maps import make_figure, Skipped
 from clutch_actuator.sweep.report_data import (
-    ALPHA_NAME, case_values, distinct, MU_NOMINAL, role)
+    ALPHA_NAME, case_values, distinct, MU_NOMINAL, plant_first, role)
 import numpy as np
 
 #: Scenarios whose clutch slips forward (self-energizing): the points of Fig. 10.
@@ -53,7 +53,9 @@ def fig10_figure(results, marks):
     :return: (matplotlib Figure, data dict with the points and their eq. (16) values)
     :raises Skipped: alpha is not swept, or no forward case measured Upsilon or self-locked
     """
-    alpha_p = next((p for p in results.parameters if role(p) == 'alpha'), None)
+    alphas = [p for p in plant_first(results.parameters) if role(p) == 'alpha']
+    alpha_p = next((p for p in alphas if distinct(results.column(p.name)).size > 1),
+                   alphas[0] if alphas else None)
     if alpha_p is None:
         raise Skipped(f'the design does not sweep the inclined angle alpha (model.{ALPHA_NAME})'
                       '; Fig. 10 is drawn over it')

@@ -23,8 +23,8 @@ import textwrap
 
 from clutch_actuator.core.design import admissible_alpha_deg, gamma2
 from clutch_actuator.sweep.report_data import (
-    ALPHA_NAME, distinct, fixed_values, MARKS, MU_MAX, MU_NOMINAL, nanmedian, RANDOM_KINDS,
-    ResultsError, role, varying)
+    ALPHA_NAME, distinct, fixed_values, MARKS, MU_MAX, MU_NOMINAL, nanmedian, plant_first,
+    RANDOM_KINDS, ResultsError, role, varying)
 import numpy as np
 
 DPI = 110
@@ -64,8 +64,8 @@ def choose_axes(results, x=None, y=None, mask=None):
         raise ResultsError(f'--x and --y name the same parameter ({xp.name})')
     free = [p for p in varying(results, mask) if p is not xp and p is not yp]
     if xp is None and yp is None:
-        mu = [p for p in free if role(p) == 'mu']
-        alpha = [p for p in free if role(p) == 'alpha']
+        mu = [p for p in plant_first(free) if role(p) == 'mu']
+        alpha = [p for p in plant_first(free) if role(p) == 'alpha']
         if mu and alpha:
             return mu[0], alpha[0]
     if xp is None and free:
@@ -325,7 +325,7 @@ def map_figure(results, scenario, xp, yp, sel, fixed, subtitle, gridded_design, 
         raise Skipped(f'no KPI of the map ({", ".join(k for k, _, _ in MAP_KPIS)}) has a value '
                       f'in scenario {scenario!r}' + (f' ({subtitle})' if subtitle else '') +
                       f'; {int(np.count_nonzero(m != ""))} of {m.size} cases marked')
-    value = fixed_values(results, fixed)
+    value = fixed_values(results, fixed, sel)
     if gridded_design:
         cells = grid_cells(x, y, values, m, ids)
         xlim = (float(cells['x_edges'][0]), float(cells['x_edges'][-1]))
@@ -458,7 +458,7 @@ def profile_figure(results, scenario, xp, sel, marks):
         raise Skipped(f'no KPI of the map has a value in scenario {scenario!r}; '
                       f'{int(np.count_nonzero(m != ""))} of {m.size} cases marked')
     xs = distinct(x)
-    lines = boundary_lines(xp, None, fixed_values(results, {}), _pad(x))
+    lines = boundary_lines(xp, None, fixed_values(results, {}, sel), _pad(x))
     fig = make_figure((12.0, 8.5))
     axes = fig.subplots(2, 2, sharex=True)
     for ax, (kpi, label, unit) in zip(axes.flat, MAP_KPIS):

@@ -461,16 +461,36 @@ def base_value(params, dotted):
     return float(obj)
 
 
-def fixed_values(results, fixed):
+def plant_first(parameters):
+    """Order parameters so that the plant's own value comes first (no node, or plant_sim)."""
+    def rank(p):
+        node = p.name.split(':', 1)[0] if ':' in p.name else None
+        return 0 if node in (None, 'plant_sim') else 1
+    return sorted(parameters, key=rank)
+
+
+def fixed_values(results, fixed, mask=None):
     """
-    Return ``value(dotted)``: a slice's fixed value of a model parameter, else the base.
+    Return ``value(dotted)`` of a model parameter held fixed in a figure.
+
+    A slice's value (``fixed``), else a swept column that takes one value among the
+    cases of ``mask`` (a ``--set NAME=V`` override), else the base params. A value
+    given to the plant (no node, or ``plant_sim:``) wins over one given to another node.
 
     :param fixed: column name -> value of the swept parameters held fixed
+    :param mask: the cases of the figure (default: all)
     """
+    mask = np.ones(len(results), dtype=bool) if mask is None else mask
     by_dotted = {}
-    for p in results.parameters:
-        if p.name in fixed and p.dotted and p.dotted not in by_dotted:
+    for p in plant_first(results.parameters):
+        if not p.dotted or p.dotted in by_dotted:
+            continue
+        if p.name in fixed:
             by_dotted[p.dotted] = float(fixed[p.name])
+            continue
+        values = distinct(results.column(p.name)[mask])
+        if values.size == 1:
+            by_dotted[p.dotted] = float(values[0])
 
     def value(dotted):
         return by_dotted[dotted] if dotted in by_dotted else base_value(results.base, dotted)
@@ -479,7 +499,7 @@ def fixed_values(results, fixed):
 
 def case_values(results, dotted, mask):
     """Return a model parameter per case of ``mask``: its swept column, else the base value."""
-    for p in results.parameters:
+    for p in plant_first(results.parameters):
         if p.dotted == dotted:
             return results.column(p.name)[mask].astype(float)
     return np.full(int(np.count_nonzero(mask)), base_value(results.base, dotted))
@@ -554,4 +574,4 @@ __all__ = ['ALPHA_NAME', 'CASE_COLUMNS', 'KPI_COLUMNS', 'MARKS', 'MU_MAX', 'MU_N
            'MU_NOMINAL', 'Parameter', 'RANDOM_KINDS', 'Results', 'ResultsError', 'STATUSES',
            'base_value', 'case_marks', 'case_values', 'design_facts', 'design_kind',
            'design_summary', 'distinct', 'find_table', 'fixed_values', 'load_results',
-           'model_name', 'nanmedian', 'role', 'status_counts', 'varying']
+           'model_name', 'nanmedian', 'plant_first', 'role', 'status_counts', 'varying']
