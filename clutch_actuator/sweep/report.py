@@ -75,6 +75,8 @@ def _fmt(value, spec='{:.4g}'):
         return '-'
     if isinstance(value, str):
         return value
+    if isinstance(value, (bool, np.bool_)):
+        return 'true' if value else 'false'
     return spec.format(value)
 
 
@@ -329,6 +331,8 @@ def _table(header, rows):
 def _spec_text(spec):
     if spec is None:
         return '-'
+    if isinstance(spec, str):
+        return spec
     if isinstance(spec, dict):
         return ', '.join(f'{k}: {v}' for k, v in spec.items())
     return yaml.safe_dump(spec, default_flow_style=True).strip()

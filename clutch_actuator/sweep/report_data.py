@@ -558,10 +558,11 @@ def design_summary(results):
     params = []
     for p in results.parameters:
         values = distinct(results.column(p.name))
+        kind = bool if results.column(p.name).dtype == bool else float
         params.append({'name': p.name, 'model_name': p.dotted, 'unit': p.unit,
                        'description': p.description, 'distinct_values': int(values.size),
-                       'min': float(values.min()) if values.size else None,
-                       'max': float(values.max()) if values.size else None,
+                       'min': kind(values.min()) if values.size else None,
+                       'max': kind(values.max()) if values.size else None,
                        'spec': p.spec})
     facts = design_facts(results.design)
     return {'kind': design_kind(results), 'kind_stated': bool(results.kind),
