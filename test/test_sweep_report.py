@@ -585,3 +585,19 @@ def test_a_one_value_override_column_is_the_fixed_value(tmp_path):
     # alpha_min = atan(0.3) = 16.7 deg; the base mu 0.38 self-locks below 10.76 deg
     assert [ln['at'] for ln in lines] == pytest.approx(
         [math.degrees(math.atan(0.3)), math.degrees(math.atan(0.19))])
+
+
+def test_a_factor_column_scales_the_base_value(tmp_path):
+    rows = [{'case_id': i, 'scenario': 'launch', ALPHA: a,
+             'plant_sim:model.clutch.friction_coefficient*': 1.1,
+             'status': 'ok', 'reason': '', 'sync_time_s': 6.0, 'max_power_w': 1.0,
+             'slip_energy_j': 1.0, 'peak_current_a': 1.0,
+             'amplification_ratio': 1.0} for i, a in enumerate([14.0, 17.0])]
+    summary = write_report(write_results(tmp_path / 'r', rows), tmp_path / 'o')
+    (factor,) = [p for p in summary['design']['parameters'] if p['name'].endswith('*')]
+    assert factor['model_name'] is None and factor['description'].startswith('factor on:')
+    lines = figure_of(summary, 'profile_launch.png')['data']['boundary']
+    # the simulated mu is 0.38 * 1.1 = 0.418: it self-locks below atan(0.209)
+    assert lines[1]['at'] == pytest.approx(math.degrees(math.atan(0.418 / 2)))
+    points = figure_of(summary, 'fig10.png')['data']['points']
+    assert [p['mu'] for p in points] == pytest.approx([0.418, 0.418])

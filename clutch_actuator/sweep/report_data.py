@@ -37,6 +37,9 @@ import yaml
 TABLE = 'cases.parquet'
 TABLE_CSV = 'cases.csv'
 DESIGN = 'sweep.yaml'
+#: Suffix of a column that scales a parameter instead of setting it (``name*``, as the
+#: closed loop's overrides).
+FACTOR = '*'
 
 #: Statuses the sweep gives a case, in the order the report lists them.
 STATUSES = ('ok', 'not_engaged', 'self_locked', 'diverged', 'refused', 'error')
@@ -86,6 +89,9 @@ class Parameter:
     :param unit: unit from the parameter tree (``''`` when unknown)
     :param description: one sentence from the parameter tree (``''`` when unknown)
     :param spec: what ``sweep.yaml`` says about it (shown as it is)
+    :param scales: for a factor column (``name*``, which multiplies the value the case
+        would have), the model parameter it scales; ``dotted`` is then None, since the
+        column's values are factors, not values of that parameter
     """
 
     name: str
@@ -93,6 +99,7 @@ class Parameter:
     unit: str = ''
     description: str = ''
     spec: object = None
+    scales: object = None
 
     @property
     def label(self):
@@ -182,6 +189,11 @@ _MODEL_ROWS = {row['name']: row for row in describe()}
 
 
 def _parameter(name, spec=None):
+    if name.endswith(FACTOR):
+        scaled = model_name(name[:-len(FACTOR)])
+        row = _MODEL_ROWS.get(scaled, {})
+        what = row.get('description') or name[:-len(FACTOR)]
+        return Parameter(name, None, '-', f'factor on: {what}', spec, scaled)
     dotted = model_name(name)
     row = _MODEL_ROWS.get(dotted, {})
     return Parameter(name, dotted, row.get('unit', ''), row.get('description', ''), spec)
@@ -474,35 +486,52 @@ def fixed_values(results, fixed, mask=None):
     Return ``value(dotted)`` of a model parameter held fixed in a figure.
 
     A slice's value (``fixed``), else a swept column that takes one value among the
-    cases of ``mask`` (a ``--set NAME=V`` override), else the base params. A value
-    given to the plant (no node, or ``plant_sim:``) wins over one given to another node.
+    cases of ``mask`` (a ``--set NAME=V`` override), else the base params; then times
+    a factor column (``NAME*``) held fixed the same way, as the closed loop applies a
+    factor after every value set. A value given to the plant (no node, or
+    ``plant_sim:``) wins over one given to another node.
 
     :param fixed: column name -> value of the swept parameters held fixed
     :param mask: the cases of the figure (default: all)
     """
     mask = np.ones(len(results), dtype=bool) if mask is None else mask
-    by_dotted = {}
-    for p in plant_first(results.parameters):
-        if not p.dotted or p.dotted in by_dotted:
-            continue
+
+    def held(p):
         if p.name in fixed:
-            by_dotted[p.dotted] = float(fixed[p.name])
-            continue
+            return float(fixed[p.name])
         values = distinct(results.column(p.name)[mask])
-        if values.size == 1:
-            by_dotted[p.dotted] = float(values[0])
+        return float(values[0]) if values.size == 1 else None
+
+    by_dotted, factors = {}, {}
+    for p in plant_first(results.parameters):
+        target = by_dotted if p.dotted else factors if p.scales else None
+        key = p.dotted or p.scales
+        if target is None or key in target:
+            continue
+        value = held(p)
+        if value is not None:
+            target[key] = value
 
     def value(dotted):
-        return by_dotted[dotted] if dotted in by_dotted else base_value(results.base, dotted)
+        base = by_dotted[dotted] if dotted in by_dotted else base_value(results.base, dotted)
+        return base * factors.get(dotted, 1.0)
     return value
 
 
 def case_values(results, dotted, mask):
-    """Return a model parameter per case of ``mask``: its swept column, else the base value."""
-    for p in plant_first(results.parameters):
-        if p.dotted == dotted:
-            return results.column(p.name)[mask].astype(float)
-    return np.full(int(np.count_nonzero(mask)), base_value(results.base, dotted))
+    """
+    Return a model parameter per case of ``mask``: its swept column, else the base value.
+
+    Times the case's factor column (``NAME*``) when the design has one.
+    """
+    ordered = plant_first(results.parameters)
+    values = next((results.column(p.name)[mask].astype(float) for p in ordered
+                   if p.dotted == dotted), None)
+    if values is None:
+        values = np.full(int(np.count_nonzero(mask)), base_value(results.base, dotted))
+    factor = next((results.column(p.name)[mask].astype(float) for p in ordered
+                   if p.scales == dotted), None)
+    return values if factor is None else values * factor
 
 
 def varying(results, mask):
