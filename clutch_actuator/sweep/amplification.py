@@ -14,13 +14,29 @@ Equations from :mod:`clutch_actuator.core.design`.
 import math
 
 from clutch_actuator.core.design import gain_characteristics, releasable, torque_amplification
-from clutch_actuator.sweep.maps import make_figure, Skipped
+from clutch_actuator.sweep.maps import make_figure, MAX_LISTED, Skipped
 from clutch_actuator.sweep.report_data import (
     ALPHA_NAME, case_values, distinct, MU_NOMINAL, plant_first, role)
 import numpy as np
 
 #: Scenarios whose clutch slips forward (self-energizing): the points of Fig. 10.
 FORWARD_SCENARIOS = ('launch', 'release')
+
+
+def eq16(mu, alpha_deg, clutch_radius, pinion_radius):
+    """
+    Return Upsilon of eq. (16) per case (:func:`torque_amplification`), inf where self-locking.
+
+    :param mu: mu per case [-]; ``alpha_deg`` [deg], ``clutch_radius`` and
+        ``pinion_radius`` [m] likewise (arrays of one length)
+    """
+    out = np.full(np.shape(mu), np.nan)
+    ok = (np.isfinite(mu) & (mu >= 0) & np.isfinite(alpha_deg) & (alpha_deg >= 0)
+          & (alpha_deg < 90) & (clutch_radius > 0) & (pinion_radius > 0))
+    for radii in {(a, b) for a, b in zip(clutch_radius[ok], pinion_radius[ok])}:
+        group = ok & (clutch_radius == radii[0]) & (pinion_radius == radii[1])
+        out[group] = torque_amplification(mu[group], alpha_deg[group], *radii)
+    return out
 
 
 def _curve_mus(mu):
@@ -105,8 +121,8 @@ def fig10_figure(results, marks):
     for k, value in enumerate(mus):
         left.axhline(value * base_rc * 1e3, color=color(value), linewidth=0.9, alpha=0.8,
                      label=r'$\gamma_1 = \mu R_c$ of the $\mu$ on the right' if k == 0 else None)
-    for a in distinct(alpha):
-        left.axvline(a, color='0.6', linewidth=0.5, ymax=0.03)
+    left.vlines(distinct(alpha), 0.0, 0.03, transform=left.get_xaxis_transform(),
+                color='0.6', linewidth=0.5)
     left.set(title='Fig. 10 (left): gain characteristics, eqs (15), (17), (22)',
              xlabel=r'inclined surface angle $\alpha$ [deg]', ylabel=r'gain $\gamma$ [mm]',
              xlim=(0.0, a_hi), ylim=(0.0, float(gains['gamma2'][-1]) * 1e3 * 1.05))
@@ -132,8 +148,7 @@ def fig10_figure(results, marks):
     # Self-locked cases measure T_c / T_a < 0 (the motor holds the plate back): drawn as
     # X on the top edge, not on the log axis.
     finite = np.isfinite(ups) & (ups > 0) & ~locked
-    expected = np.asarray([torque_amplification(a, b, c, d) for a, b, c, d in
-                           zip(mu, alpha, r_c, r_p)], dtype=float)
+    expected = eq16(mu, alpha, r_c, r_p)
     if finite.any():
         right.scatter(alpha[finite], ups[finite], c=mu[finite] if mus.size > 1 else 'C0',
                       cmap=cmap if mus.size > 1 else None, norm=norm if mus.size > 1 else None,
@@ -157,19 +172,22 @@ def fig10_figure(results, marks):
                     else ' (lines; the points use their own R_c, r_p)'))
     ids = np.asarray(results.columns['case_id'])[fwd]
     scen = results.columns['scenario'][fwd]
-    points = []
-    for c, s, a, b, u, e, d in zip(ids, scen, mu, alpha, ups, expected, finite):
-        if not math.isfinite(u):
-            continue
-        compared = bool(d and math.isfinite(e) and e > 0)
-        points.append({'case_id': c, 'scenario': s, 'mu': float(a), 'alpha_deg': float(b),
-                       'simulated': float(u), 'eq16': float(e), 'drawn': bool(d),
-                       'deviation': float(u / e - 1.0) if compared else None,
-                       'inverse_offset': float(1.0 / u - 1.0 / e) if compared else None})
-    devs = np.array([p['deviation'] for p in points if p['deviation'] is not None])
-    offsets = np.array([p['inverse_offset'] for p in points if p['inverse_offset'] is not None])
+    compared = finite & np.isfinite(expected) & (expected > 0)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        deviation = np.where(compared, ups / expected - 1.0, np.nan)
+        offset = np.where(compared, 1.0 / ups - 1.0 / expected, np.nan)
+    listed = np.flatnonzero(np.isfinite(ups))
+    points = [{'case_id': ids[i], 'scenario': scen[i], 'mu': float(mu[i]),
+               'alpha_deg': float(alpha[i]), 'simulated': float(ups[i]),
+               'eq16': float(expected[i]), 'drawn': bool(finite[i]),
+               'deviation': float(deviation[i]) if compared[i] else None,
+               'inverse_offset': float(offset[i]) if compared[i] else None}
+              for i in listed[:MAX_LISTED]]
+    devs, offsets = deviation[compared], offset[compared]
     data = {'alpha': alpha_p.name, 'mu_curves': [float(v) for v in mus], 'points': points,
-            'self_locked_case_ids': ids[locked].tolist(),
+            'points_total': int(listed.size), 'drawn': int(np.count_nonzero(finite)),
+            'self_locked_case_ids': ids[locked][:MAX_LISTED].tolist(),
+            'self_locked_total': int(np.count_nonzero(locked)),
             'self_locked_eq16_finite': int(np.count_nonzero(np.isfinite(expected[locked]))),
             'median_abs_deviation': float(np.median(np.abs(devs))) if devs.size else None,
             'max_abs_deviation': float(np.max(np.abs(devs))) if devs.size else None,

@@ -35,6 +35,10 @@ MAP_KPIS = (('sync_time_s', 'sync time', 's'), ('max_power_w', 'max power', 'W')
 MAX_SLICES = 4
 #: Most cells annotated with their value.
 MAX_ANNOTATED = 100
+#: Most cases listed per figure in summary.json (the table holds them all).
+MAX_LISTED = 1000
+#: Most case ids listed per marked cell.
+MAX_IDS_PER_CELL = 20
 
 
 class Skipped(Exception):
@@ -282,23 +286,25 @@ def grid_cells(x, y, values, marks, case_ids):
         :data:`MARKS` present), ``case_ids`` (of the marked cases of that cell))
     """
     xs, ys = distinct(x), distinct(y)
-    ix, iy = np.searchsorted(xs, x), np.searchsorted(ys, y)
-    ok = np.isfinite(x) & np.isfinite(y)
+    ok = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
+    cell = np.searchsorted(ys, y[ok]) * xs.size + np.searchsorted(xs, x[ok])
     shape = (ys.size, xs.size)
     kpis = {k: np.full(shape, np.nan) for k in values}
     count = np.zeros(shape, dtype=int)
     marked = []
-    for j in range(ys.size):
-        for i in range(xs.size):
-            sel = ok & (ix == i) & (iy == j)
-            count[j, i] = int(np.count_nonzero(sel))
-            for k, v in values.items():
-                kpis[k][j, i] = nanmedian(v[sel])
-            present = [m for m in MARKS if np.any(marks[sel] == m)]
-            if present:
-                hit = sel & (marks != '')
-                marked.append({'x': float(xs[i]), 'y': float(ys[j]), 'mark': present[0],
-                               'case_ids': case_ids[hit].tolist()})
+    order = np.argsort(cell, kind='stable')
+    cells, starts = np.unique(cell[order], return_index=True)
+    for c, members in zip(cells, np.split(ok[order], starts[1:])):
+        j, i = divmod(int(c), xs.size)
+        count[j, i] = members.size
+        for k, v in values.items():
+            kpis[k][j, i] = nanmedian(v[members])
+        present = [m for m in MARKS if np.any(marks[members] == m)]
+        if present:
+            hit = members[marks[members] != '']
+            marked.append({'x': float(xs[i]), 'y': float(ys[j]), 'mark': present[0],
+                           'marked': int(hit.size),
+                           'case_ids': case_ids[hit][:MAX_IDS_PER_CELL].tolist()})
     return {'xs': xs, 'ys': ys, 'x_edges': _edges(xs), 'y_edges': _edges(ys), 'kpis': kpis,
             'count': count, 'marked': marked}
 
@@ -370,8 +376,10 @@ def map_figure(results, scenario, xp, yp, sel, fixed, subtitle, gridded_design, 
         data['medians'] = {k: v for k, v in cells['kpis'].items() if k not in skipped}
         data['cases_per_cell'] = cells['count']
     else:
-        data['marked_cases'] = [{'case_id': c, 'mark': mk, 'x': float(a), 'y': float(b)}
-                                for c, mk, a, b in zip(ids, m, x, y) if mk]
+        hit = np.flatnonzero(m != '')
+        data['marked_total'] = int(hit.size)
+        data['marked_cases'] = [{'case_id': ids[i], 'mark': m[i], 'x': float(x[i]),
+                                 'y': float(y[i])} for i in hit[:MAX_LISTED]]
     return fig, data
 
 
@@ -387,8 +395,10 @@ def _heatmap_panel(fig, ax, cells, kpi, label):
     from matplotlib.patches import Rectangle
     z = cells['kpis'][kpi]
     ax.set_facecolor('0.85')
+    small = cells['xs'].size * cells['ys'].size <= MAX_ANNOTATED
     mesh = ax.pcolormesh(cells['x_edges'], cells['y_edges'], np.ma.masked_invalid(z),
-                         cmap='viridis', shading='flat', edgecolors='0.6', linewidth=0.3)
+                         cmap='viridis', shading='flat', edgecolors='0.6' if small else 'face',
+                         linewidth=0.3 if small else 0.0)
     fig.colorbar(mesh, ax=ax, label=label)
     xs, ys, xe, ye = cells['xs'], cells['ys'], cells['x_edges'], cells['y_edges']
     if xs.size * ys.size <= MAX_ANNOTATED:
@@ -422,19 +432,26 @@ def _cell_text(value):
 
 
 def _scatter_panel(fig, ax, x, y, v, marks, label):
+    # Dense designs get smaller points and see-through outline marks, so that the
+    # colors of the marked cases still show.
+    size = float(np.clip(4000.0 / max(x.size, 1), 1.5, 22.0))
+    dense = x.size > 2000
     finite = np.isfinite(v)
     if finite.any():
-        pts = ax.scatter(x[finite], y[finite], c=v[finite], cmap='viridis', s=22,
+        pts = ax.scatter(x[finite], y[finite], c=v[finite], cmap='viridis', s=size,
                          edgecolors='none')
         fig.colorbar(pts, ax=ax, label=label)
     if (~finite).any():
-        ax.scatter(x[~finite], y[~finite], s=22, facecolors='none', edgecolors='0.5',
+        ax.scatter(x[~finite], y[~finite], s=size, facecolors='none', edgecolors='0.5',
                    linewidths=0.8)
     for mark, (_, marker, _) in MARKS.items():
         sel = marks == mark
         if sel.any():
-            ax.scatter(x[sel], y[sel], marker=marker, s=36, linewidths=0.8,
-                       facecolors='none' if mark == 'failed' else 'k', edgecolors='k',
+            hollow = dense or mark == 'failed'
+            alpha = float(np.clip(300.0 / np.count_nonzero(sel), 0.06, 1.0)) if dense else 1.0
+            ax.scatter(x[sel], y[sel], marker=marker, s=max(size * 1.6, 6.0),
+                       linewidths=0.4 if dense else 0.8, alpha=alpha,
+                       facecolors='none' if hollow else 'k', edgecolors='k',
                        gid=f'mark:{mark}')
 
 
@@ -495,7 +512,8 @@ def profile_figure(results, scenario, xp, sel, marks):
     data = {'x': xp.name, 'display': 'profile', 'cases': int(np.count_nonzero(sel)),
             'skipped_kpis': skipped, 'boundary': [{'label': ln['label'], 'at': ln['at'],
                                                    'axis': ln['axis']} for ln in lines],
-            'marked_cases': [{'case_id': c, 'mark': mk, 'x': float(a)}
-                             for c, mk, a in zip(np.asarray(results.columns['case_id'])[sel],
-                                                 m, x) if mk]}
+            'marked_total': int(np.count_nonzero(m != '')),
+            'marked_cases': [{'case_id': c, 'mark': mk, 'x': float(a)} for c, mk, a in
+                             list(zip(np.asarray(results.columns['case_id'])[sel], m, x))
+                             if mk][:MAX_LISTED]}
     return fig, data

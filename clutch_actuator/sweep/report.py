@@ -174,8 +174,10 @@ def _map_text(data, subtitle):
         text += 'Red: ' + '; '.join(b['label'] for b in data['boundary']) + '. '
     else:
         text += 'No boundary line: the axes are not mu (or mu_max) and alpha. '
-    marked = data.get('marked_cells', data.get('marked_cases', []))
-    text += f'{len(marked)} marked {"cell" if kind == "heatmap" else "case"}(s).'
+    if kind == 'heatmap':
+        text += f'{len(data["marked_cells"])} marked cell(s).'
+    else:
+        text += f'{data["marked_total"]} marked case(s).'
     return text
 
 
@@ -212,11 +214,11 @@ def _fig10(results, marks, out, figures, skipped):
             'the right (colored); the red band violates (22). Right: the torque '
             'amplification Upsilon = T_c / T_a of eq. (16) over alpha for '
             f'mu = {", ".join(f"{m:g}" for m in data["mu_curves"])} (lines, infinite left '
-            f'of mu = 2 tan(alpha)) and {sum(p["drawn"] for p in data["points"])} simulated '
+            f'of mu = 2 tan(alpha)) and {data["drawn"]} simulated '
             'ratio(s) of the forward cases (points, T_c / T_a measured while slipping, '
             'colored by mu)')
-    if data['self_locked_case_ids']:
-        text += (f'; {len(data["self_locked_case_ids"])} forward case(s) self-locked (X on '
+    if data['self_locked_total']:
+        text += (f'; {data["self_locked_total"]} forward case(s) self-locked (X on '
                  'the top edge; they measure T_c / T_a < 0 or none: the motor holds the '
                  'plate back)')
     text += '. '
