@@ -601,3 +601,18 @@ def test_a_factor_column_scales_the_base_value(tmp_path):
     assert lines[1]['at'] == pytest.approx(math.degrees(math.atan(0.418 / 2)))
     points = figure_of(summary, 'fig10.png')['data']['points']
     assert [p['mu'] for p in points] == pytest.approx([0.418, 0.418])
+
+
+def test_a_list_parameter_is_noted_and_on_no_axis(tmp_path):
+    rows = [{'case_id': i, 'scenario': 'launch', MU: mu,
+             'model.clutch.normal_force_points': json.dumps([0, 600 * k, 1800, 3600, 8000]),
+             'status': 'ok', 'reason': '', 'sync_time_s': 6.0, 'max_power_w': 1.0,
+             'slip_energy_j': 1.0, 'peak_current_a': 1.0}
+            for i, (mu, k) in enumerate(itertools.product([0.3, 0.4], [1.0, 1.1]))]
+    path = write_results(tmp_path / 'r', rows, {'design': {
+        'names': [MU, 'model.clutch.normal_force_points'], 'set': [], 'range': []}})
+    summary = write_report(path, tmp_path / 'o')
+    assert [p['name'] for p in summary['design']['parameters']] == [MU]
+    assert summary['notes'] == ['swept but not numbers (lists or text), so on no axis: '
+                                'model.clutch.normal_force_points']
+    assert 'so on no axis' in (tmp_path / 'o' / 'report.md').read_text()

@@ -396,6 +396,9 @@ def load_results(path):
     else:
         parameters = [_parameter(name) for name in columns
                       if '.' in name and name not in CASE_COLUMNS and name not in KPI_COLUMNS]
+    text = [p.name for p in parameters if columns[p.name].dtype == object]
+    if text and listed:
+        notes.append(f'swept but not numbers (lists or text), so on no axis: {", ".join(text)}')
     parameters = [p for p in parameters if columns[p.name].dtype != object]
     base = _base_params(path, design, notes)
     return Results(path, table_path, columns, parameters, design_facts(design)['kind'],
