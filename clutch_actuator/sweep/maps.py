@@ -201,7 +201,8 @@ def slices(results, mask, others, gridded):
     names = [p.name for p in others]
     combos = sorted({tuple(results.column(n)[i] for n in names) for i in np.flatnonzero(mask)})
     if not gridded:
-        return [({}, mask, 'each point one case; ' + ', '.join(names) + ' vary between them')]
+        verb = 'vary' if len(names) > 1 else 'varies'
+        return [({}, mask, f'each point one case; {", ".join(names)} {verb} between them')]
     if len(combos) > MAX_SLICES:
         return [({}, mask, f'median over the {len(combos)} combinations of '
                  + ', '.join(names))]
@@ -237,6 +238,9 @@ def gridded(results, xp, yp, mask):
 
 def _kpi_reason(kpi, scenario, marks):
     failed = int(np.count_nonzero(marks != ''))
+    if not failed:
+        return (f'{kpi} has no value in any case of scenario {scenario!r} (it does not apply '
+                'to this scenario; no case is marked)')
     return (f'{kpi} has no value in any case of scenario {scenario!r} (it does not apply'
             f', or no case got that far: {failed} of {marks.size} marked)')
 
