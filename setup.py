@@ -28,6 +28,7 @@ EXECUTABLES = {
     'amplifier_emulator': 'clutch_actuator.nodes.amplifier_emulator:main',
     'can_hub': 'clutch_actuator.can.hub:main',
     'sweep': 'clutch_actuator.sweep.cli:main',
+    'sweep_report': 'clutch_actuator.sweep.report:main',
 }
 
 setup(

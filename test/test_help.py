@@ -46,9 +46,10 @@ TOOLS = {
     'identify': ('clutch_actuator.tools.identify', 'none'),
     'analyze': ('clutch_actuator.tools.analyze', 'ignored'),
     'sweep': ('clutch_actuator.sweep.cli', 'none'),
+    'sweep_report': ('clutch_actuator.sweep.report', 'none'),
 }
 # Tools whose main() takes the arguments without the program name.
-ARGV_WITHOUT_PROG = ('design', 'identify', 'sweep')
+ARGV_WITHOUT_PROG = ('design', 'identify', 'sweep', 'sweep_report')
 
 
 def help_of_every_executable():
@@ -180,8 +181,8 @@ def test_an_abbreviated_option_is_a_usage_error_not_another_option(monkeypatch, 
     module = (NODE_EXECUTABLES.get(exe) or TOOLS[exe])[0]
     main = importlib.import_module(module).main
     required = {'engage': ['--reset'], 'analyze': ['some.bag'],
-                'lifecycle': ['nodes']}.get(exe, [])
-    argv = ['--hel'] if exe in ARGV_WITHOUT_PROG else [exe, *required, '--hel']
+                'lifecycle': ['nodes'], 'sweep_report': ['out/sweep']}.get(exe, [])
+    argv = [*required, '--hel'] if exe in ARGV_WITHOUT_PROG else [exe, *required, '--hel']
     try:
         code = main(argv)
     except SystemExit as exit_:

@@ -269,3 +269,62 @@ def test_progress_lines_on_a_log_and_on_a_terminal():
     progress.finish()
     assert tty.text.startswith('\r\033[Ksweep: 1/4 cases (25 %)') and tty.text.endswith('\n')
     assert [duration(s) for s in (42, 185, 3725, None)] == ['42s', '3m05s', '1h02m', '?']
+
+
+def test_the_sweep_ends_with_its_report_unless_told_not_to(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    argv = ['--set', f'{MU}=0.3:0.6:3', '--set', 'model.plate.inclined_angle_deg=15:25:2',
+            '--out', out, '--workers', '1']
+    assert cli.main(argv, runner=fake_runner) == 0
+    err = capsys.readouterr().err
+    assert f'report in {out / "report" / "report.md"}' in err
+    assert (out / 'report' / 'report.md').is_file()
+    assert (out / 'report' / 'summary.json').is_file()
+    other = tmp_path / 'quiet'
+    assert cli.main(argv[:-4] + ['--out', other, '--workers', '1', '--no-report'],
+                    runner=fake_runner) == 0
+    assert not (other / 'report').exists()
+
+
+def test_a_report_axis_must_be_a_swept_parameter(tmp_path, capsys):
+    code = cli.main(['--set', f'{MU}=0.3:0.6:3', '--x', 'controller.k_p', '--out',
+                     tmp_path / 's'], runner=fake_runner)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.strip() == ('sweep: error: --x controller.k_p: not a swept parameter (swept: '
+                           f'{MU})')
+    assert not (tmp_path / 's').exists()
+
+
+def test_ranges_come_from_a_file_as_from_range_options(tmp_path, capsys):
+    ranges = tmp_path / 'ranges.yaml'
+    ranges.write_text(f'# the stated uncertainty\n{MU}: [0.3, 0.4]\n'
+                      'plant_sim:model.plate.inclined_angle_deg: [15, 25]\n')
+    assert cli.main(['--samples', '4', '--design', 'lhs', '--ranges-file', ranges,
+                     '--dry-run']) == 0
+    out = capsys.readouterr().out
+    assert out.startswith('4 cases')
+    assert f'{MU}=0.3' in out and 'plant_sim:model.plate.inclined_angle_deg=' in out
+
+
+@pytest.mark.parametrize('text, expected', [
+    ('{MU}: [0.3]\n', 'expected [LO, HI], got [0.3]'),
+    ('{MU}: [0.3, x]\n', "expected [LO, HI], got [0.3, 'x']"),
+    ('[1, 2]\n', 'expected a mapping NAME: [LO, HI], got list'),
+    ('{MU}: [0.3, 0.4\n', 'not YAML'),
+])
+def test_a_malformed_ranges_file_is_one_line_naming_it(tmp_path, capsys, text, expected):
+    ranges = tmp_path / 'ranges.yaml'
+    ranges.write_text(text.replace('{MU}', MU))
+    code = cli.main(['--samples', '4', '--ranges-file', ranges, '--dry-run'])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith(f'sweep: error: --ranges-file {ranges}') and expected in err, err
+
+
+def test_the_packaged_uncertainty_ranges_are_parameters_within_their_ranges(capsys):
+    from clutch_actuator.core.config import config_file
+    code = cli.main(['--samples', '8', '--design', 'lhs', '--ranges-file',
+                     config_file('uncertainty.yaml'), '--dry-run'])
+    assert code == 0, capsys.readouterr().err
+    assert capsys.readouterr().out.startswith('8 cases')

@@ -562,7 +562,7 @@ def test_python_dash_m_runs_the_report(grid_dir, tmp_path):
                            str(tmp_path / 'nothing')], capture_output=True, text=True,
                           timeout=120, env=env)
     assert done.returncode == 2
-    assert done.stderr == f'sweep-report: error: results directory {tmp_path / "nothing"} ' \
+    assert done.stderr == f'sweep_report: error: results directory {tmp_path / "nothing"} ' \
         'does not exist\n'
     # ROS-free: the report and what it imports never load rclpy
     code = ('import sys; from clutch_actuator.sweep.report import write_report; '

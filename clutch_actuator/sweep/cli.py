@@ -18,6 +18,7 @@ imported.
 
 import argparse
 from collections import Counter
+import math
 import os
 from pathlib import Path
 import sys
@@ -33,6 +34,7 @@ from . import results
 from .case import make_case, run_case, STATUSES
 from .design import build_design, DesignError, DESIGNS, lookup
 from .engine import dask_engine, local_engine, run_cases, scheduler_address, SCHEDULER_ENV
+from .montecarlo import DEFAULT_ENGAGE_WITHIN
 from .progress import Progress
 
 PROG = 'sweep'
@@ -128,6 +130,10 @@ def build_parser():
                         help='seed of the sampling design (default: %(default)s)')
     design.add_argument('--range', dest='ranges', action='append', default=[],
                         metavar='NAME=LO:HI', help='a sampled parameter and its interval')
+    design.add_argument('--ranges-file', type=Path, metavar='FILE',
+                        help='sampled parameters and their intervals from a YAML mapping '
+                             'NAME: [LO, HI] (e.g. the packaged config/uncertainty.yaml), '
+                             'added to the --range ones')
     design.add_argument('--scenario', dest='scenarios', action='append', metavar='NAME',
                         help='scenario to run every point in (repeatable; default: launch)')
     design.add_argument('--params-file', type=Path, metavar='FILE',
@@ -148,7 +154,55 @@ def build_parser():
                      help='runs of a case whose worker is lost (default: %(default)s)')
     run.add_argument('--dry-run', action='store_true',
                      help='print the number of cases and the first ones; run nothing')
+    report = parser.add_argument_group('report (written to DIR/report when the sweep ends)')
+    report.add_argument('--no-report', action='store_true', help='write no report')
+    report.add_argument('--x', metavar='NAME', help='x parameter of the KPI maps (a swept '
+                        'name; default: mu when mu and alpha are swept, else the first)')
+    report.add_argument('--y', metavar='NAME', help='y parameter of the KPI maps')
+    report.add_argument('--engage-within', type=_time, default=DEFAULT_ENGAGE_WITHIN,
+                        metavar='S', help='Monte Carlo: the share of launches ENGAGED at most '
+                        'S s after the scenario start (default: %(default)s)')
     return parser
+
+
+def _time(text):
+    """Parse a time > 0 s (argparse ``type``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'expected a time > 0 s, got {text!r}')
+    return value
+
+
+def read_ranges_file(path):
+    """
+    Return the ``--range`` texts of a ranges file: a YAML mapping ``NAME: [LO, HI]``.
+
+    :raises DesignError: unreadable or malformed file, an entry that is no pair of numbers
+        (one line naming the file and the entry)
+    """
+    import yaml
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as err:
+        raise DesignError(f'--ranges-file {path}: {err.strerror or err}') from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, 'problem_mark', None)
+        where = f':{mark.line + 1}' if mark is not None else ''
+        raise DesignError(f'--ranges-file {path}{where}: not YAML ({getattr(err, "problem", err)})'
+                          ) from None
+    if not isinstance(data, dict) or not data:
+        raise DesignError(f'--ranges-file {path}: expected a mapping NAME: [LO, HI], got '
+                          f'{type(data).__name__}')
+    texts = []
+    for name, pair in data.items():
+        if not (isinstance(pair, list) and len(pair) == 2 and
+                all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair)):
+            raise DesignError(f'--ranges-file {path}: {name}: expected [LO, HI], got {pair!r}')
+        texts.append(f'{name}={pair[0]!r}:{pair[1]!r}')
+    return texts
 
 
 def parameter_table():
@@ -256,7 +310,13 @@ def _summary(counts, total, out):
 def prepare(opts):
     """Check the options and return (design, scenarios, cases, manifest)."""
     table = parameter_table()
+    if opts.ranges_file is not None:
+        opts.ranges = list(opts.ranges) + read_ranges_file(opts.ranges_file)
     design = build_design(opts.sets, opts.ranges, opts.samples, opts.design, opts.seed, table)
+    for option, name in (('--x', opts.x), ('--y', opts.y)):
+        if name is not None and name not in design.names:
+            raise DesignError(f'{option} {name}: not a swept parameter (swept: '
+                              f'{", ".join(design.names) or "none"})')
     scenarios = check_scenarios(opts.scenarios, scenario_names())
     params_path = opts.params_file or default_config_path()
     try:
@@ -348,7 +408,22 @@ def main(args=None, runner=None):
               f'resumes', file=sys.stderr)
         return 130
     print(_summary(counts, len(cases), opts.out), file=sys.stderr)
+    if not opts.no_report:
+        write_report_of(opts)
     return 0
+
+
+def write_report_of(opts):
+    """Write the report of the sweep in ``--out``; a report that fails is a warning."""
+    from .report import ResultsError, write_report
+    try:
+        summary = write_report(opts.out, None, opts.x, opts.y, opts.engage_within)
+    except (ResultsError, OSError) as err:
+        print(f'{PROG}: warning: no report: {err}', file=sys.stderr)
+        return
+    print(f'{PROG}: report in {opts.out / "report" / "report.md"} '
+          f'({len(summary["figures"])} figures, {len(summary["skipped"])} skipped)',
+          file=sys.stderr)
 
 
 if __name__ == '__main__':

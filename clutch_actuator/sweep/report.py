@@ -46,7 +46,7 @@ from clutch_actuator.sweep.report_data import (
 import numpy as np
 import yaml
 
-PROG = 'sweep-report'
+PROG = 'sweep_report'
 
 
 @dataclass
@@ -467,9 +467,13 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser():
     """Return the command-line parser of the report."""
-    parser = _Parser(prog=PROG, description='Write the report of a parameter sweep: KPI '
-                     'maps, Fig. 10 from simulation, a Monte Carlo summary, report.md and '
-                     'summary.json.')
+    from clutch_actuator.nodes.cli import tool_text
+    parser = _Parser(prog=PROG, allow_abbrev=False,
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description='Write the report of a parameter sweep: KPI maps, Fig. 10 '
+                     'from simulation, a Monte Carlo summary, report.md and summary.json '
+                     '(the sweep writes it at its end; this rewrites it, e.g. with other '
+                     'axes).', epilog=tool_text())
     parser.add_argument('results_dir', type=Path, help='the directory the sweep wrote')
     parser.add_argument('--out', type=Path, default=None,
                         help='output directory (default RESULTS_DIR/report)')
