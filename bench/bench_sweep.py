@@ -13,7 +13,9 @@ Prints figures; asserts nothing. Every engine runs the same cases through
 
 Each engine is warmed up first (one case per worker: process start, imports,
 JIT) and that start time is reported apart. Figures: cases per second, the
-speed-up over serial (scaling efficiency: the target is >= 1.8x on 2 workers),
+speed-up over serial, the scaling of 2 workers over 1 worker of the same
+engine (paired per round: the target is >= 1.8x; the serial runs share this
+process with the engines' client threads, so they are slower per case),
 the overhead per case (worker time per case minus the serial time per case),
 the resident memory of each worker, and the time 10^5 cases would take on N
 workers from the measured per-case cost. The cases are the real closed loop
@@ -287,12 +289,26 @@ def main():
                   f'{spread(efficiency[name])}; on 2 free cores, from the CPU it takes '
                   f'(2 c / (c + o), c = {c * 1e3:.0f} ms per case, o = {o * 1e3:.1f} ms): '
                   f'{2 * c / (c + o):.2f}x')
+    possible_text = spread([r['share'] for r in rounds])
+    for kind in ('pool', 'dask'):
+        one, two = f'{kind} 1', f'{kind} 2'
+        if one in engines and two in engines:
+            # Scaling efficiency as 2 workers over 1 worker of the same engine, paired per
+            # round: the serial runs share this process with the engines' client threads.
+            scaling = [(len(r[two][1]) / r[two][0]) / (len(r[one][1]) / r[one][0])
+                       for r in rounds]
+            print(f'{kind}: 2 workers over 1 worker, paired per round: {spread(scaling)}x '
+                  f'(target >= 1.8x; 2 spinning processes got {possible_text}x of one)')
     print(f'serial wall time per case: {spread(serial_cost, 1e3, 1)} ms (CPU '
           f'{case_cpu["serial"] * 1e3:.0f} ms: the rest is other load on these cores)')
     best = 'dask 2' if 'dask 2' in engines else 'pool 2'
-    c, o = case_cpu['serial'], max(0.0, cpu_overhead[best])
+    # The CPU of a case in a worker of its own (the serial runs share this process with
+    # the engines' client threads, which slows them).
+    own = 'pool 1' if 'pool 1' in case_cpu else 'serial'
+    c, o = case_cpu[own], max(0.0, cpu_overhead[best])
     wall = statistics.median(serial_cost) + max(0.0, statistics.median(overheads[best]))
-    print(f'10^5 cases on N dedicated workers, from the CPU per case ({c * 1e3:.0f} ms) and '
+    print(f'10^5 cases on N dedicated workers, from the CPU per case ({own}: {c * 1e3:.0f} ms) '
+          f'and '
           f"the engine's CPU per case ({best}: {o * 1e3:.1f} ms), without start-up; in "
           f"brackets from this run's wall times ({wall * 1e3:.0f} ms per case and worker):")
     for workers in (1, 2, 8, 32, 128):
