@@ -11,10 +11,14 @@ from concurrent.futures import ProcessPoolExecutor
 import csv
 import functools
 import re
+import subprocess
+import sys
+import time
 
 from clutch_actuator.sweep import case as case_module, cli, results
 from clutch_actuator.sweep.engine import Engine, local_engine, run_cases
 from clutch_actuator.sweep.progress import duration, Progress
+import psutil
 import pyarrow.parquet as pq
 import pytest
 import sweep_helpers
@@ -328,3 +332,54 @@ def test_the_packaged_uncertainty_ranges_are_parameters_within_their_ranges(caps
                      config_file('uncertainty.yaml'), '--dry-run'])
     assert code == 0, capsys.readouterr().err
     assert capsys.readouterr().out.startswith('8 cases')
+
+
+def test_a_second_sweep_on_the_same_out_is_refused_while_the_first_runs(tmp_path, capsys):
+    # The lock is a POSIX record lock, per process: the first sweep is another process.
+    out = tmp_path / 'sweep'
+    first = subprocess.Popen(
+        [sys.executable, '-c', 'import sys; from clutch_actuator.sweep import results; '
+         f'held = results.lock_out({str(out)!r}); print("held", flush=True); '
+         'sys.stdin.read()'], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert first.stdout.readline().strip() == 'held'
+        code = cli.main(['--set', f'{MU}=0.3:0.6:3', '--out', out], runner=fake_runner)
+        err = capsys.readouterr().err.strip()
+        assert code == 2
+        assert err == (f'sweep: error: --out {out} is in use by another sweep (pid '
+                       f'{first.pid}): wait for it, or choose another --out')
+    finally:
+        first.kill()            # killed outright: the lock ends with it
+        first.wait()
+    assert cli.main(['--set', f'{MU}=0.3:0.6:3', '--out', out, '--no-report'],
+                    runner=fake_runner) == 0
+
+
+KILLED_PARENT = r"""
+import os, sys, time
+from clutch_actuator.sweep.engine import local_engine
+engine = local_engine(2)
+pool = engine.make_executor()
+pids = sorted(pool.submit(os.getpid).result() for _ in range(8))
+print(' '.join(str(p) for p in set(pids)), flush=True)
+time.sleep(60)
+"""
+
+
+@pytest.mark.timeout(60)
+def test_pool_workers_end_when_the_sweep_is_killed_outright():
+    proc = subprocess.Popen([sys.executable, '-c', KILLED_PARENT], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        workers = [int(p) for p in proc.stdout.readline().split()]
+        assert workers
+    finally:
+        proc.kill()             # SIGKILL: no shutdown of the pool
+        proc.wait()
+    deadline = time.monotonic() + 30.0
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        alive = [p for p in alive if psutil.pid_exists(p) and
+                 psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+        time.sleep(0.1)
+    assert not alive, f'pool workers {alive} outlived their sweep'

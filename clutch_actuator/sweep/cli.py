@@ -336,6 +336,17 @@ def prepare(opts):
 def execute(opts, cases, kinds, manifest, runner):
     """Run the cases not yet in ``--out`` and write their rows; return the status counts."""
     out = opts.out
+    try:
+        lock = results.lock_out(out)
+    except results.OutInUse as err:
+        raise DesignError(str(err)) from None
+    try:
+        return _execute(opts, cases, kinds, manifest, runner, out)
+    finally:
+        lock.close()
+
+
+def _execute(opts, cases, kinds, manifest, runner, out):
     _check_out(out, manifest, opts.force)
     done = results.finished_ids(out)
     todo = [case for case in cases if case['case_id'] not in done]

@@ -71,12 +71,48 @@ class Engine:
         self.close()
 
 
+PARENT_CHECK_PERIOD = 1.0
+"""How often a pool worker checks that the sweep that started it still runs [s]."""
+
+
+def _exit_with_parent(parent):
+    """
+    Pool initializer: end this worker once ``parent`` (the sweep) is gone.
+
+    A sweep killed outright (SIGKILL, a crash) cannot shut its pool down, and its
+    workers would wait for work forever. Linux ends them at once with the parent
+    (``prctl(PR_SET_PDEATHSIG, SIGTERM)``); elsewhere, and as well, a daemon thread
+    sees the new parent within :data:`PARENT_CHECK_PERIOD`.
+    """
+    import signal
+    import threading
+    import time
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)     # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:      # gone already, between the fork and the prctl
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(PARENT_CHECK_PERIOD)
+            if os.getppid() != parent:
+                os._exit(1)
+    threading.Thread(target=watch, name='parent-watch', daemon=True).start()
+
+
 def local_engine(workers=None):
     """Return the embedded engine: a process pool of ``workers`` (default: one per core)."""
     count = workers or os.cpu_count() or 1
-    return Engine(make_executor=lambda: ProcessPoolExecutor(max_workers=count),
-                  window=2 * count, label=f'local process pool, {count} workers',
-                  workers=count)
+
+    def make_executor():
+        return ProcessPoolExecutor(max_workers=count, initializer=_exit_with_parent,
+                                   initargs=(os.getpid(),))
+    return Engine(make_executor=make_executor, window=2 * count,
+                  label=f'local process pool, {count} workers', workers=count)
 
 
 def scheduler_address(option=None):

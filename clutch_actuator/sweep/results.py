@@ -23,6 +23,7 @@ import csv
 from datetime import datetime, timezone
 import hashlib
 import json
+import os
 from pathlib import Path
 import shutil
 import time
@@ -36,6 +37,7 @@ from .case import FLOAT_METRICS
 DATASET = 'cases.parquet'
 CSV = 'cases.csv'
 MANIFEST = 'sweep.yaml'
+LOCK = '.sweep.lock'
 
 #: Rows per flushed batch at most, and the age of its oldest row at most [s].
 FLUSH_ROWS = 200
@@ -238,6 +240,39 @@ def write_manifest(out, manifest):
     tmp = out / (MANIFEST + '.tmp')
     tmp.write_text(yaml.safe_dump(manifest, sort_keys=False, width=99))
     tmp.replace(out / MANIFEST)
+
+
+class OutInUse(Exception):
+    """Another sweep is writing into the same results directory."""
+
+
+def lock_out(out):
+    """
+    Hold ``out`` for this sweep; return the open lock file (keep it open until the end).
+
+    A POSIX record lock (``fcntl.lockf``) on ``out/.sweep.lock``: it belongs to this
+    process alone (the pool's forked workers do not hold it) and ends with it, even
+    when it is killed, so a crashed sweep never leaves ``out`` locked.
+
+    :raises OutInUse: another sweep holds it (the message names its pid)
+    """
+    import fcntl
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    handle = open(out / LOCK, 'a+')
+    try:
+        fcntl.lockf(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip() or 'unknown'
+        handle.close()
+        raise OutInUse(f'--out {out} is in use by another sweep (pid {holder}): wait for it, '
+                       f'or choose another --out') from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f'{os.getpid()}\n')
+    handle.flush()
+    return handle
 
 
 def clear(out):
