@@ -41,11 +41,11 @@ import time
 
 from clutch_actuator.core import kpi
 from clutch_actuator.core.config import (
-    ConfigError, default_config_path, describe, effective_entries, params_file_entries)
+    ConfigError, default_config_path, describe, effective_entries, model_params_from_values,
+    params_file_entries)
 from clutch_actuator.core.controller import ControllerGains, SlidingModeController
 from clutch_actuator.core.errors import ParameterError
 from clutch_actuator.core.experiments import SCENARIOS
-from clutch_actuator.core.params import from_dict
 from clutch_actuator.core.plant import ClutchPlant, SLIPPING
 from clutch_actuator.core.supervisor import (
     Command, Measurement, State, Supervisor, SupervisorConfig)
@@ -222,23 +222,6 @@ def node_values(params_file=None, overrides=None, scenario=None):
     return values
 
 
-def model_params(values):
-    """Return the ModelParams of one node's values (``model.*``); errors name ``model.<x>``."""
-    nested = {}
-    for name, value in values.items():
-        if not name.startswith('model.'):
-            continue
-        node = nested
-        parts = name[len('model.'):].split('.')
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node[parts[-1]] = list(value) if isinstance(value, tuple) else value
-    try:
-        return from_dict(nested)
-    except ParameterError as err:
-        raise ParameterError('model.' + err.name, err.value, err.expected) from None
-
-
 def _settings(cls, prefix, values):
     return cls(**{f.name: values[prefix + f.name] for f in fields(cls)})
 
@@ -284,13 +267,13 @@ class ClosedLoop:
         self.scenario = scenario
         values = node_values(params_file, overrides, scenario)
         self.values = values
-        self.plant_params = model_params(values['plant_sim'])
+        self.plant_params = model_params_from_values(values['plant_sim'])
         self.plant = ClutchPlant(self.plant_params)
         self.dt = self.plant_params.sensors.sample_period
         self.dt_ns = sec_to_ns(self.dt)
         self.kt = self.plant_params.motor.torque_constant
         self.v_limit = self.plant_params.motor.supply_voltage
-        self.ctl = SlidingModeController(model_params(values['controller']),
+        self.ctl = SlidingModeController(model_params_from_values(values['controller']),
                                          _settings(ControllerGains, 'controller.',
                                                    values['controller']))
         self.period = 1.0 / CONTROL_RATE
@@ -298,7 +281,7 @@ class ClosedLoop:
         self.sup = None
         if scenario.target is None:
             config = _settings(SupervisorConfig, 'supervisor.', values['supervisor'])
-            self.sup = Supervisor(model_params(values['supervisor']), config)
+            self.sup = Supervisor(model_params_from_values(values['supervisor']), config)
             sup_dt = self.sup.params.sensors.sample_period
             horizon = max(1, round(values['supervisor']['target_period'] / sup_dt)) * sup_dt
             self.cadence = TargetCadence(horizon, sup_dt)

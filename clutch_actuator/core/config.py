@@ -26,7 +26,7 @@ import re
 import sys
 from typing import Any, Optional
 
-from .errors import ConfigError
+from .errors import ConfigError, ParameterError
 from .params import from_dict, ModelParams
 
 #: Read-only bool every node declares; false turns the strictness errors into warnings.
@@ -563,6 +563,33 @@ def load_model_params(path=None, partial=False, reader='the model loader'):
     """
     path = Path(path) if path is not None else default_config_path()
     return from_dict(read_model_block(path, reader), partial=partial)
+
+
+def model_params_from_values(values):
+    """
+    Build a validated ModelParams from dotted ``model.*`` values, as the nodes declare them.
+
+    Other keys are ignored; a tuple becomes a list. Loading is strict
+    (:func:`~clutch_actuator.core.params.from_dict`): a missing or bad value raises an
+    error that names the parameter (``model.<dotted>``).
+
+    :param values: dict of parameter name to value
+    :raises ParameterError: a value is missing, of the wrong type or out of range
+    :raises DesignError: condition (22) is violated without ``allow_self_locking``
+    """
+    nested = {}
+    for name, value in values.items():
+        if not name.startswith('model.'):
+            continue
+        node = nested
+        parts = name[len('model.'):].split('.')
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = list(value) if isinstance(value, tuple) else value
+    try:
+        return from_dict(nested)
+    except ParameterError as err:
+        raise ParameterError('model.' + err.name, err.value, err.expected) from None
 
 
 def describe(obj=None, prefix=''):

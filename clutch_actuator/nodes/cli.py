@@ -180,6 +180,22 @@ def ros_arguments_text(graph=False):
         'both into warnings.')
 
 
+class UsageError(Exception):
+    """A command-line option is malformed (raised instead of argparse's exit)."""
+
+
+class RaisingParser(argparse.ArgumentParser):
+    """ArgumentParser that raises UsageError instead of printing usage and exiting."""
+
+    def error(self, message):
+        """
+        Raise UsageError with argparse's message.
+
+        :param message: what argparse found wrong
+        """
+        raise UsageError(message)
+
+
 def tool_text(params_option=None, ros='none', checked='its model block'):
     """
     Return the ROS-arguments and params-file lines of a tool's ``--help``.

@@ -23,11 +23,12 @@ import math
 from typing import Any, Callable, Optional, Tuple
 import weakref
 
+from clutch_actuator.core import config
 from clutch_actuator.core.config import (
     ALWAYS_KNOWN, ALWAYS_KNOWN_PREFIXES, check_entries, ParamEntry, STRICT_PARAMETER,
     unknown_parameter_message, UnknownParameterError)
 from clutch_actuator.core.errors import ParameterError
-from clutch_actuator.core.params import from_dict, ModelParams
+from clutch_actuator.core.params import ModelParams
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -459,26 +460,15 @@ def model_params_from_values(values):
     """
     Build a validated ModelParams from the ``model.*`` parameter values.
 
-    Other keys are ignored. Loading is strict (``from_dict``): a missing or bad
-    value raises an error that names the ROS parameter (``model.<dotted>``).
+    :func:`clutch_actuator.core.config.model_params_from_values` (the closed loop
+    without ROS builds its nodes' models with it too) on the values as plain Python.
 
     :param values: dict of parameter name to value, as :func:`declare_params` returns
     :raises ParameterError: a value is missing, of the wrong type or out of range
     :raises DesignError: condition (22) is violated without ``allow_self_locking``
     """
-    nested = {}
-    for name, value in values.items():
-        if not name.startswith('model.'):
-            continue
-        node = nested
-        parts = name[len('model.'):].split('.')
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node[parts[-1]] = _plain(value)
-    try:
-        return from_dict(nested)
-    except ParameterError as err:
-        raise ParameterError('model.' + err.name, err.value, err.expected) from None
+    return config.model_params_from_values({name: _plain(value)
+                                            for name, value in values.items()})
 
 
 def unknown_parameter_overrides(node, declared_names, ignore_prefixes=()):

@@ -28,7 +28,7 @@ from clutch_actuator.core.config import (
     closest_name, default_config_path, params_file_entries, STRICT_PARAMETER,
     unknown_parameter_message, UnknownParameterError, warn_to_stderr)
 from clutch_actuator.core.errors import ConfigError
-from clutch_actuator.nodes.cli import tool_text
+from clutch_actuator.nodes.cli import RaisingParser as _Parser, tool_text, UsageError
 
 from . import results
 from .case import make_case, run_case, STATUSES
@@ -64,22 +64,6 @@ examples:
 
 Rerun the same command with the same --out to resume: finished cases are not run again.
 """
-
-
-class UsageError(Exception):
-    """A command-line option is malformed (raised instead of argparse's exit)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser that raises UsageError instead of printing usage and exiting."""
-
-    def error(self, message):
-        """
-        Raise UsageError with argparse's message.
-
-        :param message: what argparse found wrong
-        """
-        raise UsageError(message)
 
 
 def _integer(text, least):

@@ -35,7 +35,7 @@ from clutch_actuator.core.design import (
     DEFAULT_TARGET_TORQUE, design_table, gain_characteristics)
 from clutch_actuator.core.errors import ClutchActuatorError, DesignError
 from clutch_actuator.core.params import from_dict
-from clutch_actuator.nodes.cli import tool_text
+from clutch_actuator.nodes.cli import RaisingParser as _Parser, tool_text, UsageError
 
 PROG = 'design'
 
@@ -69,22 +69,6 @@ ROWS = [
     ('motor_torque_without_wedge', 'motor torque T_a/N_g, no wedge', 'N*m', '(9)'),
     ('diaphragm_spring_preload', 'conventional diaphragm spring force', 'N', '(1)'),
 ]
-
-
-class UsageError(Exception):
-    """A command-line option is malformed (raised instead of argparse's exit)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser that raises UsageError instead of printing usage and exiting."""
-
-    def error(self, message):
-        """
-        Raise UsageError with argparse's message.
-
-        :param message: what argparse found wrong
-        """
-        raise UsageError(message)
 
 
 def _finite(text):
