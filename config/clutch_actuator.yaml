@@ -149,6 +149,34 @@
         max_substep: 0.0001
         # motor angle at reset (the kiss point of the unloaded link is 0) [rad, -100.0 to 100.0], paper; the engagement test starts 3 rad before the kissing point (Sec. V-D)
         initial_motor_position: -3.0
+      # thermal
+      thermal:
+        # model the clutch temperature and the fade of mu with temperature and slip speed [-], estimated; off by default: the paper's scenarios use one constant mu
+        enabled: false
+        # heat capacity C of the friction disk, pressure plate and cover [J/K, 10.0 to 100000.0], estimated; about 3 kg of cast iron pressure plate and cover at 460 J/(kg*K) (1380 J/K) and a 0.4 kg disk whose facing adds little
+        heat_capacity: 1400.0
+        # thermal conductance G from the clutch to ambient [W/K, 0.01 to 10000.0], estimated; convection of about 50 W/(m^2*K) over 0.2 m^2 of ventilated plate and cover: a cooling time constant C/G of 140 s, the minutes a dry clutch takes to cool
+        conductance: 10.0
+        # temperature T_amb the clutch cools to (bell housing air) [degC, -40.0 to 150.0], estimated; a test cell; in a car the bell housing is 60-90 degC
+        ambient_temperature: 25.0
+        # clutch temperature at reset (unless a saved state is restored) [degC, -40.0 to 400.0], estimated; at ambient
+        initial_temperature: 25.0
+        # temperature T_ref at which mu equals clutch.friction_coefficient [degC, -40.0 to 400.0], estimated; the cold clutch of the paper's tests
+        reference_temperature: 25.0
+        # relative change a_T of mu per kelvin above T_ref (negative: fade) [1/K, -0.005 to 0.005], estimated; organic facings lose 10-20 % of mu from cold to 300 degC: 0.38 falls to 0.317 at 300 degC, inside 0.27-0.45
+        temperature_coefficient: -0.0006
+        # relative change a_w of mu per rad/s of slip speed [s/rad, -0.002 to 0.002], estimated; a facing whose mu rises slightly with slip speed (the positive slope that keeps judder away): +14 % at 700 rad/s, 0.38 to 0.433, inside 0.27-0.45
+        slip_speed_coefficient: 0.0002
+        # top of the service range over which the fade law is calibrated to keep mu inside [friction_coefficient_min, friction_coefficient_max] [degC, 0.0 to 600.0], estimated; organic facings are rated for about 300 degC continuous; above it mu is clamped and the facing would be damaged
+        service_temperature_max: 300.0
+      # wear
+      wear:
+        # move the kiss point with the accumulated slip energy [-], estimated; off by default: the paper's kiss point is fixed
+        enabled: false
+        # kiss-point shift per joule of slip energy [m/J, 0.0 to 1e-06], estimated; accelerated about 10^4 times so a 50-launch series of about 0.4 kJ each moves the kiss point visibly (0.2 mm, about 25 encoder counts); a real dry clutch wears its 1.5-2 mm facing reserve over 1-2 GJ of slip energy, about 1e-12 m/J
+        rate: 1.0e-08
+        # kiss-point shift at reset (unless a saved state is restored) [m, 0.0 to 0.002], estimated; a new clutch; 2 mm is about the facing wear reserve
+        initial_shift: 0.0
       # accept a design that violates the releasable-locking condition (22), to study self-locking [-], estimated
       allow_self_locking: false
 

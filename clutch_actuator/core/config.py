@@ -612,6 +612,14 @@ def describe(obj=None, prefix=''):
     return rows
 
 
+def _yaml_float(value):
+    """Return a float as YAML 1.1 reads it back as one: ``1e-08`` is a string, ``1.0e-08`` not."""
+    text = repr(float(value))
+    if 'e' in text and '.' not in text:
+        text = text.replace('e', '.0e')
+    return text
+
+
 def to_yaml(obj=None, indent=6):
     """
     Render the parameter tree as the ``model`` block of a params file, with comments.
@@ -637,9 +645,9 @@ def to_yaml(obj=None, indent=6):
         if isinstance(value, bool):
             text = 'true' if value else 'false'
         elif isinstance(value, tuple):
-            text = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+            text = '[' + ', '.join(_yaml_float(v) for v in value) + ']'
         elif isinstance(value, float):
-            text = repr(value)
+            text = _yaml_float(value)
         else:
             text = str(value)
         rng = meta.get('range')

@@ -57,8 +57,12 @@ from numba import njit
 
 @njit(cache=True)
 def normal_force(x_p, xs, fs):
-    """F_n(x_p): piecewise linear through (xs, fs), 0 before the kiss point (Assumption 2)."""
-    if x_p <= 0.0:
+    """
+    F_n(x_p): piecewise linear through (xs, fs), 0 before the kiss point (Assumption 2).
+
+    The kiss point is ``xs[0]``: 0 for the new clutch, moved deeper by facing wear.
+    """
+    if x_p <= xs[0]:
         return 0.0
     n = xs.shape[0]
     for k in range(1, n):

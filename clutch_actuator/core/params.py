@@ -405,6 +405,82 @@ class SimulationParams:
 
 
 @dataclass(frozen=True)
+class ThermalParams:
+    """
+    Clutch heat and friction fade (off by default; beyond the paper).
+
+    One lumped thermal mass (friction disk and pressure plate) heated by the slip
+    power and cooled to ambient through one conductance:
+    C dT/dt = P_slip - G (T - T_amb). The friction coefficient follows
+    mu = mu_nom (1 + a_T (T - T_ref)) (1 + a_w |slip|), clamped to
+    [clutch.friction_coefficient_min, clutch.friction_coefficient_max].
+    """
+
+    enabled: bool = flag(
+        False, 'model the clutch temperature and the fade of mu with temperature and slip '
+        'speed', 'off by default: the paper\'s scenarios use one constant mu')
+    heat_capacity: float = param(
+        1400.0, 'J/K', 'heat capacity C of the friction disk, pressure plate and cover',
+        10.0, 1e5, ESTIMATED, 'about 3 kg of cast iron pressure plate and cover at '
+        '460 J/(kg*K) (1380 J/K) and a 0.4 kg disk whose facing adds little')
+    conductance: float = param(
+        10.0, 'W/K', 'thermal conductance G from the clutch to ambient', 0.01, 1e4, ESTIMATED,
+        'convection of about 50 W/(m^2*K) over 0.2 m^2 of ventilated plate and cover: a '
+        'cooling time constant C/G of 140 s, the minutes a dry clutch takes to cool')
+    ambient_temperature: float = param(
+        25.0, 'degC', 'temperature T_amb the clutch cools to (bell housing air)', -40.0, 150.0,
+        ESTIMATED, 'a test cell; in a car the bell housing is 60-90 degC')
+    initial_temperature: float = param(
+        25.0, 'degC', 'clutch temperature at reset (unless a saved state is restored)',
+        -40.0, 400.0, ESTIMATED, 'at ambient')
+    reference_temperature: float = param(
+        25.0, 'degC', 'temperature T_ref at which mu equals clutch.friction_coefficient',
+        -40.0, 400.0, ESTIMATED, 'the cold clutch of the paper\'s tests')
+    temperature_coefficient: float = param(
+        -6e-4, '1/K', 'relative change a_T of mu per kelvin above T_ref (negative: fade)',
+        -5e-3, 5e-3, ESTIMATED, 'organic facings lose 10-20 % of mu from cold to 300 degC: '
+        '0.38 falls to 0.317 at 300 degC, inside 0.27-0.45')
+    slip_speed_coefficient: float = param(
+        2e-4, 's/rad', 'relative change a_w of mu per rad/s of slip speed', -2e-3, 2e-3,
+        ESTIMATED, 'a facing whose mu rises slightly with slip speed (the positive slope that '
+        'keeps judder away): +14 % at 700 rad/s, 0.38 to 0.433, inside 0.27-0.45')
+    service_temperature_max: float = param(
+        300.0, 'degC', 'top of the service range over which the fade law is calibrated to '
+        'keep mu inside [friction_coefficient_min, friction_coefficient_max]', 0.0, 600.0,
+        ESTIMATED, 'organic facings are rated for about 300 degC continuous; above it mu '
+        'is clamped and the facing would be damaged')
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
+class WearParams:
+    """
+    Facing wear moving the kiss point (off by default; beyond the paper).
+
+    The kiss point moves deeper into the stroke by rate times the slip energy
+    dissipated: x_kiss = initial_shift + rate * E_slip; the normal-force table of
+    ``clutch`` moves with it.
+    """
+
+    enabled: bool = flag(
+        False, 'move the kiss point with the accumulated slip energy',
+        'off by default: the paper\'s kiss point is fixed')
+    rate: float = param(
+        1e-8, 'm/J', 'kiss-point shift per joule of slip energy', 0.0, 1e-6, ESTIMATED,
+        'accelerated about 10^4 times so a 50-launch series of about 0.4 kJ each moves the '
+        'kiss point visibly (0.2 mm, about 25 encoder counts); a real dry clutch wears its '
+        '1.5-2 mm facing reserve over 1-2 GJ of slip energy, about 1e-12 m/J')
+    initial_shift: float = param(
+        0.0, 'm', 'kiss-point shift at reset (unless a saved state is restored)', 0.0, 2e-3,
+        ESTIMATED, 'a new clutch; 2 mm is about the facing wear reserve')
+
+    def __post_init__(self):
+        validate(self)
+
+
+@dataclass(frozen=True)
 class ModelParams:
     """The whole plant: motor, link, plate, clutch, rig, sensors, integrator."""
 
@@ -415,6 +491,8 @@ class ModelParams:
     drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     simulation: SimulationParams = field(default_factory=SimulationParams)
+    thermal: ThermalParams = field(default_factory=ThermalParams)
+    wear: WearParams = field(default_factory=WearParams)
     allow_self_locking: bool = flag(
         False, 'accept a design that violates the releasable-locking condition (22), to '
         'study self-locking')
@@ -553,4 +631,5 @@ def from_dict(data, cls=ModelParams, prefix='', partial=False):
 
 __all__ = ['ClutchParams', 'DrivetrainParams', 'FrictionParams', 'KinematicsParams',
            'ModelParams', 'MotorParams', 'PlateParams', 'SensorParams', 'SimulationParams',
+           'ThermalParams', 'WearParams',
            'check_ranges', 'check_releasable', 'from_dict', 'replace', 'to_dict']

@@ -10,6 +10,12 @@ and adds the sensors of Sec. V-A: a Hall encoder of 145 pulse/rad on the motor
 rate), shaft speeds, and torque sensors on the input and output shafts, with
 optional seeded noise. ``step(voltage, dt)`` advances one sample and returns
 what the sensors read (:class:`Sensed`) and the ground truth (:class:`Truth`).
+
+Beyond the paper, and off by default (``model.thermal.enabled``,
+``model.wear.enabled``): the clutch temperature with the fade of mu, and the
+facing wear that moves the kiss point with the slip energy. Both are slow and
+are updated once per sample after the compiled step; their state survives a
+:meth:`ClutchPlant.reset` only when handed back (:meth:`ClutchPlant.heat_wear_state`).
 """
 
 from dataclasses import dataclass
@@ -75,6 +81,24 @@ class Truth:
     engine_torque: float
     output_speed: float
     transmitted_power: float
+    clutch_temperature: float     # [degC]; thermal.initial_temperature while thermal is off
+    friction_coefficient: float   # mu in use [-]
+    kiss_point_shift: float       # [m]; 0 while wear is off
+
+
+@dataclass(frozen=True)
+class HeatWearState:
+    """
+    The slow state of the clutch that persists between the scenarios of a series.
+
+    Attributes: ``temperature`` of the lumped clutch mass [degC];
+    ``kiss_point_shift``, how far wear has moved the kiss point into the stroke [m];
+    ``slip_energy``, the slip energy dissipated over the series so far [J].
+    """
+
+    temperature: float
+    kiss_point_shift: float
+    slip_energy: float = 0.0
 
 
 @dataclass(slots=True)   # built at every sample: slots, not frozen (5x faster)
@@ -83,6 +107,23 @@ class Sample:
 
     sensed: Sensed
     truth: Truth
+
+
+def thermal_step(temperature, heat, dt, thermal):
+    """
+    Return the clutch temperature [degC] after one sample of C dT/dt = P - G (T - T_amb).
+
+    Exact for the power P = ``heat`` / ``dt`` held over the sample:
+    T' = T_inf + (T - T_inf) exp(-dt G / C), with T_inf = T_amb + P / G.
+
+    :param temperature: temperature at the start of the sample [degC]
+    :param heat: slip energy dissipated in the clutch over the sample [J]
+    :param dt: sample period [s]
+    :param thermal: :class:`~clutch_actuator.core.params.ThermalParams`
+    """
+    t_inf = thermal.ambient_temperature + heat / (dt * thermal.conductance)
+    decay = math.exp(-dt * thermal.conductance / thermal.heat_capacity)
+    return t_inf + (temperature - t_inf) * decay
 
 
 def pack_params(params):
@@ -129,6 +170,10 @@ class ClutchPlant:
         self._gamma2 = self.params.gamma2      # derived; stroke = gamma_2 theta_a, eq. (15)
         self._xs = np.asarray(self.params.clutch.stroke_points, dtype=float)
         self._fs = np.asarray(self.params.clutch.normal_force_points, dtype=float)
+        self._xs0 = self._xs.copy()             # the new clutch's table, before wear
+        self._thermal_on = self.params.thermal.enabled
+        self._wear_on = self.params.wear.enabled
+        self._heat_wear = self._thermal_on or self._wear_on
         self._s = np.zeros(dyn.N_STATE)
         self._rng = None
         self.reset()
@@ -153,7 +198,8 @@ class ClutchPlant:
         """Return the number of internal sub-steps used for a sample of ``dt`` seconds."""
         return max(1, math.ceil(dt / self.params.simulation.max_substep - 1e-9))
 
-    def reset(self, motor_position=None, engine_speed=None, output_speed=0.0):
+    def reset(self, motor_position=None, engine_speed=None, output_speed=0.0,
+              heat_wear=None):
         """
         Put the plant at rest: clutch open, engine at its set speed, output still.
 
@@ -161,8 +207,13 @@ class ClutchPlant:
         :param engine_speed: engine set point and initial speed [rad/s]
             (default: drivetrain.engine_speed)
         :param output_speed: initial transmission input shaft speed [rad/s]
+        :param heat_wear: a :class:`HeatWearState` to continue from (the previous
+            scenario of a series, from :meth:`heat_wear_state`); None starts from
+            thermal.initial_temperature and wear.initial_shift
+        :raises ParameterError: a state value that is not finite or out of its range
         """
         pr = self.params
+        self._reset_heat_wear(heat_wear)
         th_m = pr.simulation.initial_motor_position if motor_position is None \
             else motor_position
         w_e = pr.drivetrain.engine_speed if engine_speed is None else engine_speed
@@ -198,7 +249,73 @@ class ClutchPlant:
         if not math.isfinite(v):
             v = 0.0
         dyn.advance(self._s, self._p, self._xs, self._fs, v, dt, self.substeps(dt))
+        if self._heat_wear:
+            self._step_heat_wear(dt)
         return self._update_outputs(dt)
+
+    # --- clutch heat and wear (off by default) ------------------------------
+
+    def heat_wear_state(self):
+        """Return the clutch's slow state, to hand to :meth:`reset` for the next scenario."""
+        return HeatWearState(self._temperature, self._shift, self._series_energy)
+
+    def friction_coefficient(self, temperature, slip_speed):
+        """
+        Return mu at a clutch temperature [degC] and slip speed [rad/s] (the fade law).
+
+        mu = mu_nom (1 + a_T (T - T_ref)) (1 + a_w |slip|), clamped to
+        [clutch.friction_coefficient_min, clutch.friction_coefficient_max].
+        """
+        th, c = self.params.thermal, self.params.clutch
+        mu = (c.friction_coefficient
+              * (1.0 + th.temperature_coefficient * (temperature - th.reference_temperature))
+              * (1.0 + th.slip_speed_coefficient * abs(slip_speed)))
+        return min(max(mu, c.friction_coefficient_min), c.friction_coefficient_max)
+
+    def _reset_heat_wear(self, state):
+        pr = self.params
+        if state is None:
+            state = HeatWearState(pr.thermal.initial_temperature, pr.wear.initial_shift, 0.0)
+        elif not isinstance(state, HeatWearState):
+            raise ParameterError('heat_wear', state, 'a HeatWearState (or None)')
+        limits = (('temperature', pr.thermal, 'initial_temperature'),
+                  ('kiss_point_shift', pr.wear, 'initial_shift'))
+        for name, block, field_name in limits:
+            value = getattr(state, name)
+            lo, hi = type(block).__dataclass_fields__[field_name].metadata['range']
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or not lo <= value <= hi:
+                raise ParameterError(f'heat_wear.{name}', value, f'a finite value in '
+                                                                 f'[{lo}, {hi}]')
+        energy = state.slip_energy
+        if isinstance(energy, bool) or not isinstance(energy, (int, float)) \
+                or not math.isfinite(energy) or energy < 0.0:
+            raise ParameterError('heat_wear.slip_energy', energy, 'a finite value >= 0 J')
+        self._temperature = float(state.temperature) if self._thermal_on \
+            else pr.thermal.initial_temperature
+        self._shift = float(state.kiss_point_shift) if self._wear_on else 0.0
+        self._series_energy = float(energy)
+        self._e_slip_last = 0.0                  # the kernel's E_SLIP restarts at reset
+        self._mu = pr.clutch.friction_coefficient
+        if self._thermal_on:
+            self._mu = self.friction_coefficient(self._temperature, 0.0)
+            self._p[dyn.P_G1] = self._mu * pr.clutch.radius
+        if self._wear_on:
+            np.add(self._xs0, self._shift, out=self._xs)
+
+    def _step_heat_wear(self, dt):
+        s, pr = self._s, self.params
+        e_slip = s[dyn.E_SLIP]
+        heat = e_slip - self._e_slip_last        # [J] this sample, lock-up loss included
+        self._e_slip_last = e_slip
+        self._series_energy += heat
+        if self._thermal_on:
+            self._temperature = thermal_step(self._temperature, heat, dt, pr.thermal)
+            self._mu = self.friction_coefficient(self._temperature, s[dyn.W_E] - s[dyn.W_O])
+            self._p[dyn.P_G1] = self._mu * pr.clutch.radius
+        if self._wear_on and heat > 0.0:
+            self._shift += pr.wear.rate * heat
+            np.add(self._xs0, self._shift, out=self._xs)
 
     def _encoder_count(self):
         sp = self.params.sensors
@@ -232,7 +349,8 @@ class ClutchPlant:
         truth = Truth(time, s[dyn.V_APPLIED], i_m, s[dyn.T_M], s[dyn.TH_M], s[dyn.W_M],
                       s[dyn.TH_A], s[dyn.W_A], self._gamma2 * s[dyn.TH_A], f_n, s[dyn.T_A], t_cl,
                       w_e - w_o, phase, bool(s[dyn.SELF_ENERGIZING] > 0.5), s[dyn.P_SLIP],
-                      s[dyn.E_SLIP], w_e, s[dyn.T_E], w_o, t_cl * w_o)
+                      s[dyn.E_SLIP], w_e, s[dyn.T_E], w_o, t_cl * w_o, self._temperature,
+                      self._mu, self._shift)
         self.last = Sample(sensed, truth)
         return self.last
 
