@@ -67,5 +67,7 @@ def test_status_and_ground_truth_fields():
         'header', 'motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
         'plate_velocity', 'stroke', 'normal_force', 'link_torque', 'clutch_torque',
         'slip_speed', 'phase', 'self_energizing', 'slip_power', 'dissipated_energy',
-        'sequence']
+        'sequence',
+        # added later (fields may be added, never renamed or removed)
+        'clutch_temperature', 'friction_coefficient', 'kiss_point_shift']
     assert truth['phase'] == 'uint8' and truth['self_energizing'] == 'boolean'

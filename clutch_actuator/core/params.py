@@ -418,7 +418,7 @@ class ThermalParams:
 
     enabled: bool = flag(
         False, 'model the clutch temperature and the fade of mu with temperature and slip '
-        'speed', 'off by default: the paper\'s scenarios use one constant mu')
+        'speed', "off by default: the paper's scenarios use one constant mu")
     heat_capacity: float = param(
         1400.0, 'J/K', 'heat capacity C of the friction disk, pressure plate and cover',
         10.0, 1e5, ESTIMATED, 'about 3 kg of cast iron pressure plate and cover at '
@@ -435,7 +435,7 @@ class ThermalParams:
         -40.0, 400.0, ESTIMATED, 'at ambient')
     reference_temperature: float = param(
         25.0, 'degC', 'temperature T_ref at which mu equals clutch.friction_coefficient',
-        -40.0, 400.0, ESTIMATED, 'the cold clutch of the paper\'s tests')
+        -40.0, 400.0, ESTIMATED, "the cold clutch of the paper's tests")
     temperature_coefficient: float = param(
         -6e-4, '1/K', 'relative change a_T of mu per kelvin above T_ref (negative: fade)',
         -5e-3, 5e-3, ESTIMATED, 'organic facings lose 10-20 % of mu from cold to 300 degC: '
@@ -466,7 +466,7 @@ class WearParams:
 
     enabled: bool = flag(
         False, 'move the kiss point with the accumulated slip energy',
-        'off by default: the paper\'s kiss point is fixed')
+        "off by default: the paper's kiss point is fixed")
     rate: float = param(
         1e-8, 'm/J', 'kiss-point shift per joule of slip energy', 0.0, 1e-6, ESTIMATED,
         'accelerated about 10^4 times so a 50-launch series of about 0.4 kJ each moves the '

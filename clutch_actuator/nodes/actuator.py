@@ -118,7 +118,8 @@ NODE_SPECS = [
 
 TRUTH_FIELDS = ('motor_current', 'motor_position', 'motor_velocity', 'plate_angle',
                 'plate_velocity', 'stroke', 'normal_force', 'link_torque',
-                'clutch_torque', 'slip_speed', 'slip_power', 'dissipated_energy')
+                'clutch_torque', 'slip_speed', 'slip_power', 'dissipated_energy',
+                'clutch_temperature', 'friction_coefficient', 'kiss_point_shift')
 """The ``ActuatorState`` fields copied from the backend's ground truth."""
 
 DRIVETRAIN_JOINTS = ('input_shaft', 'output_shaft', 'inertia_disk')

@@ -40,3 +40,13 @@ float64 dissipated_energy
 
 # Counts up by one per published sample, so losses can be counted.
 uint64 sequence
+
+# Clutch heat and wear (model.thermal, model.wear; both off by default, then constant):
+# temperature of the lumped disk and pressure plate [degC] (thermal.initial_temperature
+# while thermal is off), the friction coefficient mu in use [-] (clutch.friction_coefficient
+# while thermal is off), and how far facing wear has moved the kiss point into the
+# stroke [m] (0 while wear is off; the normal-force table starts at stroke = this shift).
+# Ground truth only: nothing of it reaches joint_states or drivetrain_state.
+float64 clutch_temperature
+float64 friction_coefficient
+float64 kiss_point_shift
