@@ -29,6 +29,7 @@ from clutch_actuator.core.closed_loop import simulate  # noqa: E402
 from clutch_actuator.core.experiments import SCENARIOS  # noqa: E402
 
 TARGET = 30.0
+HEAT_WEAR = {'model.thermal.enabled': True, 'model.wear.enabled': True}
 
 
 def main():
@@ -40,6 +41,9 @@ def main():
                         help='scenario to run (repeatable; default: all)')
     parser.add_argument('--graph', action='store_true',
                         help='also run each scenario once through the graph in lockstep')
+    parser.add_argument('--heat-wear', action='store_true',
+                        help='with the clutch heat and wear model on (model.thermal.enabled, '
+                        'model.wear.enabled)')
     opts = parser.parse_args()
     if opts.runs < 1:
         parser.error('--runs must be at least 1')
@@ -49,16 +53,18 @@ def main():
         except OSError as err:
             parser.error(f'--cpu {opts.cpu}: {err}')
     names = opts.scenario or list(SCENARIOS)
+    overrides = HEAT_WEAR if opts.heat_wear else None
     print(f'ROS-free closed loop, {opts.runs} runs per scenario, pinned to CPU {opts.cpu}; '
-          f'load average {os.getloadavg()[0]:.1f} (target: real-time factor >= {TARGET:g})')
+          f'load average {os.getloadavg()[0]:.1f} (target: real-time factor >= {TARGET:g})'
+          + ('; clutch heat and wear on' if opts.heat_wear else ''))
     for name in names:
         duration = SCENARIOS[name].duration
         first = time.perf_counter()
-        simulate(name)
+        simulate(name, overrides)
         first = time.perf_counter() - first
         factors, per_sample = [], []
         for _ in range(opts.runs):
-            result = simulate(name)
+            result = simulate(name, overrides)
             factors.append(result.metrics['real_time_factor'])
             per_sample.append(1e6 * result.metrics['wall_time_s'] / result.metrics['samples'])
         line = (f'  {name:<12} {duration:4.1f} s simulated: real-time factor '
