@@ -215,7 +215,8 @@ TABLE = (
           writers=('plant_sim',), readers=(),
           recorded='MONITOR',
           description='ground truth of the simulated plant (current [A], plate angle [rad], '
-                      'stroke [m], normal force [N], torques [N·m], slip power [W], ...); '
+                      'stroke [m], normal force [N], torques [N·m], slip power [W], clutch '
+                      'temperature [°C], friction coefficient, kiss-point shift [m], ...); '
                       'built only while something subscribes'),
     Topic('motor_voltage', 'motor_voltage', 'std_msgs/msg/Float64', 'CONTROL',
           writers=('controller', 'identification_driver'),

@@ -99,7 +99,7 @@
         radius: 0.085
         # static over kinetic friction: a locked clutch unlocks above this times mu R_c F_n [-, 1.0 to 2.0], estimated; equal: the paper uses one mu
         static_capacity_factor: 1.0
-        # axial stroke x_p of the normal-force table (first point 0 = kiss point) [m, 0.0 to 0.05], estimated; cushion spring over 2 mm, then the stiffer disk and cover; 80 N*m needs 2.4 mm, about 140 encoder counts past the kiss point
+        # axial stroke x_p of the normal-force table (first point 0 = kiss point) [m, 0.0 to 0.05], estimated; cushion spring over 2 mm, then the stiffer disk and cover; 80 N*m needs 2.4 mm, about 2.1 rad of motor travel (300 encoder counts) past the kiss point
         stroke_points: [0.0, 0.001, 0.002, 0.003, 0.0045]
         # normal force F_n at the stroke points (piecewise linear, Assumption 2) [N, 0.0 to 100000.0], estimated; about 2.5 kN for the default 80 N*m target at mu = 0.38
         normal_force_points: [0.0, 600.0, 1800.0, 3600.0, 8000.0]

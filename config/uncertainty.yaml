@@ -21,8 +21,8 @@ plant_sim:model.motor.friction.coulomb_pos*: [0.8, 1.2]
 plant_sim:model.plate.friction.coulomb_pos*: [0.8, 1.2]
 plant_sim:model.plate.friction.viscous*: [0.8, 1.2]
 # kiss-point offset: the supervisor's calibrated kiss point against the plant's true one
-# (0 rad), +-0.3 rad = +-43 encoder counts, a third of the ~140 counts from the kiss
-# point to 80 N*m
+# (0 rad), +-0.3 rad = +-43 encoder counts, a seventh of the ~2.1 rad (300 counts) from
+# the kiss point to 80 N*m
 supervisor:supervisor.kiss_position_nominal: [-0.3, 0.3]
 # spring stiffness: the cushion-spring characteristic F_n(x_p) (Assumption 2), +-10 %
 plant_sim:model.clutch.normal_force_points*: [0.9, 1.1]

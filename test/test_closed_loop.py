@@ -232,3 +232,18 @@ def test_a_diverging_plant_stops_the_run_and_says_so(monkeypatch):
     result = simulate(SHORT_LAUNCH)
     assert result.metrics['diverged'] is True
     assert result.metrics['samples'] == 51
+
+
+def test_a_series_carries_the_clutchs_heat_and_wear_from_run_to_run():
+    # A short approach, so that the 1.2 s launch slips.
+    on = {'model.thermal.enabled': True, 'model.wear.enabled': True,
+          'supervisor.approach_time': 0.3}
+    first = simulate(SHORT_LAUNCH, on)
+    second = simulate(SHORT_LAUNCH, on, heat_wear=first.heat_wear)
+    fresh = simulate(SHORT_LAUNCH, on)
+    assert fresh.heat_wear == first.heat_wear           # deterministic, from the parameters
+    assert second.heat_wear.slip_energy > first.heat_wear.slip_energy > 0.0
+    assert second.heat_wear.kiss_point_shift > first.heat_wear.kiss_point_shift > 0.0
+    # Off (the default): the state stays at its initial values.
+    off = simulate(SHORT_LAUNCH)
+    assert off.heat_wear.kiss_point_shift == 0.0

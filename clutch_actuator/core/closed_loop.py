@@ -233,6 +233,7 @@ class ClosedLoopResult:
     metrics: dict       # KPIs (core.kpi), final_state, engaged_time_s, ... (see simulate)
     series: dict        # numpy arrays, one value per sample
     statuses: list      # (t, state, kiss_point_detected, detail), as the node publishes them
+    heat_wear: object = None    # the clutch's HeatWearState at the end (for the next run)
 
 
 def wire_time(t):
@@ -249,11 +250,13 @@ class ClosedLoop:
     ...     pass
     """
 
-    def __init__(self, scenario, overrides=None, params_file=None):
+    def __init__(self, scenario, overrides=None, params_file=None, heat_wear=None):
         """
         Resolve the parameters and build the three cores.
 
         :param scenario: a scenario name or :class:`Scenario`
+        :param heat_wear: a :class:`~clutch_actuator.core.plant.HeatWearState` the plant's
+            clutch starts from (the end of the previous scenario of a series), or None
         :raises ConfigError: unknown scenario, parameter or node; unreadable params file
         :raises ParameterError: a value out of range or of the wrong type
         :raises DesignError: a design violating condition (22) without
@@ -269,6 +272,8 @@ class ClosedLoop:
         self.values = values
         self.plant_params = model_params_from_values(values['plant_sim'])
         self.plant = ClutchPlant(self.plant_params)
+        if heat_wear is not None:
+            self.plant.reset(heat_wear=heat_wear)
         self.dt = self.plant_params.sensors.sample_period
         self.dt_ns = sec_to_ns(self.dt)
         self.kt = self.plant_params.motor.torque_constant
@@ -435,7 +440,7 @@ def release_time(series, since):
     return float(t[idx[0]] - since) if idx.size else None
 
 
-def simulate(scenario, overrides=None, params_file=None):
+def simulate(scenario, overrides=None, params_file=None, heat_wear=None):
     """
     Run a scenario in the ROS-free closed loop; return a :class:`ClosedLoopResult`.
 
@@ -450,12 +455,14 @@ def simulate(scenario, overrides=None, params_file=None):
         :class:`~clutch_actuator.core.experiments.Scenario`
     :param overrides: {name or node:name: value}, see the module docstring
     :param params_file: ROS params file (None: the packaged config)
+    :param heat_wear: the clutch's :class:`~clutch_actuator.core.plant.HeatWearState` to
+        start from (``result.heat_wear`` of the previous run of a series), or None
     :raises ConfigError: unknown scenario, parameter or node; unreadable params file
     :raises ParameterError: a value out of range or of the wrong type
     :raises DesignError: condition (22) violated without ``model.allow_self_locking``
     """
     started = time.perf_counter()
-    loop = ClosedLoop(scenario, overrides, params_file)
+    loop = ClosedLoop(scenario, overrides, params_file, heat_wear)
     while loop.step():
         pass
     wall = time.perf_counter() - started
@@ -473,4 +480,4 @@ def simulate(scenario, overrides=None, params_file=None):
     metrics['samples'] = int(series['t'].size)
     metrics['wall_time_s'] = wall
     metrics['real_time_factor'] = loop.scenario.duration / wall if wall > 0 else None
-    return ClosedLoopResult(metrics, series, loop.statuses)
+    return ClosedLoopResult(metrics, series, loop.statuses, loop.plant.heat_wear_state())

@@ -277,7 +277,7 @@ class ClutchParams:
         (0.0, 1.0e-3, 2.0e-3, 3.0e-3, 4.5e-3), 'm',
         'axial stroke x_p of the normal-force table (first point 0 = kiss point)', 0.0, 0.05,
         ESTIMATED, 'cushion spring over 2 mm, then the stiffer disk and cover; 80 N*m needs '
-        '2.4 mm, about 140 encoder counts past the kiss point')
+        '2.4 mm, about 2.1 rad of motor travel (300 encoder counts) past the kiss point')
     normal_force_points: tuple = param(
         (0.0, 600.0, 1800.0, 3600.0, 8000.0), 'N',
         'normal force F_n at the stroke points (piecewise linear, Assumption 2)', 0.0, 1e5,
