@@ -42,7 +42,11 @@ def test_defaults_leave_the_paper_scenarios_bit_for_bit(name):
     stored = json.loads((ROOT / 'test' / 'data' / 'paper_baseline.json').read_text())[name]
     now = baseline.baseline(name)
     assert now['metrics'] == stored['metrics']
-    assert now['series_sha256'] == stored['series_sha256']
+    # The series recorded then, bit for bit; series added since (engine_torque) are new
+    # columns that do not feed back into the loop.
+    recorded = stored['series_sha256']
+    assert set(recorded) <= set(now['series_sha256'])
+    assert {key: now['series_sha256'][key] for key in recorded} == recorded
 
 
 def test_defaults_are_off_and_the_truth_is_constant():

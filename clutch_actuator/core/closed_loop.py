@@ -342,7 +342,7 @@ class ClosedLoop:
                           out.saturated, out.reference, self.kt * sensed.motor_current, state,
                           truth.clutch_torque, truth.link_torque, truth.normal_force,
                           truth.stroke, truth.plate_angle, truth.plate_velocity, truth.phase,
-                          truth.self_energizing, truth.motor_current))
+                          truth.self_energizing, truth.motor_current, sensed.engine_torque))
         if not math.isfinite(truth.motor_position + truth.plate_angle + truth.clutch_torque):
             self.diverged = True
             self.n = self.samples_total
@@ -357,8 +357,9 @@ class ClosedLoop:
               'voltage', 'error', 'saturated', 'reference', 'effort', 'state',
               'true_clutch_torque', 'true_link_torque', 'true_normal_force', 'true_stroke',
               'true_plate_angle', 'true_plate_velocity', 'true_phase', 'true_self_energizing',
-              'true_motor_current')
-    """Names of :meth:`series`: the scenario driver's, the supervisor state, the ground truth."""
+              'true_motor_current', 'engine_torque')
+    """Names of :meth:`series`: the scenario driver's, the supervisor state, the ground truth,
+    the ECU's engine torque (sensed)."""
 
     def series(self):
         """Return the samples so far as numpy arrays (bool for ``saturated`` and the flags)."""

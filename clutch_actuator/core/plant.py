@@ -41,7 +41,15 @@ class Sensed:
     counts over the sample period) [rad/s]; ``motor_current`` (amplifier
     measurement) [A]; ``input_speed``, ``output_speed``, ``disk_speed`` [rad/s];
     ``input_torque`` (engine-side shaft) and ``output_torque`` (transmission
-    input shaft) [N*m].
+    input shaft) [N*m]; ``engine_torque``, the engine's torque as its ECU reports
+    it on the CAN bus [N*m] (beyond the paper; what a car has where the rig has
+    torque sensors).
+
+    ``engine_torque`` is the engine's actual torque T_e (the rig's inverter torque
+    at the end of the sample, before the engine's viscous loss b_e w_e, as in
+    :mod:`dynamics`). A real ECU's torque is a model-based estimate that carries an
+    error (a few percent of the reading and a few N*m of offset); the plant reports
+    it exact, and a study of that error perturbs the signal where it is read.
     """
 
     time: float
@@ -54,6 +62,7 @@ class Sensed:
     disk_speed: float
     input_torque: float
     output_torque: float
+    engine_torque: float
 
 
 @dataclass(slots=True)   # built at every sample: slots, not frozen (5x faster)
@@ -366,7 +375,7 @@ class ClutchPlant:
         time, i_m = s[dyn.TIME], s[dyn.I_M]
         # Positional arguments, in the order of the fields: built at every sample.
         sensed = Sensed(time, count, count / res + offset, velocity, i_m, w_e_m, w_o_m,
-                        w_o_m / d.gear_ratio, t_in, t_out)
+                        w_o_m / d.gear_ratio, t_in, t_out, s[dyn.T_E])
         truth = Truth(time, s[dyn.V_APPLIED], i_m, s[dyn.T_M], s[dyn.TH_M], s[dyn.W_M],
                       s[dyn.TH_A], s[dyn.W_A], self._gamma2 * s[dyn.TH_A], f_n, s[dyn.T_A], t_cl,
                       w_e - w_o, phase, bool(s[dyn.SELF_ENERGIZING] > 0.5), s[dyn.P_SLIP],
