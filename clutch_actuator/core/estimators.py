@@ -117,3 +117,207 @@ class ClutchTorqueEstimator:
         self._last_torque, self._last_speed = engine_torque, input_speed
         self.estimate += self._gain * (raw - self.estimate)
         return self.estimate
+
+
+# --- contact (kiss point) from the motor current ------------------------------------
+
+@dataclass(frozen=True)
+class ContactDetectorConfig:
+    """
+    Settings of :class:`ContactDetector`.
+
+    ``learn_time_constant`` [s]: memory of the running mean and variance of the smoothed
+    effort in free motion (0.01-10 s; 0.5 s: a few hundred samples of the approach).
+    ``min_speed`` [rad/s]: samples count as motion only while the motor moves forward
+    faster than this (0-100; 0.05 rad/s: standing still it sticks inside its friction
+    band, at another level). ``speed_time_constant`` [s]: low-pass on the encoder's
+    differenced speed (0-1; 20 ms smooths the one-count steps of a slow motor).
+    ``smooth_time_constant`` [s]: low-pass on the effort before the threshold (0-1;
+    10 ms takes the sliding-mode current ripple, about 0.03 N*m rms, down to a few
+    mN*m). ``threshold_sigmas`` [-] and ``threshold_floor`` [N*m]: contact when the
+    smoothed effort exceeds the free-motion mean by max(threshold_sigmas sigma,
+    threshold_floor) (1-20 and 0-10; 5 sigma, 0.02 N*m: about 25 counts past the kiss
+    point at the default mu, where the load has risen clear of the free-motion spread).
+    ``confirm_samples`` [-]: that many consecutive samples above it (1-1000; 10 ms).
+    ``fit_window`` [rad]: the onset fit uses the motion samples within this distance
+    before the detection (0.05-10 rad; 0.7 rad, about 100 counts: the first segment of
+    the normal-force table, where the rise is a line, and as much free motion before).
+    ``fit_extent`` [rad]: the fit waits until the motor is this far past the detection, so
+    that the rise it fits is long enough to place its start (0-5 rad; 0.2 rad, about 29
+    counts, inside the first segment of the table; the contact is flagged at once).
+    """
+
+    learn_time_constant: float = 0.5
+    min_speed: float = 0.05
+    speed_time_constant: float = 0.02
+    smooth_time_constant: float = 0.01
+    threshold_sigmas: float = 5.0
+    threshold_floor: float = 0.02
+    confirm_samples: int = 10
+    fit_window: float = 0.7
+    fit_extent: float = 0.2
+
+    RANGES = {
+        'learn_time_constant': (0.01, 10.0, 's'), 'min_speed': (0.0, 100.0, 'rad/s'),
+        'speed_time_constant': (0.0, 1.0, 's'), 'smooth_time_constant': (0.0, 1.0, 's'),
+        'threshold_sigmas': (1.0, 20.0, '-'), 'threshold_floor': (0.0, 10.0, 'N*m'),
+        'confirm_samples': (1, 1000, '-'), 'fit_window': (0.05, 10.0, 'rad'),
+        'fit_extent': (0.0, 5.0, 'rad'),
+    }
+
+    def __post_init__(self):
+        check_ranges(self, self.RANGES, 'contact_detector.')
+
+
+class ContactDetector:
+    """
+    The contact (kiss point) from the motor current and the encoder, without a torque sensor.
+
+    In free motion the motor's effort k_t i_m is friction and the return spring; at
+    contact the normal force F_n(x_p) adds (gamma_2 - gamma_1) F_n / N_g (eqs 9, 10, 15;
+    forward slip, self-energizing), which grows in proportion to the stroke past the
+    kiss point. While the caller says the motor is in free motion (the approach), the
+    detector keeps a running (exponentially weighted) mean m and variance s^2 of the
+    low-passed effort. Contact is flagged when the low-passed effort exceeds
+    m + max(k s, floor) for ``confirm_samples`` consecutive samples.
+
+    The onset is back-dated by a hinge fit: the mean effort at each encoder position
+    passed in forward motion (one bin per count, so a slow stretch does not outweigh a
+    fast one) within ``fit_window`` before the detection is fitted by least squares with
+    e = a + c max(0, x - x_k), a flat free level and a linear rise from the kiss point
+    x_k; x_k is the encoder position of least residual. Per sample the work is a few
+    float operations and one dict update; the fit (a few hundred bins times as many
+    candidates) runs once, at the detection.
+
+    >>> det = ContactDetector(1e-3)
+    >>> det.step(position, effort, learn=True)   # True once contact is confirmed
+    >>> det.kiss_position                        # the motor position at the onset [rad]
+    """
+
+    def __init__(self, dt, config=None):
+        """
+        Build the detector.
+
+        :param dt: sample period [s]
+        :param config: :class:`ContactDetectorConfig` (default: its defaults)
+        """
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or \
+                not math.isfinite(dt) or dt <= 0.0:
+            raise ParameterError('dt', dt, 'a positive, finite sample period [s]')
+        self.config = config if config is not None else ContactDetectorConfig()
+        self.dt = float(dt)
+        c = self.config
+        self._a_learn = _low_pass_gain(c.learn_time_constant, self.dt)
+        self._a_speed = _low_pass_gain(c.speed_time_constant, self.dt)
+        self._a_smooth = _low_pass_gain(c.smooth_time_constant, self.dt)
+        self.reset()
+
+    def reset(self):
+        """Arm for a new engagement: forget the free-motion level, the bins and any contact."""
+        self._last_position = None
+        self._speed = 0.0
+        self._mean = None
+        self._var = 0.0
+        self._smooth = 0.0
+        self._above = 0
+        self._bins = {}                 # encoder position -> [sum of effort, samples]
+        self.detected = False
+        self.kiss_position = None
+        self.detection_position = None
+
+    @property
+    def free_level(self):
+        """The learnt free-motion effort [N*m] (None before the motor has moved)."""
+        return self._mean
+
+    def step(self, position, effort, learn):
+        """
+        Take one sample; return True once the kiss point is placed (and after).
+
+        ``detected`` turns True at the confirmation; ``kiss_position`` is set (and True
+        returned) once the motor has gone ``fit_extent`` further, when the onset is fitted.
+
+        :param position: motor position from the encoder [rad]
+        :param effort: motor torque from the measured current, k_t i_m [N*m]
+        :param learn: the motor is in free motion for sure (the supervisor's approach,
+            short of the earliest kiss point it expects): learn the free level from this
+            sample; otherwise only watch for the rise
+        """
+        if self.kiss_position is not None:
+            return True
+        if self._last_position is None:
+            self._last_position = position
+            self._smooth = effort
+            return False
+        raw_speed = (position - self._last_position) / self.dt
+        self._last_position = position
+        self._speed += self._a_speed * (raw_speed - self._speed)
+        smooth = self._smooth = self._smooth + self._a_smooth * (effort - self._smooth)
+        c = self.config
+        moving = self._speed > c.min_speed
+        if moving:
+            cell = self._bins.get(position)
+            if cell is None:
+                self._bins[position] = [effort, 1]
+            else:
+                cell[0] += effort
+                cell[1] += 1
+        if learn:
+            if moving:
+                if self._mean is None:
+                    self._mean, self._var = smooth, 0.0
+                else:     # exponentially weighted mean and variance (West's update)
+                    a = self._a_learn
+                    diff = smooth - self._mean
+                    self._mean += a * diff
+                    self._var = (1.0 - a) * (self._var + a * diff * diff)
+            return False
+        if self._mean is None:
+            return False
+        if self.detected:
+            if position >= self.detection_position + c.fit_extent:
+                self.kiss_position = self._onset(position)
+                return True
+            return False
+        if smooth - self._mean > max(c.threshold_sigmas * math.sqrt(self._var),
+                                     c.threshold_floor):
+            self._above += 1
+            if self._above >= c.confirm_samples:
+                self.detected = True
+                self.detection_position = position
+        else:
+            self._above = 0
+        return False
+
+    def _onset(self, position):
+        """Return the hinge point of least squares among the binned positions."""
+        lo = position - self.config.fit_window
+        xs, ys = [], []
+        for x in sorted(self._bins):
+            if lo <= x <= position:
+                total, n = self._bins[x]
+                xs.append(x)
+                ys.append(total / n)
+        best, best_x = None, position
+        for k in xs[1:-1]:
+            # e = a + c h with h = max(0, x - k): two unknowns, normal equations.
+            n = len(xs)
+            sh = shh = sy = shy = 0.0
+            for x, y in zip(xs, ys):
+                h = x - k if x > k else 0.0
+                sh += h
+                shh += h * h
+                sy += y
+                shy += h * y
+            det = n * shh - sh * sh
+            if det <= 0.0:
+                continue
+            c = (n * shy - sh * sy) / det
+            a = (sy - c * sh) / n
+            res = 0.0
+            for x, y in zip(xs, ys):
+                r = y - a - (c * (x - k) if x > k else 0.0)
+                res += r * r
+            if c > 0.0 and (best is None or res < best):
+                best, best_x = res, k
+        return best_x
