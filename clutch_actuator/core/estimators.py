@@ -227,7 +227,7 @@ class ContactDetector:
 
     @property
     def free_level(self):
-        """The learnt free-motion effort [N*m] (None before the motor has moved)."""
+        """Return the learnt free-motion effort [N*m] (None before the motor has moved)."""
         return self._mean
 
     def step(self, position, effort, learn):
@@ -321,3 +321,167 @@ class ContactDetector:
             if c > 0.0 and (best is None or res < best):
                 best, best_x = res, k
         return best_x
+
+
+# --- friction coefficient ---------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FrictionEstimatorConfig:
+    """
+    Settings of :class:`FrictionEstimator`.
+
+    ``min_slip`` [rad/s]: samples count only while |slip| exceeds this (0.01-100; 2 rad/s:
+    clear of the lock-up, where the clutch transmits less than its capacity).
+    ``min_torque`` [N*m]: and while the torque estimate exceeds this (0-1000; 10 N*m,
+    an eighth of the default target: below it the stroke error of a count or two is a
+    large share of F_n). ``min_samples`` [-]: an engagement with fewer samples is not used
+    (1-1e6; 100, 0.1 s of slip). ``forgetting`` [-]: weight an engagement's estimate keeps
+    per later engagement (0.1-1; 0.8: an engagement's weight halves after three, so mu
+    follows heat and wear over a few launches while one odd launch moves it by a fifth).
+    ``prior_weight`` [engagements]: the weight of the nominal mu, as a number of
+    engagements (0-100; 0.2: the nominal is a starting point, the first engagement
+    dominates it). ``time_constant`` [s]: low-pass applied to F_n(x_p) so it keeps the phase
+    of the torque estimate (0-0.5; equal to :class:`TorqueEstimatorConfig`'s 5 ms).
+    """
+
+    min_slip: float = 2.0
+    min_torque: float = 10.0
+    min_samples: int = 100
+    forgetting: float = 0.8
+    prior_weight: float = 0.2
+    time_constant: float = 0.005
+
+    RANGES = {
+        'min_slip': (0.01, 100.0, 'rad/s'), 'min_torque': (0.0, 1000.0, 'N*m'),
+        'min_samples': (1, 1_000_000, '-'), 'forgetting': (0.1, 1.0, '-'),
+        'prior_weight': (0.0, 100.0, 'engagements'), 'time_constant': (0.0, 0.5, 's'),
+    }
+
+    def __post_init__(self):
+        check_ranges(self, self.RANGES, 'friction_estimator.')
+
+
+class FrictionEstimator:
+    """
+    The friction coefficient from the clutch-torque estimate and the normal-force table.
+
+    The stroke comes from the encoder through the link, eqs (9) and (13):
+    x_p = gamma_2 ((theta_m - theta_kiss) / N_g - N_g (tau - tau_kiss) / k_a), with the
+    learnt kiss point theta_kiss, the effort tau = k_t i_m standing for T_a / N_g, and
+    tau_kiss the effort at the kiss point (the link's deflection there is not stroke).
+    F_n(x_p) is the TCU's table (piecewise linear, the last segment extended), low-passed
+    like the torque estimate. Within an engagement, over the samples that slip and carry
+    enough torque, mu_k = sum(T_c F_n) / (R_c sum(F_n^2)) (least squares of
+    T_c = mu R_c F_n). Across engagements the estimate is the exponentially forgetting
+    mean of the mu_k with the nominal mu as a prior:
+    W <- lambda W + 1, mu <- mu + (mu_k - mu) / W, starting from W = prior_weight.
+
+    >>> est = FrictionEstimator(ModelParams())
+    >>> est.begin_engagement(kiss_position, kiss_effort)
+    >>> est.step(torque_estimate, position, effort, slip)    # every sample
+    >>> est.end_engagement()                                 # the new mu estimate
+    """
+
+    def __init__(self, params, dt=None, config=None, mu=None):
+        """
+        Build the estimator from the TCU's nominal model.
+
+        :param params: :class:`~clutch_actuator.core.params.ModelParams` (the TCU's: its
+            table, radius, gamma_2, N_g, k_a and nominal mu)
+        :param dt: sample period [s] (default: params.sensors.sample_period)
+        :param config: :class:`FrictionEstimatorConfig` (default: its defaults)
+        :param mu: the estimate to start from (a persisted one); default the nominal mu
+        """
+        self.config = config if config is not None else FrictionEstimatorConfig()
+        self.dt = params.sensors.sample_period if dt is None else float(dt)
+        c = params.clutch
+        self.mu_min, self.mu_max = c.friction_coefficient_min, c.friction_coefficient_max
+        start = c.friction_coefficient if mu is None else mu
+        if isinstance(start, bool) or not isinstance(start, (int, float)) or \
+                not math.isfinite(start) or not self.mu_min <= start <= self.mu_max:
+            raise ParameterError('mu', start, f'a value in [{self.mu_min}, {self.mu_max}]')
+        self.mu = float(start)
+        self._weight = self.config.prior_weight
+        self._radius = c.radius
+        self._xs = [float(x) for x in c.stroke_points]
+        self._fs = [float(f) for f in c.normal_force_points]
+        self._gamma2 = params.gamma2
+        self._ng = params.kinematics.conversion_ratio
+        self._ng_over_ka = self._ng / params.kinematics.link_stiffness
+        self._gain = _low_pass_gain(self.config.time_constant, self.dt)
+        self.engagements = 0
+        self.last_engagement_mu = None
+        self._kiss = None
+
+    def normal_force(self, stroke):
+        """Return F_n [N] of the table at a stroke [m] (0 before the kiss point)."""
+        xs, fs = self._xs, self._fs
+        if stroke <= 0.0:
+            return 0.0
+        i = min(bisect_right(xs, stroke), len(xs) - 1)
+        x0, x1, f0, f1 = xs[i - 1], xs[i], fs[i - 1], fs[i]
+        return f0 + (f1 - f0) * (stroke - x0) / (x1 - x0)
+
+    def stroke(self, position, effort):
+        """Return x_p [m] from the encoder and the effort, past the learnt kiss point."""
+        kiss, kiss_effort = self._kiss
+        return self._gamma2 * ((position - kiss) / self._ng
+                               - self._ng_over_ka * (effort - kiss_effort))
+
+    def begin_engagement(self, kiss_position, kiss_effort=0.0):
+        """
+        Start collecting one engagement.
+
+        :param kiss_position: the learnt kiss point, motor position [rad]
+        :param kiss_effort: the effort at the kiss point (the free-motion level) [N*m]
+        """
+        for name, value in (('kiss_position', kiss_position), ('kiss_effort', kiss_effort)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value):
+                raise ParameterError(name, value, 'a finite number')
+        self._kiss = (float(kiss_position), float(kiss_effort))
+        self._force = None
+        self._n, self._tf, self._ff = 0, 0.0, 0.0
+
+    def step(self, torque_estimate, position, effort, slip):
+        """
+        Take one sample of an engagement; return whether it was used.
+
+        :param torque_estimate: T_c from :class:`ClutchTorqueEstimator` [N*m]
+        :param position: motor position from the encoder [rad]
+        :param effort: k_t i_m [N*m]
+        :param slip: input minus output shaft speed [rad/s]
+        """
+        if self._kiss is None:
+            raise ParameterError('engagement', None, 'begin_engagement() first')
+        force = self.normal_force(self.stroke(position, effort))
+        if self._force is None:
+            self._force = force
+        else:
+            self._force += self._gain * (force - self._force)
+        c = self.config
+        if abs(slip) > c.min_slip and abs(torque_estimate) > c.min_torque and self._force > 0.0:
+            f = self._force
+            self._n += 1
+            self._tf += abs(torque_estimate) * f
+            self._ff += f * f
+            return True
+        return False
+
+    def end_engagement(self):
+        """Close the engagement; fold its mu into the estimate if usable; return the estimate."""
+        if self._kiss is None:
+            raise ParameterError('engagement', None, 'begin_engagement() first')
+        self._kiss = None
+        self.last_engagement_mu = None
+        if self._n < self.config.min_samples or self._ff <= 0.0:
+            return self.mu
+        mu_k = self._tf / (self._radius * self._ff)
+        self.last_engagement_mu = mu_k
+        if not 0.5 * self.mu_min <= mu_k <= 1.5 * self.mu_max:
+            return self.mu               # implausible (a wrong kiss point): not used
+        self._weight = self.config.forgetting * self._weight + 1.0
+        self.mu += (mu_k - self.mu) / self._weight
+        self.mu = min(max(self.mu, self.mu_min), self.mu_max)
+        self.engagements += 1
+        return self.mu
