@@ -298,26 +298,34 @@ class ContactDetector:
                 total, n = self._bins[x]
                 xs.append(x)
                 ys.append(total / n)
+        n = len(xs)
+        sy = sum(ys)
+        syy = sum(y * y for y in ys)
+        # Suffix sums over the bins past each candidate k make every candidate O(1):
+        # with h = x - k there, sum h = Sx - m k, sum h^2 = Sxx - 2 k Sx + m k^2,
+        # sum h y = Sxy - k Sy; the residual of the least-squares fit of e = a + c h is
+        # sum y^2 - a sum y - c sum h y.
+        m, sx, sxx, sxy, s_y = 0, 0.0, 0.0, 0.0, 0.0
         best, best_x = None, position
-        for k in xs[1:-1]:
-            # e = a + c h with h = max(0, x - k): two unknowns, normal equations.
-            n = len(xs)
-            sh = shh = sy = shy = 0.0
-            for x, y in zip(xs, ys):
-                h = x - k if x > k else 0.0
-                sh += h
-                shh += h * h
-                sy += y
-                shy += h * y
+        for i in range(n - 1, 0, -1):
+            k = xs[i - 1]              # candidate kiss point: the bins from i on rise
+            x, y = xs[i], ys[i]
+            m += 1
+            sx += x
+            sxx += x * x
+            sxy += x * y
+            s_y += y
+            if i == n - 1:
+                continue               # a rise needs two bins past the candidate
+            sh = sx - m * k
+            shh = sxx - 2.0 * k * sx + m * k * k
+            shy = sxy - k * s_y
             det = n * shh - sh * sh
             if det <= 0.0:
                 continue
             c = (n * shy - sh * sy) / det
             a = (sy - c * sh) / n
-            res = 0.0
-            for x, y in zip(xs, ys):
-                r = y - a - (c * (x - k) if x > k else 0.0)
-                res += r * r
+            res = syy - a * sy - c * shy
             if c > 0.0 and (best is None or res < best):
                 best, best_x = res, k
         return best_x
