@@ -7,69 +7,25 @@ Figures measured here (README, "TCU estimators"): the clutch-torque estimate fro
 engine torque and input speed is within 0.52 N*m rms and 1.06 N*m at most of the true
 clutch torque while the default launch slips (80 N*m target); the contact detector
 places the kiss point within 2 encoder counts of the true contact (the first sample with
-F_n > 0) for the default clutch, mu = 0.30 and 0.44, and the kiss point moved 0.05, 0.1
-and 0.3 mm into the stroke; mu after three engagements is within 1 % of the plant's 0.30
-and 0.44 while the TCU's nominal stays 0.38.
+F_n > 0) for the default clutch, mu = 0.30 and 0.44, and the kiss point moved 0.05, 0.1,
+0.2 and 0.3 mm into the stroke (measured: 0, 0, 0, -2, -1, -2, 0 counts); mu after
+three engagements is within 1 % of the plant's 0.30 and 0.44 while the TCU's nominal
+stays 0.38 (``bench/bench_estimators.py`` prints them).
 """
 
 import functools
 import math
 
-from clutch_actuator.core.closed_loop import simulate
 from clutch_actuator.core.errors import ParameterError
 from clutch_actuator.core.estimators import (
     ClutchTorqueEstimator, ContactDetector, ContactDetectorConfig, FrictionEstimator,
     FrictionEstimatorConfig, TorqueEstimatorConfig)
-from clutch_actuator.core.params import ModelParams
-from clutch_actuator.core.supervisor import State
+from estimator_helpers import COUNT, detect, DT, engage, launch, lists, PARAMS
 import numpy as np
 import pytest
 
-PARAMS = ModelParams()          # the TCU's nominal model
-DT = PARAMS.sensors.sample_period
-COUNT = 1.0 / PARAMS.sensors.encoder_resolution
-LEARN_BEFORE = -0.3             # the approach, short of the nominal kiss point [rad]
 WEAR = {'plant_sim:model.wear.enabled': True, 'plant_sim:model.wear.rate': 0.0}
-
-
-@functools.lru_cache(maxsize=None)
-def _launch(*items):
-    """Return the series of one closed-loop launch with plant-only overrides (cached)."""
-    return simulate('launch', dict(items)).series
-
-
-def _lists(series, *names):
-    return [series[name].tolist() for name in names]
-
-
-def _detect(series, detector=None):
-    """Run a ContactDetector over a launch; return it and the true contact position."""
-    detector = detector if detector is not None else ContactDetector(DT)
-    position, effort, state = _lists(series, 'position', 'effort', 'state')
-    for p, e, s in zip(position, effort, state):
-        if detector.step(p, e, s == State.APPROACH and p < LEARN_BEFORE):
-            break
-    true = series['position'][np.argmax(series['true_normal_force'] > 0.0)]
-    return detector, float(true)
-
-
-def _engage(series, estimator):
-    """Feed one launch through the three estimators in the order a TCU would; return mu."""
-    torque = ClutchTorqueEstimator(PARAMS.drivetrain.engine_inertia, DT)
-    detector = ContactDetector(DT)
-    position, effort, state, t_e, w_e, w_o = _lists(
-        series, 'position', 'effort', 'state', 'engine_torque', 'input_speed', 'output_speed')
-    begun = False
-    used = 0
-    for k, p in enumerate(position):
-        t_c = torque.step(t_e[k], w_e[k])
-        if begun:
-            used += estimator.step(t_c, p, effort[k], w_e[k] - w_o[k])
-        elif detector.step(p, effort[k], state[k] == State.APPROACH and p < LEARN_BEFORE):
-            estimator.begin_engagement(detector.kiss_position, detector.free_level)
-            begun = True
-    assert begun and used >= estimator.config.min_samples
-    return estimator.end_engagement()
+_launch = functools.lru_cache(maxsize=None)(launch)
 
 
 # --- settings ---------------------------------------------------------------------------
@@ -126,7 +82,7 @@ def test_engine_torque_is_sensed_as_the_engine_model_gives_it():
 def test_torque_estimate_tracks_the_true_clutch_torque_while_slipping():
     s = _launch()
     est = ClutchTorqueEstimator(PARAMS.drivetrain.engine_inertia, DT)
-    t_e, w_e = _lists(s, 'engine_torque', 'input_speed')
+    t_e, w_e = lists(s, 'engine_torque', 'input_speed')
     estimate = np.array([est.step(a, b) for a, b in zip(t_e, w_e)])
     slipping = s['true_phase'] == 1
     assert np.count_nonzero(slipping) > 500
@@ -168,11 +124,13 @@ def test_detector_places_a_synthetic_rise_at_its_start():
     (('plant_sim:model.clutch.friction_coefficient', 0.44),),
     tuple(WEAR.items()) + (('plant_sim:model.wear.initial_shift', 5e-5),),
     tuple(WEAR.items()) + (('plant_sim:model.wear.initial_shift', 1e-4),),
+    tuple(WEAR.items()) + (('plant_sim:model.wear.initial_shift', 2e-4),),
     tuple(WEAR.items()) + (('plant_sim:model.wear.initial_shift', 3e-4),),
-], ids=['default', 'mu0.30', 'mu0.44', 'kiss+0.05mm', 'kiss+0.1mm', 'kiss+0.3mm'])
+], ids=['default', 'mu0.30', 'mu0.44', 'kiss+0.05mm', 'kiss+0.1mm', 'kiss+0.2mm',
+        'kiss+0.3mm'])
 def test_contact_within_two_counts_of_the_true_contact(overrides):
     s = _launch(*overrides)
-    det, true = _detect(s)
+    det, true = detect(s)
     assert det.detected and det.kiss_position is not None
     # The kiss point moved by the wear shift is found where it is, not at the nominal.
     error = (det.kiss_position - true) / COUNT
@@ -189,7 +147,7 @@ def test_mu_within_five_percent_after_three_engagements(mu):
     s = _launch(('plant_sim:model.clutch.friction_coefficient', mu))
     est = FrictionEstimator(PARAMS)
     assert est.mu == PARAMS.clutch.friction_coefficient == 0.38
-    history = [_engage(s, est) for _ in range(3)]
+    history = [engage(s, est) for _ in range(3)]
     assert abs(history[-1] - mu) <= 0.05 * mu
     # Measured: 0.3028 and 0.4371 after three (1 % and 0.7 %); one engagement's own mu is
     # within 0.2 % of the plant's; the prior's share shrinks engagement by engagement.
@@ -203,7 +161,7 @@ def test_mu_within_five_percent_after_three_engagements(mu):
 @pytest.mark.timeout(60)
 def test_mu_stays_nominal_on_the_nominal_clutch():
     est = FrictionEstimator(PARAMS)
-    assert _engage(_launch(), est) == pytest.approx(0.38, rel=0.01)
+    assert engage(_launch(), est) == pytest.approx(0.38, rel=0.01)
 
 
 def test_an_engagement_without_slip_leaves_mu_alone():
