@@ -6,8 +6,10 @@ Write ``test/data/paper_baseline.json``: the paper's scenarios as the closed loo
 For each of ``free_motion``, ``launch`` and ``reverse`` it stores every metric of
 :func:`clutch_actuator.core.closed_loop.simulate` except the timing ones
 (``wall_time_s``, ``real_time_factor``) and a sha256 of every series array's bytes.
-``test_plant_heat_wear`` recomputes them and asserts equality, so a change of the
-plant that leaves its new features off cannot move the paper's results by one bit.
+``test_plant_heat_wear`` recomputes them and asserts equality (of the metrics, and of
+the series the file records: a series added later, such as ``engine_torque``, is a new
+column, not a change), so a change of the plant that leaves its new features off cannot
+move the paper's results by one bit.
 
 The committed file was written from commit 5d5fa8c (before the clutch heat and wear
 model). Rewrite it only for a change that is meant to move the paper's scenarios:

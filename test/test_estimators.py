@@ -170,3 +170,21 @@ def test_an_engagement_without_slip_leaves_mu_alone():
     for _ in range(500):
         assert not est.step(60.0, 2.0, 0.5, 0.0)     # locked: no slip
     assert est.end_engagement() == 0.38 and est.engagements == 0
+
+
+def test_lost_samples_are_skipped_not_learnt():
+    torque = ClutchTorqueEstimator(0.3, DT)
+    torque.step(50.0, 100.0)
+    before = torque.step(50.0, 100.0)
+    assert torque.step(math.nan, 100.0) == before and torque.step(50.0, math.inf) == before
+    assert math.isfinite(torque.step(50.0, 100.0))
+    det = ContactDetector(DT)
+    for k in range(300):
+        det.step(-2.0 + k * 1e-3, 0.08, True)
+    level = det.free_level
+    assert not det.step(math.nan, 0.08, True) and not det.step(-1.0, math.nan, True)
+    assert det.free_level == level
+    est = FrictionEstimator(PARAMS)
+    est.begin_engagement(0.0, 0.08)
+    assert not est.step(math.nan, 2.0, 0.5, 10.0)
+    assert est.step(40.0, 2.0, 0.5, 10.0)

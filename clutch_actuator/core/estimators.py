@@ -106,7 +106,11 @@ class ClutchTorqueEstimator:
 
         :param engine_torque: the ECU's engine torque T_e [N*m]
         :param input_speed: the input shaft (engine) speed w_e [rad/s]
+
+        A non-finite input (a lost or broken signal) is skipped: the last estimate holds.
         """
+        if not math.isfinite(engine_torque + input_speed):
+            return self.estimate
         if self._last_torque is None:       # no derivative yet: the engine taken at rest
             self._last_torque, self._last_speed = engine_torque, input_speed
             self.estimate = engine_torque - self.config.engine_viscous * input_speed
@@ -242,9 +246,13 @@ class ContactDetector:
         :param learn: the motor is in free motion for sure (the supervisor's approach,
             short of the earliest kiss point it expects): learn the free level from this
             sample; otherwise only watch for the rise
+
+        A non-finite position or effort is skipped.
         """
         if self.kiss_position is not None:
             return True
+        if not math.isfinite(position + effort):
+            return False                     # a lost sample: skipped, nothing learnt
         if self._last_position is None:
             self._last_position = position
             self._smooth = effort
@@ -459,9 +467,13 @@ class FrictionEstimator:
         :param position: motor position from the encoder [rad]
         :param effort: k_t i_m [N*m]
         :param slip: input minus output shaft speed [rad/s]
+
+        A sample with a non-finite value is not used.
         """
         if self._kiss is None:
             raise ParameterError('engagement', None, 'begin_engagement() first')
+        if not math.isfinite(torque_estimate + position + effort + slip):
+            return False                     # a lost sample: not used
         force = self.normal_force(self.stroke(position, effort))
         if self._force is None:
             self._force = force
