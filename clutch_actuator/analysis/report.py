@@ -46,6 +46,7 @@ from clutch_actuator.analysis.bagdata import signals
 from clutch_actuator.analysis.description import describe
 from clutch_actuator.analysis.engagement import (
     analyze_bag, JERK_ORDER, JERK_WINDOW, LOCKUP_DWELL, relative_signals, SLIP_THRESHOLD)
+from clutch_actuator.analysis.legend import legend_entries
 from clutch_actuator.analysis.rig import (
     engagement_stroke, friction_model, SMOOTH_WINDOW, worm_friction_from_motor,
     worm_friction_truth)
@@ -263,12 +264,7 @@ FIG14_TRUTH_NEEDS = (has('stroke', 'output_torque', 'input_speed', 'output_speed
 
 def _legend(fig, axes, where='outside lower center', ncols=4):
     """Draw one legend for the figure from the labelled artists of all its axes."""
-    handles, labels = [], []
-    for ax in axes:
-        for h, label in zip(*ax.get_legend_handles_labels()):
-            if label not in labels:
-                handles.append(h)
-                labels.append(label)
+    handles, labels = legend_entries(axes)
     if handles:
         fig.legend(handles, labels, loc=where, ncols=min(ncols, len(handles)),
                    fontsize='small', markerscale=3)

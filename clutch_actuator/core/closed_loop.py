@@ -46,6 +46,7 @@ from clutch_actuator.core.config import (
 from clutch_actuator.core.controller import ControllerGains, SlidingModeController
 from clutch_actuator.core.errors import ParameterError
 from clutch_actuator.core.experiments import SCENARIOS
+from clutch_actuator.core.overrides import FACTOR, NODES, split_name  # noqa: F401 (names)
 from clutch_actuator.core.plant import ClutchPlant, SLIPPING
 from clutch_actuator.core.supervisor import (
     Command, Measurement, State, Supervisor, SupervisorConfig)
@@ -54,8 +55,6 @@ from clutch_actuator.core.timebase import sec_to_ns
 import numpy as np
 
 NAMESPACE = '/clutch'
-NODES = ('plant_sim', 'controller', 'supervisor')
-"""The graph's nodes whose parameters the closed loop reads."""
 
 TARGET_PERIOD = 0.01
 """The supervisor's ``target_period`` default [s] (its node setting; TCU cycle)."""
@@ -120,23 +119,6 @@ def parameter_table():
         'TCU cycle: the supervisor sends a position target every this long, one cycle ahead',
         'float', ('supervisor',))
     return table
-
-
-FACTOR = '*'
-"""Suffix of an override key that scales the value instead of setting it: ``name*``."""
-
-
-def split_name(key):
-    """
-    Return ``(node or None, name, factor)`` of an override key.
-
-    ``plant_sim:model.x`` or ``model.x`` sets the value; ``model.x*`` multiplies the
-    value it would have (a number, or each element of a list such as
-    ``model.clutch.normal_force_points``) by the override: a factor (``factor`` True).
-    """
-    node, colon, name = key.rpartition(':')
-    factor = name.endswith(FACTOR)
-    return (node if colon else None), name.rstrip(FACTOR) if factor else name, factor
 
 
 def check_overrides(overrides, table=None):

@@ -183,7 +183,6 @@ class ClutchPlant:
         self._thermal_on = self.params.thermal.enabled
         self._wear_on = self.params.wear.enabled
         self._heat_wear = self._thermal_on or self._wear_on
-        self._hw_dt = None
         self._s = np.zeros(dyn.N_STATE)
         self._rng = None
         self.reset()
@@ -314,38 +313,19 @@ class ClutchPlant:
             np.add(self._xs0, self._shift, out=self._xs)
 
     def _step_heat_wear(self, dt):
-        # Per sample: the constants come from _heat_wear_constants, cached per dt.
         s = self._s
         e_slip = s.item(dyn.E_SLIP)              # Python floats: numpy scalars cost more
         heat = e_slip - self._e_slip_last        # [J] this sample, lock-up loss included
         self._e_slip_last = e_slip
         self._series_energy += heat
-        if dt != self._hw_dt:
-            self._heat_wear_constants(dt)
         if self._thermal_on:
-            # thermal_step, inlined: exact for the sample's mean slip power.
-            t_inf = self._t_amb + heat * self._inv_dt_g
-            temperature = t_inf + (self._temperature - t_inf) * self._decay
-            self._temperature = temperature
-            mu = self._mu_nom * (1.0 + self._a_t * (temperature - self._t_ref)) \
-                * (1.0 + self._a_w * abs(s.item(dyn.W_E) - s.item(dyn.W_O)))
-            mu = min(max(mu, self._mu_lo), self._mu_hi)     # as friction_coefficient()
-            self._mu = mu
-            self._p[dyn.P_G1] = mu * self._radius
+            self._temperature = thermal_step(self._temperature, heat, dt, self.params.thermal)
+            self._mu = self.friction_coefficient(self._temperature,
+                                                 s.item(dyn.W_E) - s.item(dyn.W_O))
+            self._p[dyn.P_G1] = self._mu * self.params.clutch.radius
         if self._wear_on and heat > 0.0:
-            self._shift += self._rate * heat
+            self._shift += self.params.wear.rate * heat
             np.add(self._xs0, self._shift, out=self._xs)
-
-    def _heat_wear_constants(self, dt):
-        th, c = self.params.thermal, self.params.clutch
-        self._hw_dt = dt
-        self._t_amb, self._t_ref = th.ambient_temperature, th.reference_temperature
-        self._inv_dt_g = 1.0 / (dt * th.conductance)
-        self._decay = math.exp(-dt * th.conductance / th.heat_capacity)
-        self._mu_nom, self._radius = c.friction_coefficient, c.radius
-        self._a_t, self._a_w = th.temperature_coefficient, th.slip_speed_coefficient
-        self._mu_lo, self._mu_hi = c.friction_coefficient_min, c.friction_coefficient_max
-        self._rate = self.params.wear.rate
 
     def _encoder_count(self):
         sp = self.params.sensors
@@ -355,7 +335,7 @@ class ClutchPlant:
         s, pr = self._s, self.params
         sp = pr.sensors
         res, offset = sp.encoder_resolution, sp.encoder_offset
-        count = math.floor((s[dyn.TH_M] - offset) * res)      # as _encoder_count()
+        count = self._encoder_count()
         velocity = (count - self._count) / (res * dt)
         self._count = count
         d = pr.drivetrain

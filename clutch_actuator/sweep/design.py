@@ -32,17 +32,15 @@ import itertools
 import math
 import warnings
 
+from clutch_actuator.core import overrides
 from clutch_actuator.core.config import closest_name
+from clutch_actuator.core.overrides import FACTOR, NODES
 import numpy as np
 from scipy.stats import qmc
 import yaml
 
-#: The nodes a qualified name may address (``node:name``).
-NODES = ('plant_sim', 'controller', 'supervisor')
 #: The sampling designs of ``--design``.
 DESIGNS = ('sobol', 'lhs', 'random')
-#: Suffix of a name whose values scale the parameter (``model.plate.inertia*``).
-FACTOR = '*'
 
 
 class DesignError(Exception):
@@ -70,17 +68,15 @@ class Design:
 
 def split_name(name):
     """
-    Split ``[node:]parameter`` into (node or None, parameter).
+    Split ``[node:]parameter[*]`` into (node or None, parameter, factor), as the closed loop does.
 
     :raises DesignError: for an unknown node
     """
-    node, sep, base = name.rpartition(':')
-    if not sep:
-        return None, name
-    if node not in NODES:
+    node, base, factor = overrides.split_name(name)
+    if node is not None and node not in NODES:
         raise DesignError(f'unknown node {node!r} in {name!r}: expected one of '
                           f'{", ".join(NODES)} (node:parameter) or no node')
-    return node, base
+    return node, base, factor
 
 
 def lookup(name, table):
@@ -94,9 +90,7 @@ def lookup(name, table):
 
     :raises DesignError: naming the unknown parameter and the closest known one
     """
-    node, base = split_name(name)
-    factor = base.endswith(FACTOR)
-    base = base[:-len(FACTOR)] if factor else base
+    node, base, factor = split_name(name)
     if base in table:
         info = table[base]
         readers = getattr(info, 'nodes', None)

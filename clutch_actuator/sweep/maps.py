@@ -21,6 +21,7 @@ One figure per scenario (and slice), one panel per KPI of :data:`MAP_KPIS`:
 import math
 import textwrap
 
+from clutch_actuator.analysis.legend import legend_entries
 from clutch_actuator.core.design import admissible_alpha_deg, gamma2
 from clutch_actuator.sweep.report_data import (
     ALPHA_NAME, distinct, fixed_values, MARKS, MU_MAX, MU_NOMINAL, nanmedian, plant_first,
@@ -248,12 +249,7 @@ def _kpi_reason(kpi, scenario, marks):
 def _mark_legend(fig, axes, used, scatter=False, no_value=True):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-    handles, labels = [], []
-    for ax in axes:
-        for h, label in zip(*ax.get_legend_handles_labels()):
-            if label not in labels:
-                handles.append(h)
-                labels.append(label)
+    handles, labels = legend_entries(axes)
     for mark in MARKS:
         if mark not in used:
             continue

@@ -30,19 +30,15 @@ from pathlib import Path
 
 from clutch_actuator.core.config import describe, read_model_block
 from clutch_actuator.core.errors import ClutchActuatorError
+from clutch_actuator.core.overrides import FACTOR
 from clutch_actuator.core.params import from_dict, ModelParams
+from clutch_actuator.sweep.case import STATUSES  # the statuses, in the order reported
 import numpy as np
 import yaml
 
 TABLE = 'cases.parquet'
 TABLE_CSV = 'cases.csv'
 DESIGN = 'sweep.yaml'
-#: Suffix of a column that scales a parameter instead of setting it (``name*``, as the
-#: closed loop's overrides).
-FACTOR = '*'
-
-#: Statuses the sweep gives a case, in the order the report lists them.
-STATUSES = ('ok', 'not_engaged', 'self_locked', 'diverged', 'refused', 'error')
 #: Designs whose cases sample uncertainty ranges (a Monte Carlo), not a grid.
 RANDOM_KINDS = ('sobol', 'lhs', 'random')
 
