@@ -50,6 +50,7 @@ from clutch_actuator.core.overrides import FACTOR, NODES, split_name  # noqa: F4
 from clutch_actuator.core.plant import ClutchPlant, SLIPPING
 from clutch_actuator.core.supervisor import (
     Command, Measurement, State, Supervisor, SupervisorConfig)
+from clutch_actuator.core.tcu import TcuConfig
 from clutch_actuator.core.targets import TargetBook, TargetCadence
 from clutch_actuator.core.timebase import sec_to_ns
 import numpy as np
@@ -97,8 +98,9 @@ def parameter_table():
     Return every parameter the closed loop takes: {name: :class:`ParamInfo`}.
 
     ``model.*`` (every node reads the model), ``controller.*`` (the gains),
-    ``supervisor.*`` (its settings) and ``target_period`` (the supervisor's TCU
-    cycle); names, units and ranges as in ``config/clutch_actuator.yaml``.
+    ``supervisor.*`` and ``tcu.*`` (its settings) and ``target_period`` (the
+    supervisor's TCU cycle); names, units and ranges as in
+    ``config/clutch_actuator.yaml``.
     """
     table = {}
     for row in describe():
@@ -114,6 +116,13 @@ def parameter_table():
             value = getattr(default, f.name)
             table[prefix + f.name] = ParamInfo(prefix + f.name, value, lo, hi, unit,
                                                f'{node} setting {f.name}', _kind(value), (node,))
+    default = TcuConfig()
+    for f in fields(TcuConfig):
+        value = getattr(default, f.name)
+        lo, hi, unit = TcuConfig.RANGES.get(f.name, (None, None, TcuConfig.UNITS.get(f.name)))
+        table['tcu.' + f.name] = ParamInfo('tcu.' + f.name, value, lo, hi, unit,
+                                           f'supervisor TCU setting {f.name}', _kind(value),
+                                           ('supervisor',))
     table['target_period'] = ParamInfo(
         'target_period', TARGET_PERIOD, 1e-4, 0.1, 's',
         'TCU cycle: the supervisor sends a position target every this long, one cycle ahead',
@@ -138,7 +147,7 @@ def check_overrides(overrides, table=None):
             close = difflib.get_close_matches(name, list(table), n=1)
             hint = f'; did you mean {close[0]}?' if close else ''
             raise ConfigError(f'unknown parameter {name!r}{hint} (names as in the params file: '
-                              f'model.*, controller.*, supervisor.*, target_period)')
+                              f'model.*, controller.*, supervisor.*, tcu.*, target_period)')
         if node is not None and node not in NODES:
             raise ConfigError(f'{key!r}: unknown node {node!r} (one of {", ".join(NODES)})')
         if node is not None and node not in table[name].nodes:
@@ -216,6 +225,7 @@ class ClosedLoopResult:
     series: dict        # numpy arrays, one value per sample
     statuses: list      # (t, state, kiss_point_detected, detail), as the node publishes them
     heat_wear: object = None    # the clutch's HeatWearState at the end (for the next run)
+    learnt: object = None       # the supervisor's LearntState at the end (for the next run)
 
 
 def wire_time(t):
@@ -232,13 +242,16 @@ class ClosedLoop:
     ...     pass
     """
 
-    def __init__(self, scenario, overrides=None, params_file=None, heat_wear=None):
+    def __init__(self, scenario, overrides=None, params_file=None, heat_wear=None,
+                 learnt=None):
         """
         Resolve the parameters and build the three cores.
 
         :param scenario: a scenario name or :class:`Scenario`
         :param heat_wear: a :class:`~clutch_actuator.core.plant.HeatWearState` the plant's
             clutch starts from (the end of the previous scenario of a series), or None
+        :param learnt: the supervisor's :class:`~clutch_actuator.core.adaptation.LearntState`
+            to start from (torque mode: what the previous run of a series learnt), or None
         :raises ConfigError: unknown scenario, parameter or node; unreadable params file
         :raises ParameterError: a value out of range or of the wrong type
         :raises DesignError: a design violating condition (22) without
@@ -268,7 +281,8 @@ class ClosedLoop:
         self.sup = None
         if scenario.target is None:
             config = _settings(SupervisorConfig, 'supervisor.', values['supervisor'])
-            self.sup = Supervisor(model_params_from_values(values['supervisor']), config)
+            self.sup = Supervisor(model_params_from_values(values['supervisor']), config,
+                                  _settings(TcuConfig, 'tcu.', values['supervisor']), learnt)
             sup_dt = self.sup.params.sensors.sample_period
             horizon = max(1, round(values['supervisor']['target_period'] / sup_dt)) * sup_dt
             self.cadence = TargetCadence(horizon, sup_dt)
@@ -282,6 +296,7 @@ class ClosedLoop:
         self.command_times = {}
         self.diverged = False
         self.rows = []
+        self.sup_rows = []
 
     def _status(self, t, status):
         key = status.change_key
@@ -309,7 +324,10 @@ class ClosedLoop:
                 # The node answers at once, stamped with its time: the last sample's.
                 self._status(sup.time, sup.status(t))
             status = sup.step(Measurement(t, position, sensed.input_speed, sensed.output_speed,
-                                          sensed.input_torque, sensed.output_torque), t=t)
+                                          sensed.input_torque, sensed.output_torque,
+                                          self.kt * sensed.motor_current,
+                                          sensed.engine_torque), t=t)
+            self.sup_rows.append((status.clutch_torque_estimate, status.clutch_torque_target))
             for when in self.cadence.due(t):
                 self.book.add(wire_time(when), sup.target_at(when), status.motor_off)
             self._status(t, status)
@@ -352,6 +370,9 @@ class ClosedLoop:
                 int if name in ('state', 'true_phase') else float
             out[name] = np.array(column, dtype=kind)
         out['slip'] = out['input_speed'] - out['output_speed']
+        if self.sup is not None and self.sup.torque_mode:
+            rows = np.array(self.sup_rows, dtype=float).reshape(-1, 2)[:out['t'].size]
+            out['torque_estimate'], out['torque_target'] = rows[:, 0], rows[:, 1]
         return out
 
 
@@ -423,7 +444,7 @@ def release_time(series, since):
     return float(t[idx[0]] - since) if idx.size else None
 
 
-def simulate(scenario, overrides=None, params_file=None, heat_wear=None):
+def simulate(scenario, overrides=None, params_file=None, heat_wear=None, learnt=None):
     """
     Run a scenario in the ROS-free closed loop; return a :class:`ClosedLoopResult`.
 
@@ -440,12 +461,14 @@ def simulate(scenario, overrides=None, params_file=None, heat_wear=None):
     :param params_file: ROS params file (None: the packaged config)
     :param heat_wear: the clutch's :class:`~clutch_actuator.core.plant.HeatWearState` to
         start from (``result.heat_wear`` of the previous run of a series), or None
+    :param learnt: the supervisor's learnt state to start from (``result.learnt`` of the
+        previous run), or None
     :raises ConfigError: unknown scenario, parameter or node; unreadable params file
     :raises ParameterError: a value out of range or of the wrong type
     :raises DesignError: condition (22) violated without ``model.allow_self_locking``
     """
     started = time.perf_counter()
-    loop = ClosedLoop(scenario, overrides, params_file, heat_wear)
+    loop = ClosedLoop(scenario, overrides, params_file, heat_wear, learnt)
     while loop.step():
         pass
     wall = time.perf_counter() - started
@@ -463,4 +486,5 @@ def simulate(scenario, overrides=None, params_file=None, heat_wear=None):
     metrics['samples'] = int(series['t'].size)
     metrics['wall_time_s'] = wall
     metrics['real_time_factor'] = loop.scenario.duration / wall if wall > 0 else None
-    return ClosedLoopResult(metrics, series, loop.statuses, loop.plant.heat_wear_state())
+    return ClosedLoopResult(metrics, series, loop.statuses, loop.plant.heat_wear_state(),
+                            loop.sup.learnt if loop.sup is not None else None)

@@ -54,6 +54,8 @@ import numpy as np
 
 from .errors import ParameterError
 from .params import check_ranges, ModelParams
+from .tcu import (Adaptation, check_fill, FillTrajectory, max_stroke_speed, TcuConfig,
+                  TorqueMap, TorquePhase, TorqueProfile)
 from .trajectory import Quintic, Sequence
 
 
@@ -76,6 +78,7 @@ class State(enum.IntEnum):
     RELEASING = 4
     HOLDING = 5
     FAULT = 6
+    FILLED = 7      # PREFILL: held just short of the learnt kiss point (a gearshift's fill)
 
 
 class Command(enum.IntEnum):
@@ -85,6 +88,8 @@ class Command(enum.IntEnum):
     LAUNCH = 1
     HOLD = 2
     RESET = 3
+    PREFILL = 4     # fill to just short of the learnt kiss point and wait there
+    FORGET = 5      # clear what the TCU learnt (kiss point, mu): back to the calibration
 
 
 class Fault(enum.IntEnum):
@@ -107,10 +112,16 @@ class Action(enum.Enum):
     RELEASE = 'release'     # quintic back to home, then DISENGAGED
     HOLD = 'hold'           # bring the target to rest and freeze it
     RESET = 'reset'         # clear the latched fault, then release to home
+    FILL = 'fill'           # to just short of the learnt kiss point (FILLED)
+    FORGET = 'forget'       # the learnt state back to the calibration; the state stays
 
 
 _LATCHED = 'a fault is latched ({fault}); send RESET first'
 _NOTHING_TO_HOLD = 'nothing to hold in {state}'
+_IN_CONTACT = 'PREFILL fills an open clutch; in {state} it is in contact or closing: ' \
+    'DISENGAGE first'
+_ENGAGING = 'FORGET clears the learnt state the engagement in progress uses ({state}): ' \
+    'send it once the clutch is engaged or open'
 
 # (state, command) -> Action, or the reason of the rejection (``{state}`` and
 # ``{fault}``, the latched fault's detail, are filled in). Every pair is
@@ -121,19 +132,29 @@ _NOTHING_TO_HOLD = 'nothing to hold in {state}'
 # already open or opening, are accepted and change nothing.
 TRANSITIONS = {
     State.DISENGAGED: {Command.DISENGAGE: Action.KEEP, Command.LAUNCH: Action.LAUNCH,
-                       Command.HOLD: _NOTHING_TO_HOLD, Command.RESET: Action.KEEP},
+                       Command.HOLD: _NOTHING_TO_HOLD, Command.RESET: Action.KEEP,
+                       Command.PREFILL: Action.FILL, Command.FORGET: Action.FORGET},
     State.APPROACH: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
-                     Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+                     Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP,
+                     Command.PREFILL: Action.FILL, Command.FORGET: _ENGAGING},
     State.SLIPPING: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
-                     Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+                     Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP,
+                     Command.PREFILL: _IN_CONTACT, Command.FORGET: _ENGAGING},
     State.ENGAGED: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
-                    Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+                    Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP,
+                    Command.PREFILL: _IN_CONTACT, Command.FORGET: Action.FORGET},
     State.RELEASING: {Command.DISENGAGE: Action.KEEP, Command.LAUNCH: Action.LAUNCH,
-                      Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+                      Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP,
+                      Command.PREFILL: Action.FILL, Command.FORGET: Action.FORGET},
     State.HOLDING: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
-                    Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP},
+                    Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP,
+                    Command.PREFILL: Action.FILL, Command.FORGET: Action.FORGET},
     State.FAULT: {Command.DISENGAGE: _LATCHED, Command.LAUNCH: _LATCHED,
-                  Command.HOLD: _NOTHING_TO_HOLD, Command.RESET: Action.RESET},
+                  Command.HOLD: _NOTHING_TO_HOLD, Command.RESET: Action.RESET,
+                  Command.PREFILL: _LATCHED, Command.FORGET: Action.FORGET},
+    State.FILLED: {Command.DISENGAGE: Action.RELEASE, Command.LAUNCH: Action.LAUNCH,
+                   Command.HOLD: Action.HOLD, Command.RESET: Action.KEEP,
+                   Command.PREFILL: Action.KEEP, Command.FORGET: Action.FORGET},
 }
 
 
@@ -200,6 +221,8 @@ class Measurement:
     output_speed: float = 0.0
     input_torque: float = 0.0
     output_torque: float = 0.0
+    motor_effort: float = 0.0       # k_t i_m from joint_states' effort [N*m] (torque mode)
+    engine_torque: float = math.nan  # the ECU's engine torque [N*m] (torque mode)
 
 
 @dataclass(slots=True)   # built at every sample: slots, not frozen (5x faster)
@@ -218,6 +241,10 @@ class Status:
     detail: str
     command_count: int
     command_accepted: bool
+    clutch_torque_target: float = math.nan   # the torque profile's value (torque phase) [N*m]
+    learnt_kiss_position: float = math.nan   # the TCU's learnt kiss point [rad]
+    learnt_friction_coefficient: float = math.nan  # the TCU's mu estimate [-]
+    learnt_engagements: int = 0              # engagements learnt over
 
     @property
     def state_name(self):
@@ -283,15 +310,32 @@ class Supervisor:
     >>> status = sup.step(Measurement(time=0.201, motor_position=-3.0))
     """
 
-    def __init__(self, params=None, config=None):
+    def __init__(self, params=None, config=None, tcu=None, learnt=None):
         """
         Build the supervisor in DISENGAGED at home.
 
         :param params: :class:`ModelParams` (for the torque characteristic)
         :param config: :class:`SupervisorConfig`
+        :param tcu: :class:`~clutch_actuator.core.tcu.TcuConfig` (default: the paper's
+            position-only engagement)
+        :param learnt: the :class:`~clutch_actuator.core.adaptation.LearntState` to start
+            from (torque mode; a loaded state file), or None for the calibration
+        :raises ParameterError: a fill the motor cannot deliver, a learnt state outside
+            the parameter ranges
         """
         self.params = params if params is not None else ModelParams()
         self.config = config if config is not None else SupervisorConfig()
+        self.tcu = tcu if tcu is not None else TcuConfig()
+        self.torque_mode = self.tcu.torque_mode
+        if self.torque_mode:
+            why = check_fill(self.params, self.tcu, self.config.home_offset)
+            if why:
+                raise ParameterError('tcu.fill_time', self.tcu.fill_time,
+                                     f'a fill the motor can deliver ({why})')
+        self.adapt = Adaptation(self.params, self.config, self.tcu, learnt)
+        self.torque_map = TorqueMap(self.params)
+        self.torque_target = math.nan
+        self._phase = None           # torque mode: the TorquePhase of the engagement
         self.characteristic = TorqueCharacteristic(self.params)
         self.capacity = min(self.config.max_target_torque, self.characteristic.max_torque)
         self.state = State.DISENGAGED
@@ -314,6 +358,8 @@ class Supervisor:
         self._last = None
         self._fresh_from = -math.inf    # RESET: the stale-sensor clock starts again there
         self._t = 0.0
+        self._prev_t = 0.0
+        self._fill = None
 
     # --- commands -----------------------------------------------------------
 
@@ -369,8 +415,17 @@ class Supervisor:
             # come back: a RESET right after the actuator's reactivation is not stale.
             self._fresh_from = t
             self._release(t, 'fault reset')
+        elif action == Action.FILL:
+            self._prefill(t)
+        elif action == Action.FORGET:
+            self.adapt.forget()
+            self.detail = (f'learnt state cleared: kiss point '
+                           f'{self.adapt.learnt.kiss_position:g} rad, mu '
+                           f'{self.adapt.learnt.friction_coefficient:g} (the calibration)')
         elif code == Command.RESET:         # Action.KEEP
             self.detail = f'reset: no fault latched ({self.state.name})'
+        elif code == Command.PREFILL:       # Action.KEEP (already FILLED)
+            self.detail = 'already filled'
         self.command_accepted = True
         return True, self.detail
 
@@ -392,6 +447,8 @@ class Supervisor:
         if not cfg.min_engage_time <= duration <= cfg.max_engage_time:
             return self.reject(f'engage_time {duration:g} s outside [{cfg.min_engage_time:g}, '
                                f'{cfg.max_engage_time:g}] s')
+        if self.torque_mode:
+            return self._launch_torque(torque, duration, t)
         self.target_torque, self.engage_time = torque, duration
         p, v, a = self.plan.trajectory.sample(t)
         in_contact = self.kiss_detected and (
@@ -414,6 +471,164 @@ class Supervisor:
                                         f'in {duration:g} s')
         self.command_accepted = True
         return True, self.detail
+
+    # --- torque mode (core/tcu.py) ------------------------------------------
+
+    def _fill_duration(self, distance):
+        """Return the fill time for ``distance`` [rad]: ``tcu.fill_time`` in proportion."""
+        tcu = self.tcu
+        nominal = max(self.config.home_offset - tcu.fill_margin, 1e-3)
+        return max(tcu.blend_time, tcu.fill_time * min(1.0, abs(distance) / nominal))
+
+    def _prefill(self, t):
+        """PREFILL: to ``tcu.fill_margin`` before the learnt kiss point, at rest (FILLED)."""
+        p, v, a = self.plan.trajectory.sample(t)
+        kiss = self.adapt.learnt.kiss_position if self.torque_mode else \
+            self.config.kiss_position_nominal
+        end = kiss - self.tcu.fill_margin
+        if self.torque_mode:
+            duration = self._fill_duration(end - p)
+        else:
+            share = abs(end - p) / self.config.home_offset if self.config.home_offset else 1.0
+            duration = max(self.config.hold_time, self.config.approach_time * min(1.0, share))
+        self._end_engagement(learn=False)
+        self.kiss_detected = False
+        self.plan = _Plan(Quintic(t, duration, p, v0=v, a0=a, end=end), 'fill')
+        self._enter(State.FILLED, f'filled at {end:.3f} rad, {self.tcu.fill_margin:g} rad '
+                                  f'before the kiss point, in {duration:.3f} s')
+
+    def _profile_peak_speed(self, profile, mu):
+        """Return the largest motor speed a torque profile asks for [rad/s]."""
+        n = 200
+        peak = 0.0
+        for k in range(n + 1):
+            torque, rate, _ = profile.sample(profile.t0 + profile.duration * k / n)
+            peak = max(peak, abs(self.torque_map.travel(torque, mu)[1] * rate))
+        return peak
+
+    def _launch_torque(self, torque, duration, t):
+        """LAUNCH in torque mode: fill, contact transition, torque phase (core/tcu.py)."""
+        tcu, learnt = self.tcu, self.adapt.learnt
+        mu, kiss = learnt.friction_coefficient, learnt.kiss_position
+        last = self._last
+        if tcu.torque_source == 'engine' and last is not None and \
+                not _finite(last.engine_torque):
+            return self.reject('tcu.torque_source engine: no engine torque in the measurements '
+                               "(drivetrain_state joint 'engine'); use tcu.torque_source "
+                               'sensor on a rig without it')
+        capacity = min(self.config.max_target_torque, self.torque_map.capacity(mu))
+        if torque > capacity:
+            return self.reject(f'target_torque {torque:g} N*m above the capacity '
+                               f'{capacity:g} N*m at the learnt mu {mu:.3f}')
+        p, v, a = self.plan.trajectory.sample(t)
+        phase = self._phase
+        in_contact = phase is not None and self.state in (State.SLIPPING, State.ENGAGED,
+                                                          State.HOLDING)
+        if in_contact:
+            now_torque, now_rate, _ = phase.profile.sample(t)
+            if self.state == State.HOLDING:
+                now_rate = 0.0
+            profile = TorqueProfile(t, duration, now_torque, torque, now_rate, tcu.blend_time)
+        else:
+            slope = self.torque_map.initial_slope(mu)
+            rate = min(tcu.contact_speed / slope, torque / duration)
+            profile = TorqueProfile(0.0, duration, 0.0, torque, rate, tcu.blend_time)
+        peak = self._profile_peak_speed(profile, mu)
+        limit = max_stroke_speed(self.params, tcu)
+        if peak > limit:
+            return self.reject(f'a ramp to {torque:g} N*m in {duration:g} s needs {peak:.1f} '
+                               f'rad/s of motor speed, above the {limit:.1f} rad/s the supply '
+                               f'allows (tcu.speed_margin {tcu.speed_margin:g} of U/k_e); '
+                               f'engage_time {duration * peak / limit:.3g} s or more')
+        self.target_torque, self.engage_time = torque, duration
+        self._sync_since = None
+        if in_contact:
+            new = TorquePhase(profile, phase.kiss, phase.mu, self.torque_map)
+            new.trim = phase.trim
+            self._phase = new
+            self.plan = _Plan(new, 'torque')
+            self._enter(State.SLIPPING, f'torque phase: {now_torque:.3g} -> {torque:g} N*m '
+                                        f'in {duration:g} s')
+            self.command_accepted = True
+            return True, self.detail
+        # From open: fill (quintic ending at the contact speed), constant speed through the
+        # learnt kiss point, where the torque phase takes over at that same speed.
+        speed = profile.start_rate * self.torque_map.initial_slope(mu)
+        fill_end = kiss - tcu.fill_margin
+        room = 0.5 * speed * tcu.blend_time
+        if fill_end - p >= room:
+            p1, fill_time = fill_end, self._fill_duration(fill_end - p)
+        else:                        # already near: accelerate to the contact speed first
+            p1, fill_time = p + room, tcu.blend_time
+        limit_position = kiss + self.config.kiss_search_overtravel
+        fill = FillTrajectory(t, fill_time, p, v, a, p1, speed, limit_position)
+        t_kiss = max(fill.time_at(kiss), fill.t_fill)
+        profile = TorqueProfile(t_kiss, duration, 0.0, torque, profile.start_rate,
+                                tcu.blend_time)
+        self._phase = TorquePhase(profile, max(kiss, fill.sample(t_kiss)[0]), mu,
+                                  self.torque_map)
+        self._end_engagement(learn=False)
+        self.adapt.begin()
+        self.kiss_detected = False
+        self._above = 0
+        self._fill = fill
+        self.plan = _Plan(_Switch(fill, self._phase, t_kiss), 'fill')
+        self._enter(State.APPROACH, f'fill in {fill_time:.3f} s, contact at {speed:.2f} rad/s, '
+                                    f'then {torque:g} N*m in {duration:g} s')
+        self.command_accepted = True
+        return True, self.detail
+
+    def _end_engagement(self, learn):
+        """Close the adaptation's engagement (learn from it only if ``learn``)."""
+        if self.adapt.active:
+            self.adapt.finish(learn=learn)
+
+    def _step_torque(self, t, meas, slip):
+        """One sample of the torque mode: estimators, contact, phase switch, correction."""
+        cfg, tcu, adapt = self.config, self.tcu, self.adapt
+        dt = t - self._prev_t if t > self._prev_t else 0.0
+        estimate = adapt.torque_estimate(meas)
+        if adapt.active:
+            fill = self._fill
+            learn = (self.state == State.APPROACH and t >= fill.t_fill + 0.02 and
+                     fill.sample(t)[0] < adapt.learnt.kiss_position - 0.3 * tcu.fill_margin)
+            adapt.step(meas, learn, slip)
+            if adapt.detected_kiss is not None:
+                self.kiss_position = adapt.detected_kiss
+            if not self.kiss_detected:
+                # Contact: the detector's confirmation, or the torque estimate's onset.
+                self._above = self._above + 1 if estimate > cfg.kiss_torque_threshold else 0
+                if adapt.contact_flagged or self._above >= cfg.kiss_confirm_samples:
+                    self.kiss_detected = True
+                    if adapt.detected_kiss is None:
+                        self.kiss_position = meas.motor_position
+        phase = self._phase
+        if self.state == State.APPROACH and phase is not None and t >= phase.t0:
+            self.plan = _Plan(phase, 'torque')
+            self._enter(State.SLIPPING, f'torque phase at the learnt kiss point '
+                                        f'{phase.kiss:.3f} rad: {self.target_torque:g} N*m in '
+                                        f'{self.engage_time:g} s')
+        if self.state == State.SLIPPING and phase is not None:
+            target = phase.torque_target(t)
+            self.torque_target = target
+            if abs(slip) > cfg.slip_threshold and target > 0.0:
+                limit = tcu.trim_limit * self.target_torque
+                phase.trim = min(max(phase.trim + tcu.torque_gain * (target - estimate) * dt,
+                                     -limit), limit)
+            if not self.kiss_detected and \
+                    meas.motor_position > adapt.learnt.kiss_position + cfg.kiss_search_overtravel:
+                self._fault(t, Fault.KISS_NOT_FOUND,
+                            f'no contact (motor load or torque estimate) within '
+                            f'{cfg.kiss_search_overtravel:g} rad past the learnt kiss point')
+                return
+            if abs(slip) < cfg.slip_threshold and self.kiss_detected:
+                self._sync_since = t if self._sync_since is None else self._sync_since
+                if t - self._sync_since >= cfg.sync_dwell:
+                    self._end_engagement(learn=True)
+                    self._enter(State.ENGAGED, f'engaged: slip below {cfg.slip_threshold:g} '
+                                               f'rad/s for {cfg.sync_dwell:g} s')
+            else:
+                self._sync_since = None
 
     # --- helpers ------------------------------------------------------------
 
@@ -455,10 +670,13 @@ class Supervisor:
         self.state = state
         self.detail = detail
 
-    def _release(self, t, why):
+    def _release(self, t, why, learn=True):
         p, v, a = self.plan.trajectory.sample(t)
-        self.plan = _Plan(Quintic(t, self.config.release_time, p, v0=v, a0=a,
-                                  end=self.config.home),
+        duration = self.tcu.release_time if self.torque_mode else self.config.release_time
+        self._end_engagement(learn)
+        self._phase = None
+        self.torque_target = math.nan
+        self.plan = _Plan(Quintic(t, duration, p, v0=v, a0=a, end=self.config.home),
                           'release')
         self._sync_since = None
         self._enter(State.RELEASING, why)
@@ -466,7 +684,7 @@ class Supervisor:
     def _fault(self, t, code, why):
         if self.state == State.FAULT:
             return
-        self._release(t, why)
+        self._release(t, why, learn=False)
         self.fault = code
         self.fault_time = t
         self._enter(State.FAULT, f'FAULT {code.name}: {why}')
@@ -551,7 +769,7 @@ class Supervisor:
         cfg = self.config
         if t is None or not _finite(t):
             t = meas.time if _finite(meas.time) else self._t
-        self._t = t
+        self._prev_t, self._t = self._t, t
         values = (meas.motor_position, meas.input_speed, meas.output_speed, meas.input_torque,
                   meas.output_torque, meas.time)
         if not _all_finite(values):
@@ -568,10 +786,14 @@ class Supervisor:
         torque = max(abs(meas.input_torque), abs(meas.output_torque))
         error = target[0] - meas.motor_position
 
-        if self.state in (State.APPROACH, State.SLIPPING) and not self.kiss_detected:
+        if self.torque_mode:
+            self._step_torque(t, meas, slip)
+        elif self.state in (State.APPROACH, State.SLIPPING) and not self.kiss_detected:
             self._detect_kiss(t, meas, torque)
-        if self.state == State.APPROACH and (self.kiss_detected or
-                                             t >= self.plan.trajectory.t_end):
+        if self.torque_mode:
+            pass                            # the phases are _step_torque's
+        elif self.state == State.APPROACH and (self.kiss_detected or
+                                               t >= self.plan.trajectory.t_end):
             self._start_stroke(t)
         elif self.state == State.SLIPPING:
             if not self.kiss_detected and t >= self.plan.trajectory.t_end:
@@ -585,7 +807,7 @@ class Supervisor:
                                                f'rad/s for {cfg.sync_dwell:g} s')
             else:
                 self._sync_since = None
-        elif self.state == State.RELEASING and t >= self.plan.trajectory.t_end:
+        if self.state == State.RELEASING and t >= self.plan.trajectory.t_end:
             self._enter(State.DISENGAGED, 'disengaged at home')
 
         if self.state != State.FAULT and abs(error) > cfg.tracking_fault_error:
@@ -636,10 +858,23 @@ class Supervisor:
             0.5 * self.config.home_offset
         motor_off = (self.state == State.FAULT and t >= self.plan.trajectory.t_end and clear
                      and torque < self.config.open_torque)
+        learnt = self.adapt.learnt
+        estimate = self.adapt.estimate if self.torque_mode else meas.output_torque
         return Status(self.state, target, motor_off, meas.input_speed - meas.output_speed,
-                      meas.output_torque, target[0] - meas.motor_position, self.kiss_detected,
+                      estimate, target[0] - meas.motor_position, self.kiss_detected,
                       self.kiss_position, int(self.fault), self.detail, self.command_count,
-                      self.command_accepted)
+                      self.command_accepted, self.torque_target, learnt.kiss_position,
+                      learnt.friction_coefficient, learnt.engagements)
+
+    @property
+    def learnt(self):
+        """The TCU's :class:`~clutch_actuator.core.adaptation.LearntState`."""
+        return self.adapt.learnt
+
+    @property
+    def learnt_changes(self):
+        """How often the learnt state changed (the node saves the state file on a change)."""
+        return self.adapt.changes
 
     def kiss_window(self):
         """Return the (lowest, highest) motor position a kiss point can be detected at [rad]."""
@@ -692,6 +927,21 @@ class Supervisor:
         self.plan = _Plan(Quintic(t, self.engage_time, p, v0=v, a0=a, end=end), 'stroke')
         self._sync_since = None
         self._enter(State.SLIPPING, why)
+
+
+class _Switch:
+    """Two trajectories: ``first`` before ``t_switch``, ``second`` from then on."""
+
+    def __init__(self, first, second, t_switch):
+        self.first, self.second, self.t_switch = first, second, t_switch
+        self.t0 = first.t0
+
+    @property
+    def t_end(self):
+        return self.second.t_end
+
+    def sample(self, t):
+        return self.first.sample(t) if not t >= self.t_switch else self.second.sample(t)
 
 
 def _finite(x):
