@@ -29,6 +29,7 @@ EXECUTABLES = {
     'can_hub': 'clutch_actuator.can.hub:main',
     'sweep': 'clutch_actuator.sweep.cli:main',
     'sweep_report': 'clutch_actuator.sweep.report:main',
+    'tcu_series': 'clutch_actuator.tcu_series:main',
 }
 
 setup(

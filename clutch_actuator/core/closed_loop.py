@@ -50,8 +50,8 @@ from clutch_actuator.core.overrides import FACTOR, NODES, split_name  # noqa: F4
 from clutch_actuator.core.plant import ClutchPlant, SLIPPING
 from clutch_actuator.core.supervisor import (
     Command, Measurement, State, Supervisor, SupervisorConfig)
-from clutch_actuator.core.tcu import TcuConfig
 from clutch_actuator.core.targets import TargetBook, TargetCadence
+from clutch_actuator.core.tcu import TcuConfig
 from clutch_actuator.core.timebase import sec_to_ns
 import numpy as np
 
@@ -327,7 +327,9 @@ class ClosedLoop:
                                           sensed.input_torque, sensed.output_torque,
                                           self.kt * sensed.motor_current,
                                           sensed.engine_torque), t=t)
-            self.sup_rows.append((status.clutch_torque_estimate, status.clutch_torque_target))
+            phase = sup.torque_phase
+            self.sup_rows.append((status.clutch_torque_estimate, status.clutch_torque_target,
+                                  phase.trim if phase is not None else math.nan))
             for when in self.cadence.due(t):
                 self.book.add(wire_time(when), sup.target_at(when), status.motor_off)
             self._status(t, status)
@@ -371,8 +373,9 @@ class ClosedLoop:
             out[name] = np.array(column, dtype=kind)
         out['slip'] = out['input_speed'] - out['output_speed']
         if self.sup is not None and self.sup.torque_mode:
-            rows = np.array(self.sup_rows, dtype=float).reshape(-1, 2)[:out['t'].size]
+            rows = np.array(self.sup_rows, dtype=float).reshape(-1, 3)[:out['t'].size]
             out['torque_estimate'], out['torque_target'] = rows[:, 0], rows[:, 1]
+            out['torque_trim'] = rows[:, 2]
         return out
 
 

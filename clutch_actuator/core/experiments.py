@@ -15,6 +15,18 @@ one definition for both.
 * ``reverse`` (Sec. V-E, Fig. 17): the same with the engine turning backwards.
 * ``release``: the launch, then DISENGAGE at 7 s: how long the clutch takes to
   open (self-energizing resists the release; a self-locking design never opens).
+
+Beyond the paper (the supervisor's ``tcu.mode: torque``, :mod:`clutch_actuator.core.tcu`;
+the plant's heat and wear on):
+
+* ``tcu_launch``: one launch of a series (:mod:`clutch_actuator.tcu_series`): LAUNCH
+  at 0.2 s, DISENGAGE at 2.6 s, open by the end; the clutch's heat and wear carry over
+  from one launch to the next (``heat_wear``), and the learnt state (``learnt``).
+* ``gearshift``: PREFILL at 0.2 s, LAUNCH to 80 N*m in 0.15 s at 0.6 s (the oncoming
+  clutch of a shift), DISENGAGE at 1.8 s; the fill ends 0.3 rad short of the kiss point
+  and the contact is passed at up to 8 rad/s.
+* ``gearshift_reverse``: the same with the engine turning backwards (de-energizing), to
+  30 N*m: in reverse the motor holds at most 31.6 N*m.
 """
 
 from dataclasses import dataclass, field
@@ -45,6 +57,25 @@ class Scenario:
     description: str = ''
 
 
+TCU = {'tcu.mode': 'torque'}
+HEAT_WEAR = {'model.thermal.enabled': True, 'model.wear.enabled': True}
+SERIES_HEAT = {**HEAT_WEAR, 'model.thermal.heat_capacity': 80.0,
+               'model.thermal.conductance': 0.57}
+"""``tcu_launch``'s plant: heat and wear on, and the thermal mass scaled to the rig's launch.
+The rig's inertia disk takes about 0.5 kJ of slip per launch, a car's launch 8-9 kJ; C and G
+scaled by that ratio (1400 -> 80 J/K, 10 -> 0.57 W/K, the same 140 s cooling time constant)
+heat the clutch per launch as a car's launch heats its plate (about 6 K)."""
+GEARSHIFT = {**TCU, 'tcu.fill_margin': 0.3, 'tcu.contact_speed': 8.0}
+SHIFT_AT = 0.6
+"""Time of the ``gearshift`` scenarios' LAUNCH [s] (the PREFILL is done by then)."""
+
+REVERSE_SHIFT_TORQUE = 30.0
+"""``gearshift_reverse``'s target [N*m]: de-energized, the motor holds at most 31.6 N*m
+(:func:`clutch_actuator.core.tcu.holding_capacity`); 80 N*m is rejected with that reason."""
+
+SHIFT_RELEASE_AT = 1.8
+"""Time of the ``gearshift`` scenarios' DISENGAGE [s]."""
+
 PAPER_SCENARIOS = ('free_motion', 'launch', 'reverse')
 """The paper's experiments (Figs. 15-17): what ``make demo`` runs by default."""
 
@@ -66,4 +97,24 @@ SCENARIOS = {
                                   (RELEASE_AT, int(Command.DISENGAGE), 0.0, 0.0)),
                         settle_time=0.5,
                         description='launch, then DISENGAGE at 7 s: the release time'),
+    'tcu_launch': Scenario('tcu_launch', 3.2,
+                           commands=((0.2, int(Command.LAUNCH), 0.0, 0.0),
+                                     (2.6, int(Command.DISENGAGE), 0.0, 0.0)),
+                           overrides={'supervisor': TCU, 'plant_sim': SERIES_HEAT},
+                           settle_time=0.5,
+                           description='TCU launch of a series: torque mode, heat and wear'),
+    'gearshift': Scenario('gearshift', 2.5,
+                          commands=((0.2, int(Command.PREFILL), 0.0, 0.0),
+                                    (SHIFT_AT, int(Command.LAUNCH), 80.0, 0.15),
+                                    (SHIFT_RELEASE_AT, int(Command.DISENGAGE), 0.0, 0.0)),
+                          overrides={'supervisor': GEARSHIFT}, settle_time=0.5,
+                          description='filled clutch to 80 N*m in 0.15 s, then released'),
+    'gearshift_reverse': Scenario(
+        'gearshift_reverse', 2.5,
+        commands=((0.2, int(Command.PREFILL), 0.0, 0.0),
+                  (SHIFT_AT, int(Command.LAUNCH), REVERSE_SHIFT_TORQUE, 0.15),
+                  (SHIFT_RELEASE_AT, int(Command.DISENGAGE), 0.0, 0.0)),
+        overrides={'supervisor': GEARSHIFT,
+                   'plant_sim': {'model.drivetrain.engine_speed': -18.0}},
+        settle_time=0.5, description='the gearshift with the engine turning backwards'),
 }

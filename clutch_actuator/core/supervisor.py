@@ -54,8 +54,8 @@ import numpy as np
 
 from .errors import ParameterError
 from .params import check_ranges, ModelParams
-from .tcu import (Adaptation, check_fill, FillTrajectory, max_stroke_speed, TcuConfig,
-                  TorqueMap, TorquePhase, TorqueProfile)
+from .tcu import (Adaptation, check_fill, FillTrajectory, holding_capacity, max_stroke_speed,
+                  TcuConfig, TorqueMap, TorquePhase, TorqueProfile)
 from .trajectory import Quintic, Sequence
 
 
@@ -520,6 +520,13 @@ class Supervisor:
         if torque > capacity:
             return self.reject(f'target_torque {torque:g} N*m above the capacity '
                                f'{capacity:g} N*m at the learnt mu {mu:.3f}')
+        reverse = last is not None and last.input_speed - last.output_speed < 0.0
+        hold = holding_capacity(self.params, tcu, mu, reverse)
+        if torque > hold:
+            return self.reject(f'target_torque {torque:g} N*m: the motor can hold at most '
+                               f'{hold:.3g} N*m while slipping '
+                               f'{"in reverse (de-energizing)" if reverse else "forward"} '
+                               f'(tcu.speed_margin {tcu.speed_margin:g} of its stall torque)')
         p, v, a = self.plan.trajectory.sample(t)
         phase = self._phase
         in_contact = phase is not None and self.state in (State.SLIPPING, State.ENGAGED,
@@ -587,7 +594,8 @@ class Supervisor:
         """One sample of the torque mode: estimators, contact, phase switch, correction."""
         cfg, tcu, adapt = self.config, self.tcu, self.adapt
         dt = t - self._prev_t if t > self._prev_t else 0.0
-        estimate = adapt.torque_estimate(meas)
+        # The clutch torque's magnitude: its sign is the slip's (reverse: negative).
+        estimate = abs(adapt.torque_estimate(meas))
         if adapt.active:
             fill = self._fill
             learn = (self.state == State.APPROACH and t >= fill.t_fill + 0.02 and
@@ -867,8 +875,13 @@ class Supervisor:
                       learnt.friction_coefficient, learnt.engagements)
 
     @property
+    def torque_phase(self):
+        """Return the engagement's :class:`~clutch_actuator.core.tcu.TorquePhase`, or None."""
+        return self._phase
+
+    @property
     def learnt(self):
-        """The TCU's :class:`~clutch_actuator.core.adaptation.LearntState`."""
+        """Return the TCU's :class:`~clutch_actuator.core.adaptation.LearntState`."""
         return self.adapt.learnt
 
     @property

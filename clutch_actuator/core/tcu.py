@@ -79,7 +79,8 @@ class TcuConfig:
     ramp). ``trim_limit`` [-]: the correction is at most this share of the target
     torque (0-2; 0.5). ``kiss_gain`` [-]: share of a detection's difference the learnt
     kiss point takes (0-1; 0.5). ``speed_margin`` [-]: share of the no-load speed a
-    planned stroke may use (0.1-1; 0.8). ``release_time`` [s]: clamp to home on
+    planned stroke may use, and share of the stall torque a target may need to be held
+    (:func:`holding_capacity`) (0.1-1; 0.8). ``release_time`` [s]: clamp to home on
     DISENGAGE in torque mode (0.05-10; 0.15 s, a gearshift's release).
     """
 
@@ -301,6 +302,29 @@ def _fill_peak_speed(distance, duration, end_speed):
                for x in (duration * k / n for k in range(n + 1)))
 
 
+def holding_capacity(params, config, mu, reverse):
+    """
+    Return the clutch torque the motor can hold while slipping [N*m].
+
+    The link load while slipping is T_a = (gamma_2 -+ gamma_1) F_n (eq. (15): minus
+    forward, self-energizing; plus in reverse, de-energizing) and the motor carries
+    T_a / N_g; with ``speed_margin`` of the stall torque k_t U / R (or of k_t times the
+    current limit, when set), less the Coulomb friction, F_n <= N_g tau / (gamma_2 -+
+    gamma_1), T_c = mu R_c F_n. Forward this is above the table's capacity on the
+    defaults (293 N*m at mu 0.38); in reverse 40 N*m at the full stall torque.
+    """
+    m = params.motor
+    current = m.supply_voltage / m.resistance
+    if m.current_limit > 0.0:
+        current = min(current, m.current_limit)
+    torque = config.speed_margin * m.torque_constant * current - m.friction.coulomb_pos
+    gamma1 = mu * params.clutch.radius
+    load = params.gamma2 + (gamma1 if reverse else -gamma1)
+    if load <= 0.0:
+        return math.inf                 # self-locking: the friction holds it closed
+    return gamma1 * params.kinematics.conversion_ratio * max(torque, 0.0) / load
+
+
 def max_stroke_speed(params, config):
     """Return the largest motor speed a planned stroke may use [rad/s]."""
     m = params.motor
@@ -418,6 +442,7 @@ class Adaptation:
         return self.learnt
 
 
-__all__ = ['Adaptation', 'check_fill', 'FillTrajectory', 'LearntState', 'max_stroke_speed',
+__all__ = ['Adaptation', 'check_fill', 'FillTrajectory', 'holding_capacity', 'LearntState',
+           'max_stroke_speed',
            'MODES', 'TcuConfig', 'TORQUE_SOURCES', 'TorqueMap', 'TorquePhase',
            'TorqueProfile']
