@@ -151,6 +151,18 @@ def test_the_adaptation_follows_the_worn_kiss_point():
     assert fixed['true_kiss_rad'] - fixed['learnt_kiss_rad'] >= 10 * COUNT
 
 
+@pytest.mark.parametrize('overrides', [
+    {'plant_sim:model.wear.initial_shift': 3e-4},             # worn 0.3 mm: 38 counts late
+    {'supervisor:supervisor.kiss_position_nominal': 0.18},    # calibrated 26 counts late
+], ids=['worn', 'miscalibrated'])
+def test_the_learnt_kiss_point_converges_after_a_jump(overrides):
+    rows = launch_series(8, True, {'plant_sim:model.wear.rate': 0.0, **overrides})[0]
+    errors = [abs(r['learnt_kiss_rad'] - r['true_kiss_rad']) for r in rows]
+    assert errors[0] > 20 * COUNT
+    assert errors[-1] <= 4 * COUNT
+    assert all(r['final_state'] == 'DISENGAGED' and r['engaged_time_s'] for r in rows)
+
+
 def test_the_adaptive_series_meets_the_torque_and_spread_targets():
     rows = _series(True)
     assert max(r['torque_error_rms_pct'] for r in rows) <= 5.0
