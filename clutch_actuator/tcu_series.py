@@ -14,7 +14,7 @@ lockstep):
 * ``gearshift`` and ``gearshift_reverse``: a filled clutch to the target, then released.
 
 It writes ``series.json`` (every launch's KPIs, both series, the gearshifts, the summary),
-``series.csv`` and three figures (``torque_phase.png``: target, estimate, sensor and true
+``series.csv``, ``report.md`` (the summary tables) and three figures (``torque_phase.png``: target, estimate, sensor and true
 clutch torque of the last adaptive launch; ``series_kpis.png``: the KPIs against the launch
 number, adaptive against fixed; ``learnt_vs_true.png``: the learnt and the true kiss point
 and mu over the series) and prints the summary.
@@ -109,23 +109,24 @@ def _scenario_setting(name, command):
     raise KeyError(command)
 
 
-def launch_series(launches, adaptation, overrides=None, progress=None):
+def launch_series(launches, adaptation, overrides=None, progress=None, params_file=None):
     """
     Run ``launches`` consecutive ``tcu_launch`` scenarios; return (per-launch KPIs, last result).
 
     :param adaptation: the supervisor's ``tcu.adaptation``
     :param overrides: further closed-loop overrides (as :func:`simulate` takes them)
     :param progress: callable(index, row) after each launch, or None
+    :param params_file: ROS params file (None: the packaged one)
     """
     ov = {'supervisor:tcu.adaptation': bool(adaptation), **(overrides or {})}
-    probe = ClosedLoop('tcu_launch', ov)
+    probe = ClosedLoop('tcu_launch', ov, params_file)
     target = probe.sup.config.default_target_torque
     disk, radius = probe.plant_params.drivetrain.disk_inertia, probe.plant_params.clutch.radius
     launch_at, _ = _scenario_setting('tcu_launch', Command.LAUNCH)
     heat_wear, learnt, rows, result = None, None, [], None
     for k in range(launches):
         used = learnt if learnt is not None else probe.sup.learnt
-        result = simulate('tcu_launch', ov, heat_wear=heat_wear, learnt=learnt)
+        result = simulate('tcu_launch', ov, params_file, heat_wear=heat_wear, learnt=learnt)
         row = {'launch': k + 1, 'adaptation': bool(adaptation),
                **launch_kpis(result, launch_at, target, disk, radius),
                'learnt_kiss_rad': used.kiss_position, 'learnt_mu': used.friction_coefficient,
@@ -138,12 +139,12 @@ def launch_series(launches, adaptation, overrides=None, progress=None):
     return rows, result
 
 
-def gearshift(name):
-    """Run a gearshift scenario; return its KPIs (time to target, release time)."""
-    result = simulate(name)
+def gearshift(name, params_file=None):
+    """Run a gearshift scenario; return (its KPIs: time to target, release time; series)."""
+    result = simulate(name, params_file=params_file)
     s, m = result.series, result.metrics
     launch_at, target = _scenario_setting(name, Command.LAUNCH)
-    probe = ClosedLoop(name)
+    probe = ClosedLoop(name, params_file=params_file)
     kpis = launch_kpis(result, launch_at, target, probe.plant_params.drivetrain.disk_inertia,
                        probe.plant_params.clutch.radius)
     return {'scenario': name, 'target_torque': target,
@@ -275,13 +276,13 @@ def _jsonable(obj):
     return obj
 
 
-def run(out, launches, figures=True, progress=None):
-    """Run both series and the gearshifts; write the files into ``out``; return the summary."""
+def run(out, launches, figures=True, progress=None, params_file=None):
+    """Run both series and the gearshifts; write the files into ``out``; return the data."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    fixed, _ = launch_series(launches, False, progress=progress)
-    adaptive, last = launch_series(launches, True, progress=progress)
-    shifts = [gearshift(name)[0] for name in ('gearshift', 'gearshift_reverse')]
+    fixed, _ = launch_series(launches, False, progress=progress, params_file=params_file)
+    adaptive, last = launch_series(launches, True, progress=progress, params_file=params_file)
+    shifts = [gearshift(name, params_file)[0] for name in ('gearshift', 'gearshift_reverse')]
     summary = summarize(fixed, adaptive)
     data = {'launches': launches, 'summary': summary, 'gearshifts': shifts,
             'fixed': fixed, 'adaptive': adaptive}
@@ -292,16 +293,68 @@ def run(out, launches, figures=True, progress=None):
         writer.writerows(fixed + adaptive)
     if figures:
         data['figures'] = _figures(out, fixed, adaptive, last.series)
+    (out / 'report.md').write_text(report_text(data))
     return data
+
+
+SUMMARY_ROWS = (
+    ('torque_error_rms_pct_max', 'torque error RMS, largest [% of target]', '.2f'),
+    ('time_to_target_s_mean', 'time to 95 % of the target, mean [s]', '.3f'),
+    ('time_to_target_spread_pct', 'time to target, spread [% of the mean]', '.1f'),
+    ('time_to_target_missed', 'launches that never reached 95 %', 'd'),
+    ('correction_pct_last', 'torque correction, last launch [% of target]', '.1f'),
+    ('kiss_error_rad_last', 'learnt to true kiss point, abs. difference, last launch [rad]', '.3f'),
+    ('mu_error_pct_last', 'learnt to true mu, abs. difference, last launch [%]', '.1f'),
+    ('contact_spike_rad_max', 'contact spike, largest [rad]', '.4f'),
+    ('lockup_spike_rad_max', 'lock-up spike, largest [rad]', '.4f'),
+    ('temperature_last_c', 'clutch temperature after the series [degC]', '.0f'),
+)
+
+
+def report_text(data):
+    """Return the Markdown report of a run (the summary, the gearshifts, the figures)."""
+    summary = data['summary']
+    names = [n for n in ('fixed', 'adaptive') if n in summary]
+    lines = [f'# TCU launch series ({data["launches"]} launches) and gearshifts', '',
+             '| | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
+    for key, label, spec in SUMMARY_ROWS:
+        lines.append(f'| {label} | ' + ' | '.join(_fmt(summary[n][key], spec) for n in names)
+                     + ' |')
+    lines += ['', '| gearshift | target [N*m] | LAUNCH to 95 % [s] | DISENGAGE to open [s] |',
+              '|---|---|---|---|']
+    for g in data['gearshifts']:
+        lines.append(f'| {g["scenario"]} | {g["target_torque"]:g} | '
+                     f'{_fmt(g["time_to_target_s"], ".3f")} | '
+                     f'{_fmt(g["release_time_s"], ".3f")} |')
+    if data.get('figures'):
+        lines += ['', '## Figures', ''] + [f'![{name}]({name})' for name in data['figures']]
+    return '\n'.join(lines) + '\n'
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit 2."""
+
+    def error(self, message):
+        """Print the error on one line and exit 2."""
+        self.exit(2, f'{PROG}: error: {message}\n')
 
 
 def build_parser():
     """Return the argument parser."""
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    from clutch_actuator.nodes.cli import tool_text
+    from clutch_actuator.sweep.cli import CHECKED
+    parser = _Parser(prog=PROG, allow_abbrev=False,
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description='Run the TCU launch series (50 launches, heat and wear on, '
+                     'adaptation off and on) and the gearshifts in the ROS-free closed loop; '
+                     'write series.json, series.csv, report.md and the figures.',
+                     epilog=tool_text('--params-file', checked=CHECKED))
     parser.add_argument('--launches', type=int, default=50,
                         help='launches per series (default 50)')
     parser.add_argument('--out', type=Path, default=Path('out/tcu'),
                         help='output directory (default out/tcu)')
+    parser.add_argument('--params-file', type=Path, metavar='FILE', default=None,
+                        help='ROS params file the nodes would read (default: the packaged one)')
     parser.add_argument('--no-figures', action='store_true', help='write no figures')
     return parser
 
@@ -319,10 +372,21 @@ def main(args=None):
     if not 1 <= opts.launches <= 10_000:
         print(f'{PROG}: error: --launches {opts.launches}: expected 1 to 10000', file=sys.stderr)
         return 2
+    from clutch_actuator.core.closed_loop import parameter_table
+    from clutch_actuator.core.config import ConfigError, default_config_path
+    from clutch_actuator.core.errors import ParameterError
+    from clutch_actuator.sweep.cli import check_params_file
+    params = opts.params_file or default_config_path()
     try:
-        data = run(opts.out, opts.launches, figures=not opts.no_figures)
+        check_params_file(params, parameter_table(), PROG)
+        data = run(opts.out, opts.launches, figures=not opts.no_figures,
+                   params_file=opts.params_file)
+    except (ConfigError, ParameterError) as err:
+        print(f'{PROG}: error: {" ".join(str(err).split())}', file=sys.stderr)
+        return 2
     except OSError as err:
-        print(f'{PROG}: error: cannot write {opts.out}: {err}', file=sys.stderr)
+        print(f'{PROG}: error: {err.filename or opts.out}: {err.strerror or err}',
+              file=sys.stderr)
         return 2
     for name, s in data['summary'].items():
         print(f'{name:8s}: torque error RMS max {_fmt(s["torque_error_rms_pct_max"], ".2f")} % '

@@ -47,9 +47,10 @@ TOOLS = {
     'analyze': ('clutch_actuator.tools.analyze', 'ignored'),
     'sweep': ('clutch_actuator.sweep.cli', 'none'),
     'sweep_report': ('clutch_actuator.sweep.report', 'none'),
+    'tcu_series': ('clutch_actuator.tcu_series', 'none'),
 }
 # Tools whose main() takes the arguments without the program name.
-ARGV_WITHOUT_PROG = ('design', 'identify', 'sweep', 'sweep_report')
+ARGV_WITHOUT_PROG = ('design', 'identify', 'sweep', 'sweep_report', 'tcu_series')
 
 
 def help_of_every_executable():
@@ -137,8 +138,8 @@ def test_tool_help_says_which_ros_arguments_and_params_file_it_takes(helps, exe)
     assert expected[TOOLS[exe][1]] in text
     share = Path(get_package_share_directory('clutch_actuator'))
     assert f'{share}/config/clutch_actuator.yaml' in text
-    if exe in ('demo', 'design', 'identify', 'sweep'):
-        option = '--params-file' if exe in ('demo', 'sweep') else '--params'
+    if exe in ('demo', 'design', 'identify', 'sweep', 'tcu_series'):
+        option = '--params-file' if exe in ('demo', 'sweep', 'tcu_series') else '--params'
         assert f'Params file: {option} FILE (default: the packaged' in text
 
 

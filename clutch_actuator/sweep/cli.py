@@ -39,8 +39,8 @@ from .progress import Progress
 
 PROG = 'sweep'
 #: The keys of the base params file that are checked against the parameter table.
-PREFIXES = ('model', 'controller', 'supervisor')
-CHECKED = 'its model, controller and supervisor trees'
+PREFIXES = ('model', 'controller', 'supervisor', 'tcu')
+CHECKED = 'its model, controller, supervisor and tcu trees'
 
 EXAMPLES = f"""\
 examples:
@@ -216,14 +216,16 @@ def check_scenarios(names, known):
     return names
 
 
-def check_params_file(path, table):
+def check_params_file(path, table, prog=PROG):
     """
     Refuse a key of the base params file that the closed loop would silently ignore.
 
-    Every ``model.*``, ``controller.*`` and ``supervisor.*`` key, in any block, must be
-    a name of the parameter table (other keys are the nodes' own settings, which the
-    closed loop does not read); ``strict_parameters: false`` in ``/**`` makes it a
-    warning, as for the nodes.
+    Every ``model.*``, ``controller.*``, ``supervisor.*`` and ``tcu.*`` key, in any
+    block, must be a name of the parameter table (other keys are the nodes' own
+    settings, which the closed loop does not read); ``strict_parameters: false`` in
+    ``/**`` makes it a warning, as for the nodes.
+
+    :param prog: the command named in the messages
 
     :raises ConfigError: unreadable file; UnknownParameterError naming the key, its
         line and the closest name
@@ -232,12 +234,12 @@ def check_params_file(path, table):
     unknown = [e for e in entries if e.name.split('.')[0] in PREFIXES and e.name not in table]
     if not unknown:
         return
-    problems = [unknown_parameter_message(e, PROG, list(table)) for e in unknown]
+    problems = [unknown_parameter_message(e, prog, list(table)) for e in unknown]
     strict = [e.value for e in entries if e.block == '/**' and e.name == STRICT_PARAMETER]
     if not strict or strict[-1] is not False:
         raise UnknownParameterError(problems)
     for problem in problems:
-        warn_to_stderr(PROG)(problem)
+        warn_to_stderr(prog)(problem)
 
 
 def make_cases(design, scenarios, params_file):
