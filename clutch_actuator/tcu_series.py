@@ -14,8 +14,9 @@ lockstep):
 * ``gearshift`` and ``gearshift_reverse``: a filled clutch to the target, then released.
 
 It writes ``series.json`` (every launch's KPIs, both series, the gearshifts, the summary),
-``series.csv``, ``report.md`` (the summary tables) and three figures (``torque_phase.png``: target, estimate, sensor and true
-clutch torque of the last adaptive launch; ``series_kpis.png``: the KPIs against the launch
+``series.csv``, ``report.md`` (the summary tables) and three figures
+(``torque_phase.png``: target, estimate, sensor and true clutch torque of the last
+adaptive launch; ``series_kpis.png``: the KPIs against the launch
 number, adaptive against fixed; ``learnt_vs_true.png``: the learnt and the true kiss point
 and mu over the series) and prints the summary.
 
@@ -303,7 +304,8 @@ SUMMARY_ROWS = (
     ('time_to_target_spread_pct', 'time to target, spread [% of the mean]', '.1f'),
     ('time_to_target_missed', 'launches that never reached 95 %', 'd'),
     ('correction_pct_last', 'torque correction, last launch [% of target]', '.1f'),
-    ('kiss_error_rad_last', 'learnt to true kiss point, abs. difference, last launch [rad]', '.3f'),
+    ('kiss_error_rad_last', 'learnt to true kiss point, abs. difference, last launch [rad]',
+     '.3f'),
     ('mu_error_pct_last', 'learnt to true mu, abs. difference, last launch [%]', '.1f'),
     ('contact_spike_rad_max', 'contact spike, largest [rad]', '.4f'),
     ('lockup_spike_rad_max', 'lock-up spike, largest [rad]', '.4f'),
