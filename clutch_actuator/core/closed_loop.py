@@ -50,8 +50,8 @@ from clutch_actuator.core.overrides import FACTOR, NODES, split_name  # noqa: F4
 from clutch_actuator.core.plant import ClutchPlant, SLIPPING
 from clutch_actuator.core.supervisor import (
     Command, Measurement, State, Supervisor, SupervisorConfig)
-from clutch_actuator.core.tcu import TcuConfig
 from clutch_actuator.core.targets import TargetBook, TargetCadence
+from clutch_actuator.core.tcu import TcuConfig
 from clutch_actuator.core.timebase import sec_to_ns
 import numpy as np
 

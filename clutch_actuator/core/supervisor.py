@@ -382,7 +382,7 @@ class Supervisor:
         """
         Handle an EngagementCommand through :data:`TRANSITIONS`; return (accepted, detail).
 
-        :param code: DISENGAGE, LAUNCH, HOLD or RESET (int)
+        :param code: DISENGAGE, LAUNCH, HOLD, RESET, PREFILL or FORGET (int)
         :param target_torque: clutch torque [N*m]; <= 0 selects the default
         :param engage_time: stroke duration [s]; <= 0 selects the default
         :param t: time of the command [s] (default: the last step's time)
@@ -392,8 +392,8 @@ class Supervisor:
         try:
             code = Command(int(code))
         except (ValueError, TypeError, OverflowError):
-            return self.reject(f'unknown command code {code!r} (expected 0 DISENGAGE, '
-                               f'1 LAUNCH, 2 HOLD, 3 RESET)')
+            return self.reject(f'unknown command code {code!r} (expected '
+                               f'{", ".join(f"{c.value} {c.name}" for c in Command)})')
         action = TRANSITIONS[self.state][code]
         if isinstance(action, str):
             return self.reject(action.format(state=self.state.name, fault=self.fault_detail))
