@@ -868,7 +868,7 @@ class Supervisor:
 
     @property
     def learnt(self):
-        """The TCU's :class:`~clutch_actuator.core.adaptation.LearntState`."""
+        """Return the TCU's :class:`~clutch_actuator.core.adaptation.LearntState`."""
         return self.adapt.learnt
 
     @property
