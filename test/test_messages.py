@@ -30,9 +30,9 @@ def test_every_message_round_trips_field_by_field(ros_context):
 
 def test_message_constants_match_the_specification():
     c, s, a = ca_msg.EngagementCommand, ca_msg.EngagementStatus, ca_msg.ActuatorState
-    assert (c.DISENGAGE, c.LAUNCH, c.HOLD, c.RESET) == (0, 1, 2, 3)
+    assert (c.DISENGAGE, c.LAUNCH, c.HOLD, c.RESET, c.PREFILL, c.FORGET) == tuple(range(6))
     assert (s.DISENGAGED, s.APPROACH, s.SLIPPING, s.ENGAGED, s.RELEASING, s.HOLDING,
-            s.FAULT) == tuple(range(7))
+            s.FAULT, s.FILLED) == tuple(range(8))
     assert (a.OPEN, a.SLIPPING, a.LOCKED) == (0, 1, 2)
 
 
@@ -61,7 +61,13 @@ def test_status_and_ground_truth_fields():
         'kiss_point_detected': 'boolean', 'kiss_point_position': 'double',
         'fault_code': 'uint32', 'detail': 'string',
         # added later (fields may be added, never renamed or removed)
-        'command_count': 'uint64', 'command_accepted': 'boolean'}
+        'command_count': 'uint64', 'command_accepted': 'boolean',
+        'clutch_torque_target': 'double', 'learnt_kiss_position': 'double',
+        'learnt_friction_coefficient': 'double', 'learnt_engagements': 'uint32',
+        'engagement_mode': 'string'}
+    assert list(status)[-5:] == ['clutch_torque_target', 'learnt_kiss_position',
+                                 'learnt_friction_coefficient', 'learnt_engagements',
+                                 'engagement_mode']
     truth = ca_msg.ActuatorState.get_fields_and_field_types()
     assert list(truth) == [
         'header', 'motor_current', 'motor_position', 'motor_velocity', 'plate_angle',

@@ -10,6 +10,8 @@ uint8 ENGAGED=3
 uint8 RELEASING=4
 uint8 HOLDING=5
 uint8 FAULT=6
+# Added for the TCU mode: held just short of the learnt kiss point after a PREFILL.
+uint8 FILLED=7
 
 std_msgs/Header header
 
@@ -43,3 +45,21 @@ string detail
 # and whether the last one was accepted (false: `detail` says why not).
 uint64 command_count
 bool command_accepted
+
+# Added for the TCU mode (issue 14; the supervisor's tcu.* parameters).
+# The clutch-torque profile's value in the torque phase [N*m]; NaN outside it (and
+# always in position mode). In torque mode clutch_torque_estimate is the estimate the
+# TCU controls with: from the engine torque and the input-shaft speed
+# (T_e - J_e dw_e/dt, tcu.torque_source engine), or the rig's torque sensors (sensor).
+float64 clutch_torque_target
+
+# What the TCU has learnt (or the calibration until it has): the motor angle of the
+# kiss point [rad], the friction coefficient mu [-], and how many engagements the two
+# were learnt over [-]. Kept in the supervisor's adaptation_state_file.
+float64 learnt_kiss_position
+float64 learnt_friction_coefficient
+uint32 learnt_engagements
+
+# The supervisor's tcu.mode: 'position' (the paper's positioning engagement) or
+# 'torque' (fast fill, contact transition, torque phase, adaptation).
+string engagement_mode
