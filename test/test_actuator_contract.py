@@ -209,8 +209,17 @@ def test_samples_flow_from_rest(make_rig):
     resolution = rig.node.params.sensors.encoder_resolution
     assert all(abs(p - start) <= 1.0 / resolution + 1e-12 for p in rig.positions())
     assert all(js.velocity[0] == 0.0 for js in rig.joints[1:])
+    # The simulated plant also gives the ECU's engine torque (joint 'engine', last); the
+    # rig's CAN protocol has no such signal, so the joint is left out there.
+    engine = ['engine'] if isinstance(rig, SimRig) else []
+    assert rig.node.has_engine is bool(engine)
     assert [dt.name for dt in rig.drivetrain[:1]] == [['input_shaft', 'output_shaft',
-                                                       'inertia_disk']]
+                                                       'inertia_disk'] + engine]
+    if engine:
+        last = rig.drivetrain[-1]
+        assert last.velocity[3] == last.velocity[0]             # the input-shaft speed
+        assert last.effort[3] == rig.node.plant.last.sensed.engine_torque
+        assert math.isfinite(last.effort[3])
     assert rig.applied() == 0.0 and not rig.node.fault
 
 

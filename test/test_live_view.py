@@ -233,7 +233,7 @@ def test_one_message_of_each_type_decodes_to_what_the_graph_published(live_run):
     twin = bag_twin(f'{NS}/joint_states', js)
     assert list(js.position) == list(twin.position) and list(js.effort) == list(twin.effort)
     dt = decoded[f'{NS}/drivetrain_state']
-    assert list(dt.name) == ['input_shaft', 'output_shaft', 'inertia_disk']
+    assert list(dt.name) == ['input_shaft', 'output_shaft', 'inertia_disk', 'engine']
     assert list(dt.velocity) == list(bag_twin(f'{NS}/drivetrain_state', dt).velocity)
     voltage = decoded[f'{NS}/motor_voltage']
     assert -12.0 <= voltage.data <= 12.0

@@ -40,8 +40,9 @@ GRAPH_TOPICS = bag_topics()
 SAMPLE_TOPICS = ('joint_states', 'drivetrain_state', 'actuator_state', 'controller_state',
                  'position_target')
 
-#: Joint names of ``drivetrain_state`` in the order plant_sim publishes them.
-DRIVETRAIN_JOINTS = ('input_shaft', 'output_shaft', 'inertia_disk')
+#: Joint names of ``drivetrain_state`` in the order plant_sim publishes them (``engine``,
+#: the ECU's engine torque, last and only where the backend has it: not over CAN).
+DRIVETRAIN_JOINTS = ('input_shaft', 'output_shaft', 'inertia_disk', 'engine')
 
 INTERFACES = 'clutch_actuator_interfaces'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -560,6 +561,7 @@ SIGNALS = {
     'disk_speed': [('drivetrain_state', 'inertia_disk.velocity')],
     'input_torque': [('drivetrain_state', 'input_shaft.effort')],
     'output_torque': [('drivetrain_state', 'output_shaft.effort')],
+    'engine_torque': [('drivetrain_state', 'engine.effort')],
     'voltage': [('controller_state', 'voltage'), ('motor_voltage', 'data')],
     'error': [('controller_state', 'error')],
     'saturated': [('controller_state', 'saturated')],

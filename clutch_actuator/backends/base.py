@@ -47,6 +47,8 @@ class Reading:
     :param speeds: input shaft, output shaft and inertia disk speeds [rad/s]
         (None: the backend has no drivetrain sensors)
     :param torques: input and output shaft torque sensors, 0 for the disk [N*m]
+    :param engine_torque: the engine's torque as its ECU reports it [N*m] (None: the
+        backend has no engine-torque signal; see :attr:`ActuatorBackend.HAS_ENGINE_TORQUE`)
     :param truth: ground truth (:class:`~clutch_actuator.core.plant.Truth`), from a
         simulated backend only
     :param at: steady time [s] the sample was due at, for a sample produced late
@@ -60,6 +62,7 @@ class Reading:
     torques: tuple = None
     truth: object = None
     at: float = None
+    engine_torque: float = None
 
 
 class ActuatorBackend(ABC):
@@ -84,6 +87,9 @@ class ActuatorBackend(ABC):
     HAS_TRUTH = False
     #: In lockstep the backend's time is the simulation's (the node publishes ``/clock``).
     PROVIDES_CLOCK = False
+    #: The readings carry the ECU's engine torque (``Reading.engine_torque``): the node
+    #: publishes the ``engine`` joint on ``drivetrain_state`` (the TCU's torque estimate).
+    HAS_ENGINE_TORQUE = False
 
     def __init__(self, params, cfg, lockstep=False):
         """Keep the parameters; nothing is opened before :meth:`configure`."""

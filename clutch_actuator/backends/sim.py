@@ -15,6 +15,8 @@ first read after activation gives the current sample again (the one the run
 starts from), and each new command written steps the plant once; reads
 without a new command give nothing. A disabled amplifier applies 0 V; the
 plant runs on at 0 V while the node is inactive (real time), as a rig does.
+Each reading carries the engine torque the ECU would report (``Sensed.engine_torque``),
+which the node publishes as the ``engine`` joint of ``drivetrain_state``.
 """
 
 from clutch_actuator.backends.base import ActuatorBackend, Reading
@@ -27,7 +29,8 @@ def reading_of(sample):
     s = sample.sensed
     return Reading(s.motor_position, s.motor_velocity, s.motor_current,
                    (s.input_speed, s.output_speed, s.disk_speed),
-                   (s.input_torque, s.output_torque, 0.0), sample.truth)
+                   (s.input_torque, s.output_torque, 0.0), sample.truth,
+                   engine_torque=s.engine_torque)
 
 
 class SimBackend(ActuatorBackend):
@@ -38,6 +41,7 @@ class SimBackend(ActuatorBackend):
     SILENCE = 'no step of the simulated plant'
     HAS_TRUTH = True
     PROVIDES_CLOCK = True
+    HAS_ENGINE_TORQUE = True
 
     def __init__(self, params, cfg, lockstep=False):
         """Create the plant (it keeps its state across deactivate / activate)."""

@@ -23,7 +23,10 @@ voltage. The node owns the rest, the same for every backend:
   actuator is present (``GuardedNode.watch_single_writers``) the node applies 0 V.
 * **Samples**: each completed reading is published on ``joint_states`` (joint
   ``motor``: position, velocity, effort k_t i), ``drivetrain_state`` (when the
-  backend has the shaft sensors) and ``actuator_state`` (ground truth, from
+  backend has the shaft sensors; joints :data:`DRIVETRAIN_JOINTS`, and last the
+  joint ``engine``, velocity the input-shaft speed and effort the ECU's engine
+  torque, when the backend has that signal: ``sim`` has, ``can`` has not, the
+  rig's protocol carries none) and ``actuator_state`` (ground truth, from
   ``sim`` only, built only while something subscribes). Each sample rewrites
   one message per topic instead of building new ones.
 * **Time**: real time: the backend is read every ``poll_period`` on the steady
@@ -123,6 +126,14 @@ TRUTH_FIELDS = ('motor_current', 'motor_position', 'motor_velocity', 'plate_angl
 """The ``ActuatorState`` fields copied from the backend's ground truth."""
 
 DRIVETRAIN_JOINTS = ('input_shaft', 'output_shaft', 'inertia_disk')
+"""The joints of ``drivetrain_state`` every backend with shaft sensors publishes, in order."""
+
+ENGINE_JOINT = 'engine'
+"""The joint after :data:`DRIVETRAIN_JOINTS` of a backend with the ECU's engine torque.
+
+Velocity: the input-shaft speed [rad/s]; effort: the engine torque T_e [N*m] (the
+supervisor's clutch-torque estimate in ``tcu.mode`` torque). Appended, so that the
+position of the other joints in the message stays as it was."""
 
 
 def parameter_specs(backend):
@@ -186,7 +197,8 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         if self.lockstep and backend_cls.PROVIDES_CLOCK:
             self.pub_clock = self.create_publisher(ClockMsg, topics['clock'],
                                                    graph.qos_profile('CLOCK'))
-        self._msgs = self._make_messages(values['frame_id'])
+        self.has_engine = bool(backend_cls.HAS_ENGINE_TORQUE)
+        self._msgs = self._make_messages(values['frame_id'], self.has_engine)
         if self.lockstep:
             self.create_subscription(ControllerState, topics['controller_state'],
                                      self._on_answer, qos)
@@ -514,16 +526,21 @@ class ActuatorNode(GuardedNode, LifecycleNode):
     # --- publishing ---------------------------------------------------------
 
     @staticmethod
-    def _make_messages(frame_id):
-        """Build the published messages once; each sample only rewrites their values."""
+    def _make_messages(frame_id, engine=False):
+        """
+        Build the published messages once; each sample only rewrites their values.
+
+        :param frame_id: frame_id of the headers
+        :param engine: ``drivetrain_state`` has the :data:`ENGINE_JOINT` last
+        """
         js = JointState()
         js.header.frame_id = frame_id
         js.name = ['motor']
         js.position, js.velocity, js.effort = [0.0], [0.0], [0.0]
         dts = JointState()
         dts.header.frame_id = frame_id
-        dts.name = list(DRIVETRAIN_JOINTS)
-        n = len(DRIVETRAIN_JOINTS)
+        dts.name = list(DRIVETRAIN_JOINTS) + ([ENGINE_JOINT] if engine else [])
+        n = len(dts.name)
         dts.velocity, dts.effort = [0.0] * n, [0.0] * n
         truth = ActuatorState()
         truth.header.frame_id = frame_id
@@ -558,6 +575,10 @@ class ActuatorNode(GuardedNode, LifecycleNode):
             v, e = dts.velocity, dts.effort
             for k, (speed, torque) in enumerate(zip(reading.speeds, reading.torques)):
                 v[k], e[k] = speed, torque
+            if self.has_engine:
+                k = len(DRIVETRAIN_JOINTS)
+                v[k] = reading.speeds[0]
+                e[k] = math.nan if reading.engine_torque is None else reading.engine_torque
             self.pub_dt.publish(dts)
         tr = reading.truth
         if tr is not None and self.pub_truth is not None and \
