@@ -210,7 +210,9 @@ TABLE = (
           recorded='MONITOR',
           description='joints `input_shaft`, `output_shaft`, `inertia_disk`: speeds '
                       '[rad/s], efforts from the torque sensors [N·m] (0 for the disk); '
-                      'one sample per 1 ms, the stamp of joint_states'),
+                      "then `engine` where the ECU's torque is known (`plant_sim`, not "
+                      'over CAN): input-shaft speed [rad/s], engine torque [N·m]; one '
+                      'sample per 1 ms, the stamp of joint_states'),
     Topic('actuator_state', 'actuator_state', _IFACE + 'ActuatorState', 'CONTROL',
           writers=('plant_sim',), readers=(),
           recorded='MONITOR',
@@ -248,8 +250,9 @@ TABLE = (
           writers=('engage', 'scenario_driver'),
           readers=('supervisor',),
           recorded='RECORD_COMMAND',
-          description='DISENGAGE, LAUNCH, HOLD or RESET; target torque [N·m] and engage '
-                      'time [s] (<= 0: the configured defaults); acts at its stamp'),
+          description='DISENGAGE, LAUNCH, HOLD, RESET, PREFILL or FORGET; target torque '
+                      '[N·m] and engage time [s] (<= 0: the configured defaults); acts at '
+                      'its stamp'),
     Topic('engagement_status', 'engagement_status', _IFACE + 'EngagementStatus', 'STATUS',
           writers=('supervisor',),
           readers=('engage', 'scenario_driver'),
@@ -257,7 +260,9 @@ TABLE = (
           recorded='RECORD_LATCHED',
           description='supervisor state and its name, slip speed [rad/s], clutch torque '
                       'estimate [N·m], target and error [rad], kiss point [rad], fault '
-                      'code, detail, command count; on change and at `status_rate` [Hz]'),
+                      'code, detail, command count; clutch torque target [N·m], learnt kiss '
+                      'point [rad], μ and engagements, engagement mode; on change and at '
+                      '`status_rate` [Hz]'),
     Topic('safe_state', 'safe_state', _IFACE + 'SafeState', 'SAFE_STATE',
           writers=('plant_sim', 'can_bridge', 'controller', 'supervisor'),
           readers=('supervisor',),

@@ -284,6 +284,31 @@
       tracking_fault_time: 0.5
       # with home reached and torque below this the clutch counts as open [N*m, 0.0 to 100.0, read-only]
       open_torque: 1.0
+    tcu:
+      # engagement: 'position' (the paper's: approach to the nominal kiss point, then a stroke) or 'torque' (the TCU's: fast fill to just short of the learnt kiss point, contact at a bounded speed, a clutch-torque profile, adaptation) [-, read-only]
+      mode: 'position'
+      # torque mode: learn the kiss point and the friction coefficient at every engagement (false: use the learnt state as it is) [-, read-only]
+      adaptation: true
+      # torque mode: the clutch torque estimate, 'engine' (engine torque and input-shaft speed, what a car has: drivetrain_state joint 'engine') or 'sensor' (the rig's torque sensors, a reference) [-, read-only]
+      torque_source: 'engine'
+      # torque mode: fill from home to fill_margin before the learnt kiss point [s, 0.05 to 2.0, read-only]
+      fill_time: 0.15
+      # torque mode: the fill ends this far before the learnt kiss point; the rest, at the contact speed [rad, 0.05 to 3.0, read-only]
+      fill_margin: 1.0
+      # torque mode: largest motor speed through the kiss point [rad/s, 0.1 to 40.0, read-only]
+      contact_speed: 4.0
+      # torque mode: the torque rate goes from the contact rate to the cruise rate and back to 0 over this [s, 0.005 to 1.0, read-only]
+      blend_time: 0.05
+      # torque mode: integral gain of the correction of the torque error against the estimate [1/s, 0.0 to 100.0, read-only]
+      torque_gain: 5.0
+      # torque mode: the correction's largest share of the target torque [-, 0.0 to 2.0, read-only]
+      trim_limit: 0.5
+      # torque mode: share of a detection's difference the learnt kiss point takes per engagement [-, 0.0 to 1.0, read-only]
+      kiss_gain: 0.5
+      # torque mode: share of the no-load motor speed U/k_e a planned fill or torque ramp may use [-, 0.1 to 1.0, read-only]
+      speed_margin: 0.8
+      # torque mode: release from the clamp to home on DISENGAGE [s, 0.05 to 10.0, read-only]
+      release_time: 0.15
     # steady publishing rate of engagement_status [Hz, 0.1 to 1000.0, read-only]
     status_rate: 10.0
     # TCU cycle: position_target is published every this long, one cycle ahead (the controller interpolates between the samples) [s, 0.0001 to 0.1, read-only]
@@ -292,6 +317,10 @@
     stamp_tolerance: 1.0
     # a command stamped further ahead than this is rejected (a stamp ahead schedules the command at that time) [s, 0.0 to 86400.0, read-only]
     max_command_lead: 600.0
+    # JSON file of what the TCU learnt (kiss point, friction coefficient): loaded at start (missing, corrupt or out of range: the calibration and a warning), saved on every change and at shutdown ('': kept in memory only) [-, read-only]
+    adaptation_state_file: ''
+    # true at start: clear the learnt state (the calibration, written to adaptation_state_file); set to true at run time: clear it as the FORGET command does (refused with its reason while an engagement uses it) [-]
+    adaptation_reset: false
     # catch an exception escaping any callback of this node: log its traceback at ERROR, count it on /diagnostics and enter the node's safe state (false: the exception stops the process, for debugging) [-, read-only]
     handle_exceptions: true
     realtime:

@@ -48,7 +48,7 @@ class Harness:
             self.spin(0.01)
 
     def advance(self, t, sensors=True, position=-3.0, torque=0.0, output_speed=0.0,
-                spin=0.004):
+                spin=0.004, effort=0.0, engine_torque=None):
         """
         Set sim time to ``t``; publish sensors stamped ``t`` unless told not to.
 
@@ -56,6 +56,9 @@ class Harness:
         :param torque: input and output shaft torque in drivetrain_state [N*m]
         :param output_speed: output shaft speed (the input shaft turns at 18 rad/s)
         :param spin: how long to spin afterwards [s]
+        :param effort: the motor's effort k_t i in joint_states [N*m]
+        :param engine_torque: the ``engine`` joint's effort in drivetrain_state [N*m]
+            (None: no ``engine`` joint, as over CAN)
         """
         self.now = t
         msg = Clock()
@@ -64,12 +67,17 @@ class Harness:
         if sensors:
             js = JointState()
             js.header.stamp = sec_to_stamp(t)
-            js.name, js.position, js.velocity, js.effort = ['motor'], [position], [0.0], [0.0]
+            js.name, js.position, js.velocity = ['motor'], [position], [0.0]
+            js.effort = [float(effort)]
             dts = JointState()
             dts.header.stamp = sec_to_stamp(t)
             dts.name = ['input_shaft', 'output_shaft', 'inertia_disk']
             dts.velocity = [18.0, float(output_speed), float(output_speed)]
             dts.effort = [float(torque), float(torque), 0.0]
+            if engine_torque is not None:
+                dts.name.append('engine')
+                dts.velocity.append(18.0)
+                dts.effort.append(float(engine_torque))
             self.js.publish(js)
             self.dt.publish(dts)
         self.spin(spin)

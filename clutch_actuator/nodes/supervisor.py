@@ -31,17 +31,36 @@ own watchdog (``receive_timeout``, 20 ms) is meant to act before this one (100
 ms): when its report comes after a STALE_SENSORS FAULT anyway (a loaded machine),
 the fault takes its reason (``Supervisor.explain_stale``), so the user reads the
 cause (``/clutch/can_bridge: no valid encoder frame ...``), not the symptom.
+
+The TCU mode (``tcu.*``, :class:`~clutch_actuator.core.tcu.TcuConfig`): ``tcu.mode``
+``position`` is the paper's engagement (the default), ``torque`` the TCU's (fast fill,
+contact transition, torque phase, adaptation). The measurements it needs come with
+the samples: ``joint_states``' ``motor`` effort (k_t i_m, the contact detection) and
+``drivetrain_state``'s ``engine`` joint effort (the ECU's engine torque, the clutch
+torque estimate; NaN when the joint is absent, and then a LAUNCH with
+``tcu.torque_source`` engine is rejected with the reason). What the TCU learns
+(kiss point, mu) is kept in ``adaptation_state_file``: loaded at start (a missing,
+corrupt or out-of-range file gives the calibration and a warning; a file that was
+refused is kept beside, as ``<file>.refused``), saved after the sample or command that
+changed it (FORGET, a learnt engagement) and at shutdown; a failing save is a warning.
+``adaptation_reset`` true clears it at start, and setting it true at run time clears
+it as FORGET does.
 """
 
 import bisect
 import collections
 from dataclasses import fields
 import math
+import os
+from pathlib import Path
+import time
 
 from clutch_actuator import graph
+from clutch_actuator.core import adaptation
 from clutch_actuator.core.supervisor import (
     Action, Command, Fault, Measurement, State, Supervisor, SupervisorConfig, TRANSITIONS)
 from clutch_actuator.core.targets import TargetCadence
+from clutch_actuator.core.tcu import TcuConfig
 from clutch_actuator.core.watchdog import SilenceMonitor, watchdog_timing
 from clutch_actuator.nodes.cli import node_main
 from clutch_actuator.nodes.common import (
@@ -85,6 +104,41 @@ CONFIG_DOC = {
 }
 
 
+TCU_DOC = {
+    'mode': "engagement: 'position' (the paper's: approach to the nominal kiss point, then a "
+            "stroke) or 'torque' (the TCU's: fast fill to just short of the learnt kiss "
+            'point, contact at a bounded speed, a clutch-torque profile, adaptation)',
+    'adaptation': 'torque mode: learn the kiss point and the friction coefficient at every '
+                  'engagement (false: use the learnt state as it is)',
+    'torque_source': "torque mode: the clutch torque estimate, 'engine' (engine torque and "
+                     "input-shaft speed, what a car has: drivetrain_state joint 'engine') or "
+                     "'sensor' (the rig's torque sensors, a reference)",
+    'fill_time': 'torque mode: fill from home to fill_margin before the learnt kiss point',
+    'fill_margin': 'torque mode: the fill ends this far before the learnt kiss point; the '
+                   'rest, at the contact speed',
+    'contact_speed': 'torque mode: largest motor speed through the kiss point',
+    'blend_time': 'torque mode: the torque rate goes from the contact rate to the cruise rate '
+                  'and back to 0 over this',
+    'torque_gain': 'torque mode: integral gain of the correction of the torque error against '
+                   'the estimate',
+    'trim_limit': "torque mode: the correction's largest share of the target torque",
+    'kiss_gain': "torque mode: share of a detection's difference the learnt kiss point takes "
+                 'per engagement',
+    'speed_margin': 'torque mode: share of the no-load motor speed U/k_e a planned fill or '
+                    'torque ramp may use',
+    'release_time': 'torque mode: release from the clamp to home on DISENGAGE',
+}
+
+
+def _choices(choices):
+    """Return a ParamSpec validator accepting only ``choices`` (strings)."""
+    words = ' or '.join(f"'{c}'" for c in choices)
+
+    def check(value):
+        return None if value in choices else words
+    return check
+
+
 def config_specs():
     """Return the ParamSpecs of the supervisor settings (SupervisorConfig, with ranges)."""
     default = SupervisorConfig()
@@ -95,6 +149,31 @@ def config_specs():
                                CONFIG_DOC[f.name], unit, (lo, hi), read_only=True,
                                integer=isinstance(getattr(default, f.name), int)))
     return specs
+
+
+def tcu_specs():
+    """Return the ParamSpecs of the TCU engagement (``tcu.*``, TcuConfig, read-only)."""
+    default = TcuConfig()
+    specs = []
+    for f in fields(TcuConfig):
+        value = getattr(default, f.name)
+        if f.name in TcuConfig.RANGES:
+            lo, hi, unit = TcuConfig.RANGES[f.name]
+            specs.append(ParamSpec(f'tcu.{f.name}', value, TCU_DOC[f.name], unit, (lo, hi),
+                                   read_only=True))
+        elif isinstance(value, str):
+            specs.append(ParamSpec(f'tcu.{f.name}', value, TCU_DOC[f.name],
+                                   TcuConfig.UNITS[f.name], None, read_only=True,
+                                   validator=_choices(TcuConfig.CHOICES[f.name])))
+        else:
+            specs.append(ParamSpec(f'tcu.{f.name}', value, TCU_DOC[f.name],
+                                   TcuConfig.UNITS[f.name], None, read_only=True))
+    return specs
+
+
+def tcu_config_from_values(values):
+    """Build the :class:`TcuConfig` from the node's ``tcu.*`` values."""
+    return TcuConfig(**{f.name: values[f'tcu.{f.name}'] for f in fields(TcuConfig)})
 
 
 NODE_SPECS = [
@@ -111,12 +190,20 @@ NODE_SPECS = [
     ParamSpec('max_command_lead', 600.0, 'a command stamped further ahead than this is '
               'rejected (a stamp ahead schedules the command at that time)', 's',
               (0.0, 86400.0), read_only=True),
+    ParamSpec('adaptation_state_file', '', 'JSON file of what the TCU learnt (kiss point, '
+              'friction coefficient): loaded at start (missing, corrupt or out of range: the '
+              'calibration and a warning), saved on every change and at shutdown '
+              "('': kept in memory only)", '-', None, read_only=True),
+    ParamSpec('adaptation_reset', False, 'true at start: clear the learnt state (the '
+              'calibration, written to adaptation_state_file); set to true at run time: '
+              'clear it as the FORGET command does (refused with its reason while an '
+              'engagement uses it)', '-', None),
 ] + GUARD_SPECS + REALTIME_SPECS
 
 
 def parameter_specs():
     """Return the ParamSpecs of ``supervisor``: the model tree, its configuration, settings."""
-    return model_param_specs() + config_specs() + NODE_SPECS
+    return model_param_specs() + config_specs() + tcu_specs() + NODE_SPECS
 
 
 class SupervisorNode(GuardedNode, Node):
@@ -137,13 +224,25 @@ class SupervisorNode(GuardedNode, Node):
         topics = {**TOPICS, **(topics or {})}
         self.topics = topics
         specs = parameter_specs()
-        values = declare_node_params(self, specs)
+        values = declare_node_params(self, specs, on_change=self._on_change)
         self.init_guard(values['handle_exceptions'])
         self.realtime = apply_realtime(values, self.get_logger())
         params = model_params_from_values(values)
         config = SupervisorConfig(**{f.name: values[f'supervisor.{f.name}']
                                      for f in fields(SupervisorConfig)})
-        self.sup = Supervisor(params, config)
+        tcu = tcu_config_from_values(values)
+        self.state_file = Path(values['adaptation_state_file']) \
+            if values['adaptation_state_file'] else None
+        self.save_stats = {'saves': 0, 'save_failures': 0, 'longest_save_ms': 0.0}
+        self.save_problem = ''          # why the last save failed ('' when it did not)
+        self.load_warning = ''          # why the state file was not taken ('' when it was)
+        self.state_at_start = 'the calibration (no adaptation_state_file)'
+        learnt = self._load_learnt(params, config, values['adaptation_reset'])
+        self.sup = Supervisor(params, config, tcu, learnt)
+        self.saved_changes = self.sup.learnt_changes
+        if values['adaptation_reset']:
+            self.saved_changes = -1     # the calibration goes into the file now
+            self._save_learnt('adaptation_reset at start')
         self.dt = params.sensors.sample_period
         self.lockstep = bool(values['lockstep'])
         self.stamp_tolerance = values['stamp_tolerance']
@@ -158,9 +257,9 @@ class SupervisorNode(GuardedNode, Node):
         # How far ahead a target is stamped: the TCU cycle in whole samples.
         self.horizon = max(1, round(values['target_period'] / self.dt)) * self.dt
         self.cadence = TargetCadence(self.horizon, self.dt)
-        self.joints = collections.OrderedDict()     # stamp -> position (lockstep pairing)
-        self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out)
-        self.latest_drive = (0.0, 0.0, 0.0, 0.0)
+        self.joints = collections.OrderedDict()     # stamp -> (position, effort) (lockstep)
+        self.drive = collections.OrderedDict()      # stamp -> (w_in, w_out, T_in, T_out, T_e)
+        self.latest_drive = (0.0, 0.0, 0.0, 0.0, math.nan)
         self.pending = []                           # scheduled commands (stamp, seq, msg)
         self.sequence = 0           # position_target sequence
         self.scheduled = 0          # scheduled commands, in arrival order
@@ -187,6 +286,79 @@ class SupervisorNode(GuardedNode, Node):
         self.diagnostics = DiagnosticsPublisher(self, f'{self.get_name()}: engagement '
                                                       'supervisor')
         self.diagnostics.set_callback(self._diagnose)
+
+    # --- the learnt state (core/adaptation.py) ------------------------------
+
+    def _load_learnt(self, params, config, reset):
+        """
+        Return the learnt state to start from: the state file's, or the calibration.
+
+        Never raises for the file: what is wrong is a warning. A file that was read but
+        refused is renamed ``<file>.refused`` (kept for a look; the next save writes a new
+        one).
+        """
+        log = self.get_logger()
+        if reset:
+            log.info('adaptation_reset: starting from the calibration (the learnt state is '
+                     'cleared)')
+            self.state_at_start = 'the calibration (adaptation_reset)'
+            return adaptation.defaults(params, config)
+        if self.state_file is None:
+            return None
+        state, warning = adaptation.load(self.state_file, params, config)
+        if not warning:
+            self.state_at_start = f'loaded from {self.state_file}'
+            log.info(f'{self.state_file}: learnt kiss point {state.kiss_position:.4f} rad, '
+                     f'mu {state.friction_coefficient:.4f} over {state.engagements} '
+                     'engagements')
+            return state
+        if self.state_file.exists():
+            kept = self.state_file.with_name(self.state_file.name + '.refused')
+            try:
+                os.replace(self.state_file, kept)
+                warning += f' (the file is kept as {kept})'
+            except OSError as err:
+                warning += f' (cannot keep it as {kept}: {err.strerror or err})'
+        self.load_warning = warning
+        self.state_at_start = f'the calibration: {warning}'
+        log.warning(warning)
+        return state
+
+    def _save_learnt(self, why):
+        """Write the learnt state to the state file if it changed since the last write."""
+        changes = self.sup.learnt_changes
+        if changes == self.saved_changes:
+            return
+        self.saved_changes = changes
+        if self.state_file is None:
+            return
+        state = self.sup.learnt
+        started = time.monotonic()
+        try:
+            adaptation.save(self.state_file, state)
+        except OSError as err:
+            self.save_stats['save_failures'] += 1
+            self.save_problem = (f'{self.state_file}: cannot save the learnt clutch state '
+                                 f'({err.strerror or err}); it is kept in memory only')
+            self.get_logger().warning(self.save_problem)
+            return
+        ms = 1e3 * (time.monotonic() - started)
+        self.save_stats['saves'] += 1
+        self.save_stats['longest_save_ms'] = max(self.save_stats['longest_save_ms'], ms)
+        self.save_problem = ''
+        self.get_logger().info(f'{self.state_file}: learnt state saved ({why}): kiss point '
+                               f'{state.kiss_position:.4f} rad, mu '
+                               f'{state.friction_coefficient:.4f}, {state.engagements} '
+                               f'engagements ({ms:.1f} ms)')
+
+    def _on_change(self, changes):
+        """Take ``adaptation_reset`` set to true at run time: FORGET through the command path."""
+        if changes.get('adaptation_reset') is True:
+            msg = EngagementCommand(command=EngagementCommand.FORGET)
+            ok, detail = self._apply(msg, self._reference_time(), 'adaptation_reset')
+            if not ok:
+                return f'adaptation_reset: {detail}'
+        return None
 
     # --- inputs -------------------------------------------------------------
 
@@ -260,9 +432,10 @@ class SupervisorNode(GuardedNode, Node):
             self.silence.restart(self._now())
         if ok and source is None:
             # A command from the topic that changes the engagement replaces an active goal.
-            self.engage.on_command(msg.command,
-                                   TRANSITIONS[before][Command(msg.command)] != Action.KEEP)
+            self.engage.on_command(msg.command, TRANSITIONS[before][Command(msg.command)]
+                                   not in (Action.KEEP, Action.FORGET))
         self._answer(ok, detail, msg, t, source)
+        self._save_learnt(f'command {msg.command}')
         return ok, detail
 
     def _command_from_action(self, code, target_torque, engage_time, source):
@@ -287,8 +460,12 @@ class SupervisorNode(GuardedNode, Node):
 
     def _answer(self, ok, detail, msg, t=None, source=None):
         # One log call site per severity: rclpy refuses a call site whose severity changes.
-        what = f'command {msg.command}' if source is None else \
-            f'{ENGAGE_ACTION} {source} (command {msg.command})'
+        if source is None:
+            what = f'command {msg.command}'
+        elif source == 'adaptation_reset':
+            what = f'{source} (command {msg.command})'
+        else:
+            what = f'{ENGAGE_ACTION} {source} (command {msg.command})'
         if ok:
             self.get_logger().info(f'{what}: {detail}')
         else:
@@ -329,9 +506,14 @@ class SupervisorNode(GuardedNode, Node):
 
     def _on_joints(self, msg):
         try:
-            position = msg.position[list(msg.name).index('motor')]
+            i = list(msg.name).index('motor')
+            position = msg.position[i]
         except (ValueError, IndexError):
-            position = math.nan
+            i, position = None, math.nan
+        try:
+            effort = msg.effort[i] if i is not None else math.nan
+        except IndexError:
+            effort = math.nan               # a sample without effort: no contact detection
         stamp = stamp_to_sec(msg.header.stamp)
         now = self._reference_time()        # in real time the node's clock: read once
         if not self._stamp_ok('joint_states', stamp, now):
@@ -339,9 +521,9 @@ class SupervisorNode(GuardedNode, Node):
         if not self.lockstep:
             self.silence.feed(now)
             # The sample counts as taken now: its stamp is checked, never trusted as time.
-            self._handle(now, position, self.latest_drive)
+            self._handle(now, (position, effort), self.latest_drive)
             return
-        self.joints[stamp] = position
+        self.joints[stamp] = (position, effort)
         self._pair()
 
     def _on_drive(self, msg):
@@ -352,7 +534,11 @@ class SupervisorNode(GuardedNode, Node):
                 values[idx] = (msg.velocity[i], msg.effort[i])
             except (ValueError, IndexError):
                 values[idx] = (math.nan, math.nan)
-        drive = (values[0][0], values[1][0], values[0][1], values[1][1])
+        try:
+            engine = msg.effort[list(msg.name).index('engine')]
+        except (ValueError, IndexError):
+            engine = math.nan               # no engine torque (e.g. over CAN)
+        drive = (values[0][0], values[1][0], values[0][1], values[1][1], engine)
         stamp = stamp_to_sec(msg.header.stamp)
         if not self._stamp_ok('drivetrain_state', stamp, self._reference_time()):
             return
@@ -364,28 +550,38 @@ class SupervisorNode(GuardedNode, Node):
     def _pair(self):
         for stamp in list(self.joints):
             if stamp in self.drive:
-                position = self.joints.pop(stamp)
-                self._handle(stamp, position, self.drive.pop(stamp))
+                joint = self.joints.pop(stamp)
+                self._handle(stamp, joint, self.drive.pop(stamp))
         for book in (self.joints, self.drive):
             while len(book) > 50:
                 book.popitem(last=False)
 
     # --- the update ---------------------------------------------------------
 
-    def _handle(self, stamp, position, drive):
+    def _handle(self, stamp, joint, drive):
+        """
+        Step the supervisor with one sample; publish the targets due and the status.
+
+        :param joint: (motor position [rad], motor effort k_t i_m [N*m]) of joint_states
+        :param drive: (w_in, w_out, T_in, T_out, T_e) of drivetrain_state
+        """
         if self.lockstep and self.samples > 0 and stamp <= self.sup.time:
             # A repeated sample: the plant is waiting, perhaps because the newest
             # target was lost on the way to the controller. Send it again.
             self.pub_target.publish(self._target_msg)
             return
         self._apply_due(stamp)
-        w_in, w_out, t_in, t_out = drive
-        status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out),
-                               t=stamp)
+        position, effort = joint
+        w_in, w_out, t_in, t_out, t_e = drive
+        status = self.sup.step(Measurement(stamp, position, w_in, w_out, t_in, t_out, effort,
+                                           t_e), t=stamp)
         for t in self.cadence.due(stamp):
             self._publish_target(t, status.motor_off)
         self.samples += 1
         self._publish_status(status, force=self.samples % self.status_every == 0)
+        if self.sup.learnt_changes != self.saved_changes:
+            # Once per engagement, after this sample's target and status are out.
+            self._save_learnt(f'learnt at {stamp:.3f} s')
 
     def _watchdog(self):
         now = self._now()
@@ -437,6 +633,11 @@ class SupervisorNode(GuardedNode, Node):
         msg.detail = status.detail
         msg.command_count = int(status.command_count)
         msg.command_accepted = bool(status.command_accepted)
+        msg.clutch_torque_target = float(status.clutch_torque_target)
+        msg.learnt_kiss_position = float(status.learnt_kiss_position)
+        msg.learnt_friction_coefficient = float(status.learnt_friction_coefficient)
+        msg.learnt_engagements = min(int(status.learnt_engagements), 2 ** 32 - 1)
+        msg.engagement_mode = self.sup.tcu.mode
         self.pub_status.publish(msg)
         self.engage.feedback(status, self.sup.time)
 
@@ -454,14 +655,29 @@ class SupervisorNode(GuardedNode, Node):
             'rejected_stamps': sum(self.rejected_stamps.values()),
             'own_stalls': self.silence.own_stalls,
             'longest_own_stall_ms': f'{1e3 * self.silence.longest_stall:.1f}',
+            'engagement_mode': self.sup.tcu.mode, **self._learnt_values(),
             **self.engage.diagnostic_values(), **self.realtime.diagnostic_values()}
 
+    def _learnt_values(self):
+        learnt = self.sup.learnt
+        return {'learnt_kiss_position': f'{learnt.kiss_position:.4f}',
+                'learnt_friction_coefficient': f'{learnt.friction_coefficient:.4f}',
+                'learnt_engagements': learnt.engagements,
+                'adaptation_state_file': str(self.state_file or '(in memory only)'),
+                'state_at_start': self.state_at_start,
+                'state_file_problem': self.save_problem or 'none',
+                'state_saves': self.save_stats['saves'],
+                'state_save_failures': self.save_stats['save_failures'],
+                'longest_state_save_ms': f'{self.save_stats["longest_save_ms"]:.1f}'}
+
     def on_shutdown(self):
-        """End an active Engage goal (ABORTED); the controller leaves the motor at 0 V."""
+        """End an active Engage goal (ABORTED); save the learnt state if it changed."""
         self.engage.shutdown()
+        self._save_learnt('shutdown')
 
     def destroy_node(self):
-        """Destroy the Engage action server, then the node."""
+        """Save the learnt state if it changed; destroy the Engage action server, the node."""
+        self._save_learnt('shutdown')
         self.engage.destroy()
         super().destroy_node()
 
