@@ -252,6 +252,31 @@ def test_tracker_reset_without_a_fault_is_done_at_once(state):
     assert tracker.outcome is not None and tracker.outcome[0] == engage.EXIT_OK
 
 
+def test_tracker_prefill_waits_for_filled_and_forget_is_done_once_accepted():
+    tracker = engage.CommandTracker(EngagementCommand.PREFILL, baseline=2)
+    answer = EngagementStatus(state=EngagementStatus.FILLED, command_count=3,
+                              command_accepted=True, state_name='FILLED',
+                              detail='filled at -1.000 rad')
+    assert tracker.update(answer) == ['PREFILL accepted', 'FILLED: filled at -1.000 rad']
+    assert tracker.outcome[0] == engage.EXIT_OK
+    tracker = engage.CommandTracker(EngagementCommand.FORGET, baseline=2)
+    answer = EngagementStatus(state=EngagementStatus.ENGAGED, command_count=3,
+                              command_accepted=True, detail='learnt state cleared')
+    assert tracker.update(answer) == ['FORGET accepted']
+    assert tracker.outcome[0] == engage.EXIT_OK
+    tracker = engage.CommandTracker(EngagementCommand.FORGET, baseline=2)
+    refused = EngagementStatus(state=EngagementStatus.SLIPPING, command_count=3,
+                               command_accepted=False, detail='rejected: FORGET clears ...')
+    tracker.update(refused)
+    assert tracker.outcome == (engage.EXIT_REJECTED, 'rejected: FORGET clears ...')
+
+
+@pytest.mark.parametrize('flag,command', [('--prefill', EngagementCommand.PREFILL),
+                                          ('--forget', EngagementCommand.FORGET)])
+def test_prefill_and_forget_options_send_their_commands(flag, command):
+    assert engage.parse_args([flag]).command == command
+
+
 def test_a_supervisor_that_disappears_exits_5_within_seconds(ros_context, namespace):
     fake = FakeSupervisor(ros_context, namespace)
     fake.ticks_to_engage = 10 ** 6
@@ -326,9 +351,10 @@ def test_result_lines_say_how_the_goal_ended():
 @pytest.mark.parametrize('argv, message', [
     (['--torqe', '80'], 'unrecognized arguments: --torqe 80'),
     (['--torque', '80', '--tim', '1'], 'unrecognized arguments: --tim 1'),
-    ([], 'one of the arguments --torque --launch --release --hold --reset is required'),
-    (['--time', '1'], 'one of the arguments --torque --launch --release --hold --reset is '
-     'required'),
+    ([], 'one of the arguments --torque --launch --release --hold --reset --prefill '
+     '--forget is required'),
+    (['--time', '1'], 'one of the arguments --torque --launch --release --hold --reset '
+     '--prefill --forget is required'),
 ])
 def test_a_typo_is_named_before_a_missing_command(argv, message, capsys):
     """A mistyped option is reported as such, not as a missing command; exit 2."""

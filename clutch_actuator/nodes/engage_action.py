@@ -55,8 +55,7 @@ SUCCEEDED, ABORTED, CANCELED = 'SUCCEEDED', 'ABORTED', 'CANCELED'
 #: States an accepted goal's engagement passes through before it ends.
 RUNNING_STATES = (State.APPROACH, State.SLIPPING)
 
-COMMAND_NAMES = {Command.DISENGAGE: 'DISENGAGE', Command.LAUNCH: 'LAUNCH',
-                 Command.HOLD: 'HOLD', Command.RESET: 'RESET'}
+COMMAND_NAMES = {code: code.name for code in Command}
 
 
 @dataclass(frozen=True)
@@ -286,7 +285,8 @@ class EngageActionServer:
         Take a command the node accepted from elsewhere (``engagement_command``).
 
         :param code: its Command
-        :param changed: whether it changed the engagement (not KEEP in TRANSITIONS)
+        :param changed: whether it changed the engagement (neither KEEP nor FORGET in
+            TRANSITIONS: FORGET clears the learnt state, not the engagement)
         """
         book = self.book
         if changed and book is not None and book.active:

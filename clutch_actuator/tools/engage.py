@@ -5,7 +5,9 @@ Send one command to the engagement supervisor and wait for its outcome.
 
 ``ros2 run clutch_actuator engage --torque 80 [--time 1.0]`` launches (LAUNCH),
 ``--launch`` launches to the supervisor's default torque, ``--release``
-disengages, ``--hold`` holds, ``--reset`` clears a fault.
+disengages, ``--hold`` holds, ``--reset`` clears a fault, ``--prefill`` fills the
+clutch to just short of the learnt kiss point (FILLED), ``--forget`` clears what the
+TCU learnt (kiss point, mu; back to the calibration and the supervisor's state file).
 
 A launch is a goal of the supervisor's ``<namespace>/engage`` action
 (``clutch_actuator_interfaces/action/Engage``, :mod:`clutch_actuator.nodes.engage_action`),
@@ -40,9 +42,10 @@ other command goes. Like ``ros2 topic pub --once`` on
 3. the first status with a larger ``command_count`` answers it: not accepted
    -> print ``detail``, exit 1; accepted -> with ``--no-wait`` exit 0,
    otherwise follow the states (a line per change) until the goal state
-   (LAUNCH -> ENGAGED, DISENGAGE -> DISENGAGED, HOLD -> HOLDING, RESET -> any
-   state but FAULT: with no fault latched a RESET changes nothing and is done
-   at once), print a summary and exit 0.
+   (LAUNCH -> ENGAGED, DISENGAGE -> DISENGAGED, HOLD -> HOLDING, PREFILL ->
+   FILLED, RESET -> any state but FAULT: with no fault latched a RESET changes
+   nothing and is done at once; FORGET changes no state and is done once
+   accepted), print a summary and exit 0.
 
 FAULT while waiting exits 3, no answer within ``--timeout`` exits 4, a usage
 error exits 2. A supervisor that stops answering while ``engage`` waits (no
@@ -79,15 +82,19 @@ EXIT_OK, EXIT_REJECTED, EXIT_USAGE, EXIT_FAULT, EXIT_TIMEOUT, EXIT_LOST, EXIT_EN
 ENGAGE_ACTION = graph.action('engage').name
 
 COMMAND_NAMES = {EngagementCommand.DISENGAGE: 'DISENGAGE', EngagementCommand.LAUNCH: 'LAUNCH',
-                 EngagementCommand.HOLD: 'HOLD', EngagementCommand.RESET: 'RESET'}
+                 EngagementCommand.HOLD: 'HOLD', EngagementCommand.RESET: 'RESET',
+                 EngagementCommand.PREFILL: 'PREFILL', EngagementCommand.FORGET: 'FORGET'}
 STATE_NAMES = {EngagementStatus.DISENGAGED: 'DISENGAGED', EngagementStatus.APPROACH: 'APPROACH',
                EngagementStatus.SLIPPING: 'SLIPPING', EngagementStatus.ENGAGED: 'ENGAGED',
                EngagementStatus.RELEASING: 'RELEASING', EngagementStatus.HOLDING: 'HOLDING',
-               EngagementStatus.FAULT: 'FAULT'}
+               EngagementStatus.FAULT: 'FAULT', EngagementStatus.FILLED: 'FILLED'}
+# None: no state to wait for (FORGET changes none): done once accepted.
 GOAL_STATES = {EngagementCommand.LAUNCH: EngagementStatus.ENGAGED,
                EngagementCommand.DISENGAGE: EngagementStatus.DISENGAGED,
                EngagementCommand.HOLD: EngagementStatus.HOLDING,
-               EngagementCommand.RESET: EngagementStatus.DISENGAGED}
+               EngagementCommand.RESET: EngagementStatus.DISENGAGED,
+               EngagementCommand.PREFILL: EngagementStatus.FILLED,
+               EngagementCommand.FORGET: None}
 
 # How long to wait for the supervisor's subscription and first status before sending.
 DISCOVERY_WAIT = 2.0
@@ -161,7 +168,7 @@ class CommandTracker:
                 return lines
             self.accepted = True
             lines.append(f'{COMMAND_NAMES[self.command]} accepted')
-            if not self.wait:
+            if not self.wait or self.goal is None:
                 self.outcome = (EXIT_OK, summary(status))
                 return lines
         if changed:
@@ -210,6 +217,12 @@ def build_parser():
     group.add_argument('--release', action='store_true', help='DISENGAGE')
     group.add_argument('--hold', action='store_true', help='HOLD the current clamp')
     group.add_argument('--reset', action='store_true', help='RESET a latched fault')
+    group.add_argument('--prefill', action='store_true',
+                       help='PREFILL: fill to just short of the learnt kiss point and wait '
+                       '(FILLED)')
+    group.add_argument('--forget', action='store_true',
+                       help='FORGET what the TCU learnt (kiss point, mu): back to the '
+                       'calibration')
     parser.add_argument('--time', type=_finite('time'), default=0.0, metavar='S',
                         help='engagement stroke duration for LAUNCH [s] (0: the default)')
     parser.add_argument('--namespace', default='/clutch',
@@ -237,9 +250,10 @@ def parse_args(argv):
     opts, unknown = parser.parse_known_args(argv)
     if unknown:
         parser.error(f'unrecognized arguments: {" ".join(unknown)}')
-    if not (opts.torque is not None or opts.launch or opts.release or opts.hold or opts.reset):
-        parser.error('one of the arguments --torque --launch --release --hold --reset is '
-                     'required')
+    if not (opts.torque is not None or opts.launch or opts.release or opts.hold or opts.reset
+            or opts.prefill or opts.forget):
+        parser.error('one of the arguments --torque --launch --release --hold --reset '
+                     '--prefill --forget is required')
     launch = opts.torque is not None or opts.launch
     if opts.time and not launch:
         parser.error('--time applies to a launch (--torque or --launch) only')
@@ -252,6 +266,10 @@ def parse_args(argv):
         opts.command = EngagementCommand.DISENGAGE
     elif opts.hold:
         opts.command = EngagementCommand.HOLD
+    elif opts.prefill:
+        opts.command = EngagementCommand.PREFILL
+    elif opts.forget:
+        opts.command = EngagementCommand.FORGET
     else:
         opts.command = EngagementCommand.RESET
     opts.torque = opts.torque or 0.0
