@@ -30,7 +30,7 @@ import yaml
 
 pytestmark = pytest.mark.ros
 
-UNDEFINED = (4, 255)
+UNDEFINED = (6, 255)
 # LAUNCH values: (target_torque, engage_time, valid?)
 LAUNCH_VALUES = [(0.0, 0.0, True), (math.nan, 0.0, False), (1e6, 0.0, False),
                  (50.0, math.inf, False), (50.0, 100.0, False), (-math.inf, 0.5, False)]
@@ -53,7 +53,8 @@ def cases_for(state):
 def expected_state(action, before):
     """Return the state right after an accepted command."""
     return {Action.KEEP: before, Action.RELEASE: State.RELEASING, Action.HOLD: State.HOLDING,
-            Action.RESET: State.RELEASING}.get(action)
+            Action.RESET: State.RELEASING, Action.FILL: State.FILLED,
+            Action.FORGET: before}.get(action)
 
 
 # --- in one process ----------------------------------------------------------
@@ -128,6 +129,10 @@ class Walker:
                 self.step()
             self.safe.publish(SafeState(node='/clutch/test', reason='injected', count=1))
             return self.until(State.FAULT)
+        if state == State.FILLED:
+            self.send(Command.PREFILL)
+            assert self.sup.sup.state == state, self.sup.sup.detail
+            return
         self.send(Command.LAUNCH)
         self.until(State.APPROACH)
         if state == State.HOLDING:
@@ -190,10 +195,10 @@ def _params_file(tmp_path):
 
 
 def stay_cases(state):
-    """Commands that leave ``state`` as it is: rejections, KEEPs, undefined codes, bad values."""
+    """Commands that leave ``state`` as it is: rejections, KEEPs, FORGET, undefined codes, ..."""
     out = []
     for code, torque, engage_time, action in cases_for(state):
-        if action is None or action == Action.KEEP:
+        if action is None or action in (Action.KEEP, Action.FORGET):
             out.append((code, torque, engage_time, action))
     return out
 
@@ -254,6 +259,9 @@ def test_every_command_in_every_state_across_processes(ros_context, tmp_path):
         probe(State.ENGAGED)
         send(Command.HOLD)
         probe(State.HOLDING)
+        reply = send(Command.PREFILL)
+        assert reply.command_accepted and reply.state == State.FILLED, reply.detail
+        probe(State.FILLED)
         send(Command.DISENGAGE)
         probe(State.RELEASING)
         safe.publish(SafeState(node='/clutch_walk/test', reason='injected', count=1))

@@ -262,7 +262,7 @@ def test_tracker_prefill_waits_for_filled_and_forget_is_done_once_accepted():
     tracker = engage.CommandTracker(EngagementCommand.FORGET, baseline=2)
     answer = EngagementStatus(state=EngagementStatus.ENGAGED, command_count=3,
                               command_accepted=True, detail='learnt state cleared')
-    assert tracker.update(answer) == ['FORGET accepted']
+    assert tracker.update(answer) == ['FORGET accepted', 'ENGAGED: learnt state cleared']
     assert tracker.outcome[0] == engage.EXIT_OK
     tracker = engage.CommandTracker(EngagementCommand.FORGET, baseline=2)
     refused = EngagementStatus(state=EngagementStatus.SLIPPING, command_count=3,

@@ -351,3 +351,20 @@ def test_a_torque_mode_launch_through_the_graph_engages_and_saves_what_it_learnt
     learnt = _file_state(path)
     assert learnt.engagements == 1
     assert abs(learnt.kiss_position) < 0.1 and 0.3 < learnt.friction_coefficient < 0.45
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_over_can_the_engine_joint_is_absent_and_a_torque_mode_launch_is_refused():
+    """The rig's CAN protocol has no engine torque: the launch is refused, saying so."""
+    from dataclasses import replace
+    from clutch_actuator.core.experiments import SCENARIOS
+    from clutch_actuator.scenarios import run_scenario
+    scenario = replace(SCENARIOS['launch'], name='launch_torque_can', duration=0.5,
+                       overrides={'supervisor': {'tcu.mode': 'torque'}})
+    metrics, series, statuses = run_scenario(scenario, backend='can')
+    assert {s for _, s, _, _ in statuses} == {State.DISENGAGED}
+    rejected = [d for _, _, _, d in statuses if d.startswith('rejected: ')]
+    why = "no engine torque in the measurements (drivetrain_state joint 'engine')"
+    assert rejected and why in rejected[0], statuses
+    assert 'use tcu.torque_source sensor' in rejected[0]

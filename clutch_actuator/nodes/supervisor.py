@@ -139,6 +139,10 @@ def _choices(choices):
     return check
 
 
+def _engagements(n):
+    return f'{n} engagement' + ('' if n == 1 else 's')
+
+
 def config_specs():
     """Return the ParamSpecs of the supervisor settings (SupervisorConfig, with ranges)."""
     default = SupervisorConfig()
@@ -309,8 +313,8 @@ class SupervisorNode(GuardedNode, Node):
         if not warning:
             self.state_at_start = f'loaded from {self.state_file}'
             log.info(f'{self.state_file}: learnt kiss point {state.kiss_position:.4f} rad, '
-                     f'mu {state.friction_coefficient:.4f} over {state.engagements} '
-                     'engagements')
+                     f'mu {state.friction_coefficient:.4f} over '
+                     f'{_engagements(state.engagements)}')
             return state
         if self.state_file.exists():
             kept = self.state_file.with_name(self.state_file.name + '.refused')
@@ -348,8 +352,8 @@ class SupervisorNode(GuardedNode, Node):
         self.save_problem = ''
         self.get_logger().info(f'{self.state_file}: learnt state saved ({why}): kiss point '
                                f'{state.kiss_position:.4f} rad, mu '
-                               f'{state.friction_coefficient:.4f}, {state.engagements} '
-                               f'engagements ({ms:.1f} ms)')
+                               f'{state.friction_coefficient:.4f}, '
+                               f'{_engagements(state.engagements)} ({ms:.1f} ms)')
 
     def _on_change(self, changes):
         """Take ``adaptation_reset`` set to true at run time: FORGET through the command path."""
@@ -581,7 +585,7 @@ class SupervisorNode(GuardedNode, Node):
         self._publish_status(status, force=self.samples % self.status_every == 0)
         if self.sup.learnt_changes != self.saved_changes:
             # Once per engagement, after this sample's target and status are out.
-            self._save_learnt(f'learnt at {stamp:.3f} s')
+            self._save_learnt('an engagement learnt')
 
     def _watchdog(self):
         now = self._now()

@@ -168,6 +168,9 @@ class CommandTracker:
                 return lines
             self.accepted = True
             lines.append(f'{COMMAND_NAMES[self.command]} accepted')
+            if self.goal is None:       # FORGET: its detail is what it did
+                lines.append(state_name(status) + (f': {status.detail}' if status.detail
+                                                   else ''))
             if not self.wait or self.goal is None:
                 self.outcome = (EXIT_OK, summary(status))
                 return lines
