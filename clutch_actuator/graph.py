@@ -209,7 +209,8 @@ TABLE = (
           readers=('supervisor', 'scenario_driver'),
           recorded='MONITOR',
           description='joints `input_shaft`, `output_shaft`, `inertia_disk`: speeds '
-                      '[rad/s], efforts from the torque sensors [N·m] (0 for the disk); '
+                      '[rad/s], efforts from the torque sensors [N·m] (0 for the disk), '
+                      'positions NaN (not measured); '
                       "then `engine` where the ECU's torque is known (`plant_sim`, not "
                       'over CAN): input-shaft speed [rad/s], engine torque [N·m]; one '
                       'sample per 1 ms, the stamp of joint_states'),

@@ -311,6 +311,27 @@ def test_lockstep_gives_one_sample_per_answer_stamped_n_dt(make_rig):
     assert rig.positions()[-1] > rig.positions()[0]
 
 
+@pytest.mark.parametrize('engine', [False, True], ids=['can', 'sim'])
+def test_drivetrain_state_reads_back_from_a_bag_whatever_the_frame_id(engine):
+    """
+    The bag analysis (rosbags) decodes drivetrain_state for every frame_id length.
+
+    Found with the engine joint: an empty ``position`` made rmw_fastrtps send 4 to 8
+    bytes more than the message holds for half of the frame_id lengths, and rosbags
+    refused every such sample, so no bag of the graph could be analysed.
+    """
+    from clutch_actuator.analysis.bagdata import interface_typestore
+    from clutch_actuator.nodes.actuator import ActuatorNode
+    from rclpy.serialization import serialize_message
+    store = interface_typestore()
+    for length in range(17):
+        _, dts, _, _ = ActuatorNode._make_messages('f' * length, engine)
+        dts.velocity = [1.5] * len(dts.name)
+        msg = store.deserialize_cdr(bytes(serialize_message(dts)), 'sensor_msgs/msg/JointState')
+        assert list(msg.name) == list(dts.name) and list(msg.velocity) == [1.5] * len(dts.name)
+        assert all(math.isnan(p) for p in msg.position)
+
+
 def test_the_backends_agree_sample_for_sample(ros_context):
     """The same program on sim and on can (the same plant in the emulator) reads the same."""
     runs = {}

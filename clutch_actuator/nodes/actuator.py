@@ -26,9 +26,9 @@ voltage. The node owns the rest, the same for every backend:
   backend has the shaft sensors; joints :data:`DRIVETRAIN_JOINTS`, and last the
   joint ``engine``, velocity the input-shaft speed and effort the ECU's engine
   torque, when the backend has that signal: ``sim`` has, ``can`` has not, the
-  rig's protocol carries none) and ``actuator_state`` (ground truth, from
-  ``sim`` only, built only while something subscribes). Each sample rewrites
-  one message per topic instead of building new ones.
+  rig's protocol carries none; positions NaN, not measured) and ``actuator_state``
+  (ground truth, from ``sim`` only, built only while something subscribes). Each
+  sample rewrites one message per topic instead of building new ones.
 * **Time**: real time: the backend is read every ``poll_period`` on the steady
   clock and the samples are stamped with the node's clock (a sample the
   backend dates, such as one the simulated plant caught up after a late
@@ -542,6 +542,12 @@ class ActuatorNode(GuardedNode, LifecycleNode):
         dts.name = list(DRIVETRAIN_JOINTS) + ([ENGINE_JOINT] if engine else [])
         n = len(dts.name)
         dts.velocity, dts.effort = [0.0] * n, [0.0] * n
+        # Not measured: NaN, not an empty array. With ``position`` empty, rmw_fastrtps
+        # sends 4 to 8 bytes more than the message holds whenever the header's frame_id
+        # puts the empty double array off an 8-byte boundary (frame_id of 4 to 7
+        # characters with three joints, of 0 to 3 with four), and rosbags, which the
+        # bag analysis reads with, refuses such a message ('CDR message size mismatch').
+        dts.position = [math.nan] * n
         truth = ActuatorState()
         truth.header.frame_id = frame_id
         return js, dts, truth, ClockMsg()
