@@ -308,6 +308,11 @@ def test_a_state_file_that_cannot_be_written_is_a_warning_not_a_crash(bench, tmp
     assert b.node.callback_exceptions == 0
     b.step(5)                            # the node goes on
     assert b.sup.state == State.DISENGAGED
+    assert b.node.save_stats['save_failures'] == 1      # tried once per change, not per sample
+    # The folder is there by the shutdown: what was not saved is saved then.
+    path.parent.mkdir()
+    b.close()
+    assert _file_state(path) == DEFAULTS
 
 
 @pytest.mark.timeout(60)

@@ -328,10 +328,15 @@ class SupervisorNode(GuardedNode, Node):
         log.warning(warning)
         return state
 
-    def _save_learnt(self, why):
-        """Write the learnt state to the state file if it changed since the last write."""
+    def _save_learnt(self, why, retry=False):
+        """
+        Write the learnt state to the state file if it changed since the last write.
+
+        :param retry: write again if the last write failed (at shutdown); otherwise a failed
+            write is tried again only at the next change
+        """
         changes = self.sup.learnt_changes
-        if changes == self.saved_changes:
+        if changes == self.saved_changes and not (retry and self.save_problem):
             return
         self.saved_changes = changes
         if self.state_file is None:
@@ -675,13 +680,13 @@ class SupervisorNode(GuardedNode, Node):
                 'longest_state_save_ms': f'{self.save_stats["longest_save_ms"]:.1f}'}
 
     def on_shutdown(self):
-        """End an active Engage goal (ABORTED); save the learnt state if it changed."""
+        """End an active Engage goal (ABORTED); save the learnt state if it is unsaved."""
         self.engage.shutdown()
-        self._save_learnt('shutdown')
+        self._save_learnt('shutdown', retry=True)
 
     def destroy_node(self):
-        """Save the learnt state if it changed; destroy the Engage action server, the node."""
-        self._save_learnt('shutdown')
+        """Save the learnt state if it is unsaved; destroy the Engage action server, the node."""
+        self._save_learnt('shutdown', retry=True)
         self.engage.destroy()
         super().destroy_node()
 
