@@ -209,8 +209,17 @@ def test_samples_flow_from_rest(make_rig):
     resolution = rig.node.params.sensors.encoder_resolution
     assert all(abs(p - start) <= 1.0 / resolution + 1e-12 for p in rig.positions())
     assert all(js.velocity[0] == 0.0 for js in rig.joints[1:])
+    # The simulated plant also gives the ECU's engine torque (joint 'engine', last); the
+    # rig's CAN protocol has no such signal, so the joint is left out there.
+    engine = ['engine'] if isinstance(rig, SimRig) else []
+    assert rig.node.has_engine is bool(engine)
     assert [dt.name for dt in rig.drivetrain[:1]] == [['input_shaft', 'output_shaft',
-                                                       'inertia_disk']]
+                                                       'inertia_disk'] + engine]
+    if engine:
+        last = rig.drivetrain[-1]
+        assert last.velocity[3] == last.velocity[0]             # the input-shaft speed
+        assert last.effort[3] == rig.node.plant.last.sensed.engine_torque
+        assert math.isfinite(last.effort[3])
     assert rig.applied() == 0.0 and not rig.node.fault
 
 
@@ -300,6 +309,27 @@ def test_lockstep_gives_one_sample_per_answer_stamped_n_dt(make_rig):
     stamps = [js.header.stamp.sec * 10 ** 9 + js.header.stamp.nanosec for js in rig.joints]
     assert stamps == [k * 10 ** 6 for k in range(30)]
     assert rig.positions()[-1] > rig.positions()[0]
+
+
+@pytest.mark.parametrize('engine', [False, True], ids=['can', 'sim'])
+def test_drivetrain_state_reads_back_from_a_bag_whatever_the_frame_id(engine):
+    """
+    The bag analysis (rosbags) decodes drivetrain_state for every frame_id length.
+
+    Found with the engine joint: an empty ``position`` made rmw_fastrtps send 4 to 8
+    bytes more than the message holds for half of the frame_id lengths, and rosbags
+    refused every such sample, so no bag of the graph could be analysed.
+    """
+    from clutch_actuator.analysis.bagdata import interface_typestore
+    from clutch_actuator.nodes.actuator import ActuatorNode
+    from rclpy.serialization import serialize_message
+    store = interface_typestore()
+    for length in range(17):
+        _, dts, _, _ = ActuatorNode._make_messages('f' * length, engine)
+        dts.velocity = [1.5] * len(dts.name)
+        msg = store.deserialize_cdr(bytes(serialize_message(dts)), 'sensor_msgs/msg/JointState')
+        assert list(msg.name) == list(dts.name) and list(msg.velocity) == [1.5] * len(dts.name)
+        assert all(math.isnan(p) for p in msg.position)
 
 
 def test_the_backends_agree_sample_for_sample(ros_context):
