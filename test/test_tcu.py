@@ -270,3 +270,29 @@ def test_forget_goes_back_to_the_calibration_and_is_refused_while_engaging():
     sup.command(Command.LAUNCH, t=0.0)
     ok, detail = sup.command(Command.FORGET, t=0.01)
     assert not ok and 'in progress' in detail
+
+
+def test_a_release_during_the_fill_learns_nothing():
+    sup = _torque_sup()
+    before, changes = sup.learnt, sup.learnt_changes
+    assert sup.command(Command.LAUNCH, t=0.0)[0]
+    for k in range(1, 60):                      # 59 ms into the 150 ms fill
+        t = k * 1e-3
+        sup.step(Measurement(t, sup.target_at(t)[0], input_speed=18.0, engine_torque=0.0))
+    assert sup.state == State.APPROACH
+    assert sup.command(Command.DISENGAGE, t=0.06)[0]
+    assert sup.learnt == before and sup.learnt_changes == changes
+
+
+@pytest.mark.parametrize('field, value', [('motor_effort', 1e6), ('engine_torque', -1e7)])
+def test_an_implausible_effort_or_engine_torque_latches_the_measurement_fault(field, value):
+    sup = _torque_sup()
+    status = sup.step(Measurement(0.001, sup.config.home, **{field: value}))
+    assert status.state == State.FAULT and field in status.detail
+
+
+def test_absent_optional_signals_are_no_fault():
+    sup = Supervisor()
+    status = sup.step(Measurement(0.001, sup.config.home, motor_effort=math.nan,
+                                  engine_torque=math.nan))
+    assert status.state == State.DISENGAGED

@@ -65,6 +65,7 @@ MEASUREMENT_LIMITS = {
     'motor_position': (1e3, 'rad'), 'input_speed': (1e4, 'rad/s'),
     'output_speed': (1e4, 'rad/s'), 'input_torque': (1e5, 'N*m'),
     'output_torque': (1e5, 'N*m'),
+    'motor_effort': (1e3, 'N*m'), 'engine_torque': (1e5, 'N*m'),
 }
 
 
@@ -977,11 +978,15 @@ def implausible_measurement(meas):
     """
     Return why a finite measurement lies beyond :data:`MEASUREMENT_LIMITS`, or ''.
 
-    :param meas: :class:`Measurement` with finite fields
+    ``motor_effort`` and ``engine_torque`` are optional signals (absent on a rig without
+    them: NaN, which the torque mode's estimators skip); only a finite value beyond its
+    limit counts.
+
+    :param meas: :class:`Measurement` with finite required fields
     """
     for name, (limit, unit) in MEASUREMENT_LIMITS.items():
         value = getattr(meas, name)
-        if not abs(value) <= limit:
+        if not abs(value) <= limit and not math.isnan(value):
             return f'implausible measurement: {name} {value:.6g} {unit} beyond +-{limit:g} {unit}'
     return ''
 

@@ -379,6 +379,7 @@ class Adaptation:
         self.active = True
         self.detected_kiss = None
         self._collecting = False
+        self.friction.last_engagement_mu = None
 
     def torque_estimate(self, meas):
         """Update and return the clutch torque estimate of this sample [N*m]."""
@@ -428,8 +429,10 @@ class Adaptation:
         if self._collecting:
             self._collecting = False
             mu = self.friction.end_engagement()
-        if not (self.tcu.adaptation and learn):
-            return self.learnt
+        used_mu = self.friction.last_engagement_mu is not None
+        if not (self.tcu.adaptation and learn) or \
+                (self.detected_kiss is None and not used_mu):
+            return self.learnt          # nothing learnt (e.g. released during the fill)
         kiss = self.learnt.kiss_position
         if self.detected_kiss is not None:
             kiss += self.tcu.kiss_gain * (self.detected_kiss - kiss)
