@@ -35,7 +35,8 @@ SHORT_LAUNCH = Scenario('short_launch', 1.2, commands=((0.1, int(Command.LAUNCH)
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(300)
-@pytest.mark.parametrize('name', ['free_motion', 'launch', 'reverse'])
+@pytest.mark.parametrize('name', ['free_motion', 'launch', 'reverse',
+                                  'tcu_launch', 'gearshift'])
 def test_the_closed_loop_gives_the_graphs_series_and_kpis_exactly(name):
     from clutch_actuator.scenarios import run_scenario
     graph_metrics, graph_series, graph_statuses = run_scenario(name, wall_timeout=240.0)
