@@ -36,10 +36,10 @@ estimate had to add to the map (% of the target): what a wrong kiss point or mu 
 import argparse
 import csv
 import json
-import math
 from pathlib import Path
 import sys
 
+from clutch_actuator.analysis.jsonable import jsonable
 from clutch_actuator.core.closed_loop import ClosedLoop, simulate
 from clutch_actuator.core.experiments import SCENARIOS
 from clutch_actuator.core.supervisor import Command
@@ -263,20 +263,6 @@ def _figures(out, fixed, adaptive, last_series):
     return names
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
 def run(out, launches, figures=True, progress=None, params_file=None):
     """Run both series and the gearshifts; write the files into ``out``; return the data."""
     out = Path(out)
@@ -287,7 +273,7 @@ def run(out, launches, figures=True, progress=None, params_file=None):
     summary = summarize(fixed, adaptive)
     data = {'launches': launches, 'summary': summary, 'gearshifts': shifts,
             'fixed': fixed, 'adaptive': adaptive}
-    (out / 'series.json').write_text(json.dumps(_jsonable(data), indent=1) + '\n')
+    (out / 'series.json').write_text(json.dumps(jsonable(data), indent=1) + '\n')
     with open(out / 'series.csv', 'w', newline='') as stream:
         writer = csv.DictWriter(stream, fieldnames=list(fixed[0]))
         writer.writeheader()
@@ -333,24 +319,17 @@ def report_text(data):
     return '\n'.join(lines) + '\n'
 
 
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line and exit 2."""
-
-    def error(self, message):
-        """Print the error on one line and exit 2."""
-        self.exit(2, f'{PROG}: error: {message}\n')
-
-
 def build_parser():
     """Return the argument parser."""
-    from clutch_actuator.nodes.cli import tool_text
+    from clutch_actuator.nodes.cli import OneLineParser, tool_text
     from clutch_actuator.sweep.cli import CHECKED
-    parser = _Parser(prog=PROG, allow_abbrev=False,
-                     formatter_class=argparse.RawDescriptionHelpFormatter,
-                     description='Run the TCU launch series (50 launches, heat and wear on, '
-                     'adaptation off and on) and the gearshifts in the ROS-free closed loop; '
-                     'write series.json, series.csv, report.md and the figures.',
-                     epilog=tool_text('--params-file', checked=CHECKED))
+    parser = OneLineParser(prog=PROG, allow_abbrev=False,
+                           formatter_class=argparse.RawDescriptionHelpFormatter,
+                           description='Run the TCU launch series (50 launches, heat and '
+                           'wear on, adaptation off and on) and the gearshifts in the ROS-free '
+                           'closed loop; write series.json, series.csv, report.md and the '
+                           'figures.',
+                           epilog=tool_text('--params-file', checked=CHECKED))
     parser.add_argument('--launches', type=int, default=50,
                         help='launches per series (default 50)')
     parser.add_argument('--out', type=Path, default=Path('out/tcu'),

@@ -46,6 +46,7 @@ from clutch_actuator.analysis.bagdata import signals
 from clutch_actuator.analysis.description import describe
 from clutch_actuator.analysis.engagement import (
     analyze_bag, JERK_ORDER, JERK_WINDOW, LOCKUP_DWELL, relative_signals, SLIP_THRESHOLD)
+from clutch_actuator.analysis.jsonable import jsonable
 from clutch_actuator.analysis.legend import legend_entries
 from clutch_actuator.analysis.rig import (
     engagement_stroke, friction_model, SMOOTH_WINDOW, worm_friction_from_motor,
@@ -757,7 +758,7 @@ def analyze(bags, out, settle_time=0.5, errors=(), metrics_file='metrics.json'):
                      'settle_time_s': settle_time,
                      'encoder_savgol_window_s': SMOOTH_WINDOW},
     }
-    (out / metrics_file).write_text(json.dumps(_jsonable(metrics), indent=2) + '\n')
+    (out / metrics_file).write_text(json.dumps(jsonable(metrics), indent=2) + '\n')
     (out / 'report.md').write_text(markdown(metrics, figures, skipped))
     return metrics
 
@@ -770,20 +771,6 @@ def _origin_text(desc):
         when = datetime.datetime.fromtimestamp(seconds, datetime.timezone.utc)
         return when.isoformat(timespec='milliseconds')
     return f'{seconds:.3f} s (simulated clock)'
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 ENGAGEMENT_COLUMNS = [

@@ -196,6 +196,18 @@ class RaisingParser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line, ``PROG: error: ...``, and exit 2."""
+
+    def error(self, message):
+        """
+        Print the error on one line and exit 2.
+
+        :param message: what argparse found wrong
+        """
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
 def tool_text(params_option=None, ros='none', checked='its model block'):
     """
     Return the ROS-arguments and params-file lines of a tool's ``--help``.

@@ -35,6 +35,7 @@ from pathlib import Path
 import sys
 import warnings
 
+from clutch_actuator.analysis.jsonable import jsonable
 from clutch_actuator.sweep.amplification import fig10_figure, locking_check
 from clutch_actuator.sweep.maps import (
     choose_axes, gridded, map_figure, MAX_SLICES, profile_figure, Skipped, slices)
@@ -78,20 +79,6 @@ def _fmt(value, spec='{:.4g}'):
     if isinstance(value, (bool, np.bool_)):
         return 'true' if value else 'false'
     return spec.format(value)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj
 
 
 def _save(fig, out, name):
@@ -318,7 +305,7 @@ def write_report(results_dir, out_dir=None, x=None, y=None,
                     for fig, scen, why in skipped],
         'notes': list(results.notes),
     }
-    (out / 'summary.json').write_text(json.dumps(_jsonable(summary), indent=2) + '\n')
+    (out / 'summary.json').write_text(json.dumps(jsonable(summary), indent=2) + '\n')
     (out / 'report.md').write_text(markdown(summary, figures))
     return summary
 
@@ -457,23 +444,15 @@ def _positive(text):
     return value
 
 
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line and exit 2."""
-
-    def error(self, message):
-        """Print the error on one line and exit 2."""
-        self.exit(2, f'{PROG}: error: {message}\n')
-
-
 def build_parser():
     """Return the command-line parser of the report."""
-    from clutch_actuator.nodes.cli import tool_text
-    parser = _Parser(prog=PROG, allow_abbrev=False,
-                     formatter_class=argparse.RawDescriptionHelpFormatter,
-                     description='Write the report of a parameter sweep: KPI maps, Fig. 10 '
-                     'from simulation, a Monte Carlo summary, report.md and summary.json '
-                     '(the sweep writes it at its end; this rewrites it, e.g. with other '
-                     'axes).', epilog=tool_text())
+    from clutch_actuator.nodes.cli import OneLineParser, tool_text
+    parser = OneLineParser(prog=PROG, allow_abbrev=False,
+                           formatter_class=argparse.RawDescriptionHelpFormatter,
+                           description='Write the report of a parameter sweep: KPI maps, Fig. 10 '
+                           'from simulation, a Monte Carlo summary, report.md and summary.json '
+                           '(the sweep writes it at its end; this rewrites it, e.g. with other '
+                           'axes).', epilog=tool_text())
     parser.add_argument('results_dir', type=Path, help='the directory the sweep wrote')
     parser.add_argument('--out', type=Path, default=None,
                         help='output directory (default RESULTS_DIR/report)')
