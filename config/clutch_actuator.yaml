@@ -309,6 +309,8 @@
       speed_margin: 0.8
       # torque mode: release from the clamp to home on DISENGAGE [s, 0.05 to 10.0, read-only]
       release_time: 0.15
+      # torque mode: the learnt kiss point moves at most this far per engagement (one bad detection cannot move it far) [rad, 0.0 to 2.0, read-only]
+      kiss_step_limit: 0.1
     # steady publishing rate of engagement_status [Hz, 0.1 to 1000.0, read-only]
     status_rate: 10.0
     # TCU cycle: position_target is published every this long, one cycle ahead (the controller interpolates between the samples) [s, 0.0001 to 0.1, read-only]

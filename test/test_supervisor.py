@@ -793,3 +793,26 @@ def test_a_launch_while_releasing_plans_within_the_travel_and_without_a_jump(aft
     bench.run_until(bench.sup.plan.trajectory.t_end + 3.0,
                     stop=lambda s: s.state == State.ENGAGED)
     assert bench.sup.state == State.ENGAGED
+
+
+@pytest.mark.parametrize('mode', ['position', 'torque'])
+def test_a_supervisor_started_with_the_clutch_closed_releases_from_where_the_motor_is(mode):
+    # Found by hand: a supervisor restarted after kill -9 while ENGAGED commanded home
+    # in one step; the motor jumped 5 rad and TRACKING latched.
+    from clutch_actuator.core.tcu import TcuConfig
+    sup = Supervisor(tcu=TcuConfig(mode=mode))
+    status = sup.step(Measurement(10.0, 2.1, engine_torque=0.0))
+    assert status.state == State.RELEASING and 'started with the motor at 2.100' in status.detail
+    assert status.target[0] == pytest.approx(2.1)          # no step in the target
+    duration = sup.tcu.release_time if mode == 'torque' else sup.config.release_time
+    t = 10.0
+    while t < 10.0 + duration + 0.01:
+        t += 1e-3
+        status = sup.step(Measurement(t, sup.target_at(t)[0], engine_torque=0.0))
+    assert status.state == State.DISENGAGED and status.target[0] == sup.config.home
+
+
+def test_a_supervisor_started_near_home_stays_disengaged():
+    sup = Supervisor()
+    status = sup.step(Measurement(0.0, sup.config.home + 0.2))
+    assert status.state == State.DISENGAGED

@@ -159,7 +159,9 @@ def test_the_learnt_kiss_point_converges_after_a_jump(overrides):
     rows = launch_series(8, True, {'plant_sim:model.wear.rate': 0.0, **overrides})[0]
     errors = [abs(r['learnt_kiss_rad'] - r['true_kiss_rad']) for r in rows]
     assert errors[0] > 20 * COUNT
-    assert errors[-1] <= 4 * COUNT
+    assert errors[-1] <= 6 * COUNT
+    steps = np.diff([r['learnt_kiss_rad'] for r in rows])
+    assert np.max(np.abs(steps)) <= TcuConfig().kiss_step_limit + 1e-12
     assert all(r['final_state'] == 'DISENGAGED' and r['engaged_time_s'] for r in rows)
 
 

@@ -586,6 +586,24 @@ class Supervisor:
         self.command_accepted = True
         return True, self.detail
 
+    def _start_from(self, t, position):
+        """
+        Take over a motor that is not at home at the first measurement: release from there.
+
+        A supervisor restarted while the clutch was closed (a crash, ``kill -9``) would
+        otherwise command home in one step: the motor jumps, the clutch opens with the
+        whole tracking error and TRACKING latches. Beyond half the travel from home to the
+        kiss point, the target starts at the measured position and goes home over
+        ``release_time``, as a DISENGAGE would.
+        """
+        cfg = self.config
+        if abs(position - cfg.home) <= 0.5 * cfg.home_offset:
+            return
+        duration = self.tcu.release_time if self.torque_mode else cfg.release_time
+        self.plan = _Plan(Quintic(t, duration, position, end=cfg.home), 'release')
+        self._enter(State.RELEASING, f'started with the motor at {position:.3f} rad, '
+                                     f'{position - cfg.home:.3f} rad from home: releasing')
+
     def _end_engagement(self, learn):
         """Close the adaptation's engagement (learn from it only if ``learn``)."""
         if self.adapt.active:
@@ -788,6 +806,9 @@ class Supervisor:
             self._fault(t, Fault.NON_FINITE_MEASUREMENT, why)
             meas = self._last or Measurement(t, cfg.home)
         else:
+            if self._last is None and self.state == State.DISENGAGED and \
+                    self.plan.kind == 'home':
+                self._start_from(t, meas.motor_position)
             self._last = meas
         self.check_stale(t)
         target = self.plan.trajectory.sample(t)

@@ -82,6 +82,10 @@ class TcuConfig:
     planned stroke may use, and share of the stall torque a target may need to be held
     (:func:`holding_capacity`) (0.1-1; 0.8). ``release_time`` [s]: clamp to home on
     DISENGAGE in torque mode (0.05-10; 0.15 s, a gearshift's release).
+    ``kiss_step_limit`` [rad]: the learnt kiss point moves at most this far per engagement
+    (0-2; 0.1 rad, 14 counts: wear moves it about 0.005 rad per launch, while one
+    detection on a loaded machine in real time was 0.6 rad off; a real jump, a new clutch,
+    is followed in a few engagements).
     """
 
     mode: str = 'position'
@@ -96,6 +100,7 @@ class TcuConfig:
     kiss_gain: float = 0.5
     speed_margin: float = 0.8
     release_time: float = 0.15
+    kiss_step_limit: float = 0.1
 
     CHOICES = {'mode': MODES, 'torque_source': TORQUE_SOURCES, 'adaptation': (False, True)}
     RANGES = {
@@ -103,7 +108,7 @@ class TcuConfig:
         'contact_speed': (0.1, 40.0, 'rad/s'), 'blend_time': (0.005, 1.0, 's'),
         'torque_gain': (0.0, 100.0, '1/s'), 'trim_limit': (0.0, 2.0, '-'),
         'kiss_gain': (0.0, 1.0, '-'), 'speed_margin': (0.1, 1.0, '-'),
-        'release_time': (0.05, 10.0, 's'),
+        'release_time': (0.05, 10.0, 's'), 'kiss_step_limit': (0.0, 2.0, 'rad'),
     }
     UNITS = {'mode': '-', 'adaptation': '-', 'torque_source': '-'}
 
@@ -435,7 +440,8 @@ class Adaptation:
             return self.learnt          # nothing learnt (e.g. released during the fill)
         kiss = self.learnt.kiss_position
         if self.detected_kiss is not None:
-            kiss += self.tcu.kiss_gain * (self.detected_kiss - kiss)
+            limit = self.tcu.kiss_step_limit
+            kiss += min(max(self.tcu.kiss_gain * (self.detected_kiss - kiss), -limit), limit)
         new = replace(self.learnt, kiss_position=float(kiss), friction_coefficient=float(mu),
                       engagements=self.learnt.engagements + 1)
         if check_learnt(new, self.params, self.sup_config):

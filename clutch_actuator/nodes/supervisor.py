@@ -127,6 +127,8 @@ TCU_DOC = {
     'speed_margin': 'torque mode: share of the no-load motor speed U/k_e a planned fill or '
                     'torque ramp may use',
     'release_time': 'torque mode: release from the clamp to home on DISENGAGE',
+    'kiss_step_limit': 'torque mode: the learnt kiss point moves at most this far per '
+                       'engagement (one bad detection cannot move it far)',
 }
 
 
