@@ -394,7 +394,7 @@ MEASUREMENT = st.builds(Measurement, time=ANY_FLOAT, motor_position=ANY_FLOAT,
                         input_torque=ANY_FLOAT, output_torque=ANY_FLOAT)
 SANE_TIME = st.floats(0.0, 10.0)
 TIME = st.one_of(SANE_TIME, ANY_FLOAT)
-CODE = st.one_of(st.sampled_from([0, 1, 2, 3]), st.integers(-2 ** 70, 2 ** 70), ANY_FLOAT,
+CODE = st.one_of(st.sampled_from([0, 1, 2, 3, 4, 5]), st.integers(-2 ** 70, 2 ** 70), ANY_FLOAT,
                  st.none(), st.text(max_size=3))
 OPERATION = st.one_of(
     st.tuples(st.just('step'), MEASUREMENT, st.one_of(st.none(), TIME)),
@@ -409,6 +409,22 @@ OPERATION = st.one_of(
               st.one_of(ANY_FLOAT, st.floats(0.0, 12.0)), st.one_of(st.none(), TIME)),
     # the same sample repeated at 1 kHz, so that debounced detections can fire
     st.tuples(st.just('burst'), MEASUREMENT, st.integers(1, 12)),
+)
+# The torque mode's too: the motor effort and the engine torque, garbage or sane.
+TORQUE_OPERATION = st.one_of(
+    OPERATION,
+    st.tuples(st.just('step'), st.builds(Measurement, time=TIME, motor_position=ANY_FLOAT,
+                                         input_speed=ANY_FLOAT, output_speed=ANY_FLOAT,
+                                         input_torque=ANY_FLOAT, output_torque=ANY_FLOAT,
+                                         motor_effort=ANY_FLOAT, engine_torque=ANY_FLOAT),
+              st.one_of(st.none(), TIME)),
+    st.tuples(st.just('burst'), st.builds(Measurement, time=SANE_TIME,
+                                          motor_position=st.floats(-5.0, 5.0),
+                                          input_speed=st.floats(-200.0, 200.0),
+                                          output_speed=st.floats(-200.0, 200.0),
+                                          motor_effort=st.floats(-3.0, 3.0),
+                                          engine_torque=st.floats(-300.0, 300.0)),
+              st.integers(1, 200)),
 )
 
 
@@ -430,8 +446,11 @@ def check_status(sup, status):
     low, high = target_bounds(sup)
     assert all(math.isfinite(x) for x in status.target)
     assert low <= status.target[0] <= high, status.target
-    for value in (status.slip_speed, status.clutch_torque_estimate, status.position_error):
+    for value in (status.slip_speed, status.clutch_torque_estimate, status.position_error,
+                  status.learnt_kiss_position, status.learnt_friction_coefficient):
         assert math.isfinite(value)
+    assert math.isnan(status.clutch_torque_target) or \
+        0.0 <= status.clutch_torque_target <= sup.config.max_target_torque
     if status.kiss_point_detected:
         assert math.isfinite(status.kiss_point_position)
     assert isinstance(status.motor_off, bool) and isinstance(status.detail, str)
@@ -461,11 +480,12 @@ def synthetic_measurement(sup, t):
     return Measurement(t, position, 18.0, 18.0 - slip, torque, torque)
 
 
-def run_synthetic(sup, t, until, stop):
+def run_synthetic(sup, t, until, stop, change=None):
     status = sup.status(t)
     while t < until:
         t += DT
-        status = sup.step(synthetic_measurement(sup, t))
+        meas = synthetic_measurement(sup, t)
+        status = sup.step(change(meas) if change is not None else meas)
         check_status(sup, status)
         if stop(status):
             break
@@ -478,6 +498,41 @@ def test_supervisor_status_is_finite_and_in_range_after_any_input(operations):
     sup = Supervisor(PARAMS, SUP_CONFIG)
     for operation in operations:
         apply(sup, operation)
+
+
+@fuzz(250)
+@given(operations=st.lists(TORQUE_OPERATION, min_size=1, max_size=30))
+def test_the_torque_mode_status_is_finite_and_in_range_after_any_input(operations):
+    from clutch_actuator.core.adaptation import check
+    from clutch_actuator.core.tcu import TcuConfig
+    sup = Supervisor(PARAMS, SUP_CONFIG, tcu=TcuConfig(mode='torque'))
+    for operation in operations:
+        apply(sup, operation)
+        assert check(sup.learnt, sup.params, sup.config) == ''
+
+
+@fuzz(60)
+@given(operations=st.lists(TORQUE_OPERATION, min_size=1, max_size=30),
+       t_sane=st.floats(0.0, 1e4))
+def test_the_torque_mode_recovers_from_any_input_by_reset_and_launch(operations, t_sane):
+    from clutch_actuator.core.tcu import TcuConfig
+    sup = Supervisor(PARAMS, SUP_CONFIG, tcu=TcuConfig(mode='torque'))
+    for operation in operations:
+        apply(sup, operation)
+    t = t_sane
+    assert sup.command(Command.RESET, t=t)[0]
+    assert sup.command(Command.DISENGAGE, t=t)[0]
+
+    def engine(meas):          # the engine's torque: the clutch's and its viscous loss
+        meas.engine_torque = meas.input_torque + 0.01 * meas.input_speed
+        return meas
+    t, status = run_synthetic(sup, t, t + sup.tcu.release_time + 0.01, lambda s: False,
+                              engine)
+    ok, detail = sup.command(Command.LAUNCH, 80.0, 1.0, t=t)
+    assert ok, detail
+    t, status = run_synthetic(sup, t, t + 3.0, lambda s: s.state in (State.ENGAGED,
+                                                                     State.FAULT), engine)
+    assert status.state == State.ENGAGED, status.detail
 
 
 @fuzz(150)
