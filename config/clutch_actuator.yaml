@@ -363,8 +363,8 @@
       interface: 'virtual'
       # python-can channel (can0 on the rig and on a socketcand server) [-, read-only]
       channel: 'clutch'
-      # CAN bit rate (for interfaces that take one) [bit/s, 10000 to 1000000, read-only]
-      bitrate: 500000
+      # CAN bit rate (for interfaces that take one; the 6 frames of a 1 ms sample need 0.81 Mbit/s with worst-case bit stuffing) [bit/s, 10000 to 1000000, read-only]
+      bitrate: 1000000
       # socketcand server (interface 'socketcand' only): the local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon [-, read-only]
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]
@@ -396,7 +396,7 @@
       # python-can channel (can0 on a can_hub) [-, read-only]
       channel: 'clutch'
       # CAN bit rate (for interfaces that take one) [bit/s, 10000 to 1000000, read-only]
-      bitrate: 500000
+      bitrate: 1000000
       # socketcand server (interface 'socketcand' only): the local can_hub at 127.0.0.1, or the host of the rig's socketcand daemon [-, read-only]
       host: '127.0.0.1'
       # TCP port of the socketcand server (interface 'socketcand' only) [-, 1 to 65535, read-only]

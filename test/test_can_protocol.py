@@ -8,8 +8,9 @@ import random
 
 import can
 import cantools
-from clutch_actuator.can.protocol import (checksum, default_dbc_path, DEFAULT_MAPPING,
-                                          EncoderTracker, FrameError, Inbox, Protocol,
+from clutch_actuator.can.protocol import (checksum, COMMAND, default_dbc_path, DEFAULT_MAPPING,
+                                          DEVICE_FRAMES, EncoderTracker, FrameError, Inbox,
+                                          Protocol,
                                           ProtocolError, REASONS, Receiver, Sender,
                                           wrap_count)
 import pytest
@@ -407,3 +408,41 @@ def test_unknown_names_are_refused(protocol):
         protocol.frame_id('motor')
     with pytest.raises(ProtocolError, match='no field'):
         protocol.limits('encoder', 'speed')
+
+
+def test_frame_bits_follow_iso_11898_for_8_byte_frames(protocol):
+    # 11-bit id, 8 data bytes: 47 + 64 = 111 bits with the intermission, 24 stuff bits at most.
+    for name in (COMMAND,) + DEVICE_FRAMES:
+        assert protocol.frame_bits(name) == (111, 135), name
+
+
+def test_one_sample_of_the_protocol_overloads_a_500_kbit_bus_and_fits_1_mbit(protocol):
+    names = (COMMAND,) + DEVICE_FRAMES
+    assert protocol.bus_load(names, 500_000, 1e-3) == pytest.approx((1.332, 1.62))
+    nominal, worst = protocol.bus_load(names, 1_000_000, 1e-3)
+    assert worst == pytest.approx(0.81) and worst <= 1.0
+
+
+def _backend(protocol, bitrate, interface):
+    """Return a CAN backend with the packaged settings, the protocol loaded, the bus closed."""
+    from clutch_actuator.backends.canbus import CanBackend
+    from clutch_actuator.core.params import ModelParams
+    cfg = {spec['name']: spec['default'] for spec in CanBackend.SPECS}
+    backend = CanBackend(ModelParams(), {**cfg, 'can.bitrate': bitrate,
+                                         'can.interface': interface})
+    backend.protocol = protocol
+    return backend
+
+
+def test_the_bridge_warns_when_the_configured_bitrate_cannot_carry_a_sample(protocol):
+    from clutch_actuator.backends.canbus import CanBackend
+    assert {s['name']: s['default'] for s in CanBackend.SPECS}['can.bitrate'] == 1_000_000
+    warning = _backend(protocol, 500_000, 'socketcan').configure_warning(own_process=False)
+    assert warning.startswith('can.bitrate 500000 bit/s: the 6 frames of one 1 ms sample')
+    assert 'frames will queue' in warning and 'needs at least 810 kbit/s' in warning
+    assert 'socketcand' not in warning
+    assert _backend(protocol, 500_000, 'socketcand').configure_warning(False) == warning
+    for bitrate, interface in ((1_000_000, 'socketcan'), (500_000, 'replay'),
+                               (500_000, 'virtual')):
+        assert _backend(protocol, bitrate, interface).configure_warning(False) == '', \
+            (bitrate, interface)

@@ -87,7 +87,8 @@ SPECS = [
             read_only=True),
     setting('can.channel', 'clutch', 'python-can channel (can0 on the rig and on a '
             'socketcand server)', '-', None, read_only=True),
-    setting('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
+    setting('can.bitrate', 1000000, 'CAN bit rate (for interfaces that take one; the 6 frames '
+            'of a 1 ms sample need 0.81 Mbit/s with worst-case bit stuffing)', 'bit/s',
             (10000, 1000000), read_only=True, integer=True),
 ] + [setting(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
      for name, default, text, unit, limits in SOCKETCAND_PARAMETERS + CAN_LOG_PARAMETERS] + [
@@ -435,11 +436,32 @@ class CanBackend(ActuatorBackend):
     # --- diagnostics --------------------------------------------------------
 
     def configure_warning(self, own_process):
-        """Return why a bridge alone in its process on 'virtual' meets no device, or ''."""
-        if own_process and self.cfg['can.interface'] == 'virtual':
+        """
+        Return what the user should know about the configured bus, or ''.
+
+        A bridge alone in its process on 'virtual' meets no device. On a real bus (every
+        interface but 'virtual' and 'replay'), the frames of one sample (the command and
+        every device frame) must fit in the sample period at ``can.bitrate``: beyond the
+        worst case (bit stuffing) frames queue and come late.
+        """
+        interface = self.cfg['can.interface']
+        if own_process and interface == 'virtual':
             return (f'runs as its own process on virtual channel '
                     f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
-        return ''
+        if interface in ('virtual', 'replay') or self.protocol is None:
+            return ''
+        period = self.params.sensors.sample_period
+        names = (COMMAND,) + DEVICE_FRAMES
+        nominal, worst = self.protocol.bus_load(names, self.cfg['can.bitrate'], period)
+        if worst <= 1.0:
+            return ''
+        frames = sum(self.protocol.has(n) for n in names)
+        bits = sum(self.protocol.frame_bits(n)[1] for n in names if self.protocol.has(n))
+        return (f'can.bitrate {self.cfg["can.bitrate"]} bit/s: the {frames} frames of one '
+                f'{1e3 * period:g} ms sample take {100 * nominal:.0f} % of the bus '
+                f'({100 * worst:.0f} % with worst-case bit stuffing): frames will queue and '
+                f'come late; the bus needs at least {bits / period / 1e3:.0f} kbit/s '
+                f'(1 Mbit/s: {100 * worst * self.cfg["can.bitrate"] / 1e6:.0f} %)')
 
     def silence_hint(self):
         """Return the 'virtual reaches only this process' text if nobody here shares the bus."""

@@ -650,6 +650,35 @@ class Protocol:
                 return item
         raise ProtocolError(f'CAN message {name!r} has no field {field!r}')
 
+    def frame_bits(self, name):
+        """
+        Return (nominal, worst-case) bits one frame of a logical message takes on the bus.
+
+        A classic CAN data frame (ISO 11898-1) of n data bytes with an 11-bit id is
+        47 + 8 n bits with the 3-bit intermission, a 29-bit id 20 more; bit stuffing adds
+        at most one bit per four of the 34 + 8 n (54 + 8 n) bits from the start of frame
+        to the CRC: 111 and 135 bits for 8 bytes.
+
+        :param name: logical message name
+        """
+        spec = self._spec(name)
+        n = spec.length
+        head = 20 if spec.message.is_extended_frame else 0
+        nominal = 47 + head + 8 * n
+        return nominal, nominal + (34 + head + 8 * n - 1) // 4
+
+    def bus_load(self, names, bitrate, period):
+        """
+        Return (nominal, worst-case) share of the bus the frames ``names`` take every ``period``.
+
+        :param names: logical message names, each sent once per period
+        :param bitrate: bus bit rate [bit/s]
+        :param period: [s]
+        """
+        bits = [self.frame_bits(n) for n in names if self.has(n)]
+        capacity = float(bitrate) * float(period)
+        return sum(b[0] for b in bits) / capacity, sum(b[1] for b in bits) / capacity
+
     def has(self, name):
         """
         Tell whether a logical message is in the mapping.

@@ -96,7 +96,7 @@ NODE_SPECS = [
               read_only=True),
     ParamSpec('can.channel', 'clutch', 'python-can channel (can0 on a can_hub)', '-', None,
               read_only=True),
-    ParamSpec('can.bitrate', 500000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
+    ParamSpec('can.bitrate', 1000000, 'CAN bit rate (for interfaces that take one)', 'bit/s',
               (10000, 1000000), read_only=True, integer=True),
 ] + [ParamSpec(name, default, text, unit, limits, read_only=True, integer=name == 'can.port')
      for name, default, text, unit, limits in SOCKETCAND_PARAMETERS] + [
