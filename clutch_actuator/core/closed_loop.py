@@ -327,9 +327,11 @@ class ClosedLoop:
                                           sensed.input_torque, sensed.output_torque,
                                           self.kt * sensed.motor_current,
                                           sensed.engine_torque), t=t)
-            phase = sup.torque_phase
-            self.sup_rows.append((status.clutch_torque_estimate, status.clutch_torque_target,
-                                  phase.trim if phase is not None else math.nan))
+            if sup.torque_mode:
+                phase = sup.torque_phase
+                self.sup_rows.append((status.clutch_torque_estimate,
+                                      status.clutch_torque_target,
+                                      phase.trim if phase is not None else math.nan))
             for when in self.cadence.due(t):
                 self.book.add(wire_time(when), sup.target_at(when), status.motor_off)
             self._status(t, status)

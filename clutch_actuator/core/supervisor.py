@@ -473,6 +473,24 @@ class Supervisor:
         self.command_accepted = True
         return True, self.detail
 
+    def _step_position(self, t, meas, torque, slip):
+        """One sample of the paper's position mode: kiss point, stroke, synchronization."""
+        cfg = self.config
+        if self.state in (State.APPROACH, State.SLIPPING) and not self.kiss_detected:
+            self._detect_kiss(t, meas, torque)
+        if self.state == State.APPROACH and (self.kiss_detected or
+                                             t >= self.plan.trajectory.t_end):
+            self._start_stroke(t)
+        elif self.state == State.SLIPPING:
+            if not self.kiss_detected and t >= self.plan.trajectory.t_end:
+                self._fault(t, Fault.KISS_NOT_FOUND,
+                            f'no torque above {cfg.kiss_torque_threshold:g} N*m within '
+                            f'{cfg.kiss_search_overtravel:g} rad past the nominal kiss point')
+            elif self.kiss_detected:
+                self._synchronize(t, slip)
+            else:
+                self._sync_since = None
+
     # --- torque mode (core/tcu.py) ------------------------------------------
 
     def _fill_duration(self, distance):
@@ -487,11 +505,8 @@ class Supervisor:
         kiss = self.adapt.learnt.kiss_position if self.torque_mode else \
             self.config.kiss_position_nominal
         end = kiss - self.tcu.fill_margin
-        if self.torque_mode:
-            duration = self._fill_duration(end - p)
-        else:
-            share = abs(end - p) / self.config.home_offset if self.config.home_offset else 1.0
-            duration = max(self.config.hold_time, self.config.approach_time * min(1.0, share))
+        duration = self._fill_duration(end - p) if self.torque_mode else \
+            self._approach_duration(end - p)
         self._end_engagement(learn=False)
         self.kiss_detected = False
         self.plan = _Plan(Quintic(t, duration, p, v0=v, a0=a, end=end), 'fill')
@@ -538,8 +553,8 @@ class Supervisor:
                 now_rate = 0.0
             profile = TorqueProfile(t, duration, now_torque, torque, now_rate, tcu.blend_time)
         else:
-            slope = self.torque_map.initial_slope(mu)
-            rate = min(tcu.contact_speed / slope, torque / duration)
+            rate = min(tcu.contact_speed / self.torque_map.initial_slope(mu),
+                       torque / duration)
             profile = TorqueProfile(0.0, duration, 0.0, torque, rate, tcu.blend_time)
         peak = self._profile_peak_speed(profile, mu)
         limit = max_stroke_speed(self.params, tcu)
@@ -648,14 +663,22 @@ class Supervisor:
                             f'no contact (motor load or torque estimate) within '
                             f'{cfg.kiss_search_overtravel:g} rad past the learnt kiss point')
                 return
-            if abs(slip) < cfg.slip_threshold and self.kiss_detected:
-                self._sync_since = t if self._sync_since is None else self._sync_since
-                if t - self._sync_since >= cfg.sync_dwell:
-                    self._end_engagement(learn=True)
-                    self._enter(State.ENGAGED, f'engaged: slip below {cfg.slip_threshold:g} '
-                                               f'rad/s for {cfg.sync_dwell:g} s')
+            if self.kiss_detected:
+                self._synchronize(t, slip)
             else:
                 self._sync_since = None
+
+    def _synchronize(self, t, slip):
+        """In contact: ENGAGED once |slip| stays below ``slip_threshold`` for ``sync_dwell``."""
+        cfg = self.config
+        if abs(slip) >= cfg.slip_threshold:
+            self._sync_since = None
+            return
+        self._sync_since = t if self._sync_since is None else self._sync_since
+        if t - self._sync_since >= cfg.sync_dwell:
+            self._end_engagement(learn=True)
+            self._enter(State.ENGAGED, f'engaged: slip below {cfg.slip_threshold:g} '
+                                       f'rad/s for {cfg.sync_dwell:g} s')
 
     # --- helpers ------------------------------------------------------------
 
@@ -675,9 +698,7 @@ class Supervisor:
         low, high = min(p, cfg.home), max(p, kiss)      # the travel between here and there
 
         def move(t, p, v, a):
-            share = abs(kiss - p) / cfg.home_offset if cfg.home_offset > 0.0 else 1.0
-            duration = max(cfg.hold_time, cfg.approach_time * min(1.0, share))
-            return Quintic(t, duration, p, v0=v, a0=a, end=kiss)
+            return Quintic(t, self._approach_duration(kiss - p), p, v0=v, a0=a, end=kiss)
         direct = move(t, p, v, a)
         lowest, highest = direct.extent()
         margin = 1e-3 * max(cfg.home_offset, 1.0)
@@ -687,6 +708,12 @@ class Supervisor:
         stop = min(max(p + 0.5 * v * cfg.hold_time, low), high)
         halt = Quintic(t, cfg.hold_time, p, v0=v, a0=a, end=stop)
         return Sequence((halt, move(halt.t_end, stop, 0.0, 0.0)))
+
+    def _approach_duration(self, distance):
+        """Return the approach time over ``distance`` [rad]: ``approach_time`` in proportion."""
+        cfg = self.config
+        share = abs(distance) / cfg.home_offset if cfg.home_offset > 0.0 else 1.0
+        return max(cfg.hold_time, cfg.approach_time * min(1.0, share))
 
     def clamp_position(self):
         """Motor position of the clamp for the current target torque [rad]."""
@@ -818,25 +845,8 @@ class Supervisor:
 
         if self.torque_mode:
             self._step_torque(t, meas, slip)
-        elif self.state in (State.APPROACH, State.SLIPPING) and not self.kiss_detected:
-            self._detect_kiss(t, meas, torque)
-        if self.torque_mode:
-            pass                            # the phases are _step_torque's
-        elif self.state == State.APPROACH and (self.kiss_detected or
-                                               t >= self.plan.trajectory.t_end):
-            self._start_stroke(t)
-        elif self.state == State.SLIPPING:
-            if not self.kiss_detected and t >= self.plan.trajectory.t_end:
-                self._fault(t, Fault.KISS_NOT_FOUND,
-                            f'no torque above {cfg.kiss_torque_threshold:g} N*m within '
-                            f'{cfg.kiss_search_overtravel:g} rad past the nominal kiss point')
-            elif self.kiss_detected and abs(slip) < cfg.slip_threshold:
-                self._sync_since = t if self._sync_since is None else self._sync_since
-                if t - self._sync_since >= cfg.sync_dwell:
-                    self._enter(State.ENGAGED, f'engaged: slip below {cfg.slip_threshold:g} '
-                                               f'rad/s for {cfg.sync_dwell:g} s')
-            else:
-                self._sync_since = None
+        else:
+            self._step_position(t, meas, torque, slip)
         if self.state == State.RELEASING and t >= self.plan.trajectory.t_end:
             self._enter(State.DISENGAGED, 'disengaged at home')
 

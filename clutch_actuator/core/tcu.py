@@ -368,9 +368,8 @@ class Adaptation:
         self.detector = ContactDetector(self.dt)
         self.friction = FrictionEstimator(params, self.dt, mu=start.friction_coefficient)
         self.active = False
-        self.detected_kiss = None
+        self.detected_kiss = None       # set when the contact is placed: mu collected from then
         self.estimate = 0.0
-        self._collecting = False
 
     def forget(self):
         """Go back to the calibration (the nominal kiss point and mu)."""
@@ -383,14 +382,13 @@ class Adaptation:
         self.detector.reset()
         self.active = True
         self.detected_kiss = None
-        self._collecting = False
-        self.friction.last_engagement_mu = None
 
     def torque_estimate(self, meas):
         """Update and return the clutch torque estimate of this sample [N*m]."""
-        est = self.torque.step(meas.engine_torque, meas.input_speed)
-        self.estimate = est if self.tcu.torque_source == 'engine' else \
-            max(abs(meas.input_torque), abs(meas.output_torque))
+        if self.tcu.torque_source == 'engine':
+            self.estimate = self.torque.step(meas.engine_torque, meas.input_speed)
+        else:
+            self.estimate = max(abs(meas.input_torque), abs(meas.output_torque))
         return self.estimate
 
     def step(self, meas, learn, slip):
@@ -410,8 +408,7 @@ class Adaptation:
             self.detected_kiss = self.detector.kiss_position
             level = self.detector.free_level or 0.0
             self.friction.begin_engagement(self.detected_kiss, level)
-            self._collecting = True
-        if self._collecting:
+        if self.detected_kiss is not None:
             self.friction.step(self.estimate, meas.motor_position, meas.motor_effort, slip)
         return placed
 
@@ -430,18 +427,13 @@ class Adaptation:
         if not self.active:
             return self.learnt
         self.active = False
-        mu = self.learnt.friction_coefficient
-        if self._collecting:
-            self._collecting = False
-            mu = self.friction.end_engagement()
-        used_mu = self.friction.last_engagement_mu is not None
-        if not (self.tcu.adaptation and learn) or \
-                (self.detected_kiss is None and not used_mu):
-            return self.learnt          # nothing learnt (e.g. released during the fill)
-        kiss = self.learnt.kiss_position
-        if self.detected_kiss is not None:
-            limit = self.tcu.kiss_step_limit
-            kiss += min(max(self.tcu.kiss_gain * (self.detected_kiss - kiss), -limit), limit)
+        if self.detected_kiss is None:
+            return self.learnt          # no contact placed, nothing measured (e.g. the fill)
+        mu = self.friction.end_engagement()
+        if not (self.tcu.adaptation and learn):
+            return self.learnt
+        kiss, limit = self.learnt.kiss_position, self.tcu.kiss_step_limit
+        kiss += min(max(self.tcu.kiss_gain * (self.detected_kiss - kiss), -limit), limit)
         new = replace(self.learnt, kiss_position=float(kiss), friction_coefficient=float(mu),
                       engagements=self.learnt.engagements + 1)
         if check_learnt(new, self.params, self.sup_config):
@@ -452,6 +444,5 @@ class Adaptation:
 
 
 __all__ = ['Adaptation', 'check_fill', 'FillTrajectory', 'holding_capacity', 'LearntState',
-           'max_stroke_speed',
-           'MODES', 'TcuConfig', 'TORQUE_SOURCES', 'TorqueMap', 'TorquePhase',
-           'TorqueProfile']
+           'max_stroke_speed', 'MODES', 'TcuConfig', 'TORQUE_SOURCES', 'TorqueMap',
+           'TorquePhase', 'TorqueProfile']
