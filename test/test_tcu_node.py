@@ -25,7 +25,6 @@ from clutch_actuator.nodes.supervisor import SupervisorNode
 from clutch_actuator_interfaces.msg import EngagementCommand
 from graph_helpers import Harness
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.ros
@@ -105,23 +104,12 @@ class Bench:
 
 
 @pytest.fixture
-def context():
-    from rclpy.context import Context
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-@pytest.fixture
-def bench(context, tmp_path):
+def bench(ros_context, tmp_path):
     """Return a factory of benches; close them afterwards."""
     made = []
 
     def make(**kwargs):
-        b = Bench(context, **kwargs)
+        b = Bench(ros_context, **kwargs)
         made.append(b)
         return b
     yield make
@@ -328,13 +316,13 @@ def test_position_mode_reports_its_mode_and_no_torque_target(bench):
 
 
 @pytest.mark.timeout(60)
-def test_a_bad_tcu_parameter_is_refused_naming_the_choices(context):
+def test_a_bad_tcu_parameter_is_refused_naming_the_choices(ros_context):
     from clutch_actuator.core.errors import ParameterError
     with pytest.raises(ParameterError, match="tcu.mode.*'position' or 'torque'"):
-        SupervisorNode(context=context, parameter_overrides=[
+        SupervisorNode(context=ros_context, parameter_overrides=[
             Parameter('tcu.mode', value='torq')])
     with pytest.raises(ParameterError, match="tcu.torque_source.*'engine' or 'sensor'"):
-        SupervisorNode(context=context, parameter_overrides=[
+        SupervisorNode(context=ros_context, parameter_overrides=[
             Parameter('tcu.torque_source', value='ecu')])
 
 
