@@ -450,18 +450,17 @@ class CanBackend(ActuatorBackend):
                     f'{self.cfg["can.channel"]!r}: {VIRTUAL_ONLY_IN_PROCESS}')
         if interface in ('virtual', 'replay') or self.protocol is None:
             return ''
-        period = self.params.sensors.sample_period
-        names = (COMMAND,) + DEVICE_FRAMES
-        nominal, worst = self.protocol.bus_load(names, self.cfg['can.bitrate'], period)
+        period, bitrate = self.params.sensors.sample_period, self.cfg['can.bitrate']
+        names = [n for n in (COMMAND,) + DEVICE_FRAMES if self.protocol.has(n)]
+        nominal, worst = self.protocol.bus_load(names, bitrate, period)
         if worst <= 1.0:
             return ''
-        frames = sum(self.protocol.has(n) for n in names)
-        bits = sum(self.protocol.frame_bits(n)[1] for n in names if self.protocol.has(n))
-        return (f'can.bitrate {self.cfg["can.bitrate"]} bit/s: the {frames} frames of one '
+        needed = worst * bitrate                  # [bit/s] with worst-case stuffing
+        return (f'can.bitrate {bitrate} bit/s: the {len(names)} frames of one '
                 f'{1e3 * period:g} ms sample take {100 * nominal:.0f} % of the bus '
                 f'({100 * worst:.0f} % with worst-case bit stuffing): frames will queue and '
-                f'come late; the bus needs at least {bits / period / 1e3:.0f} kbit/s '
-                f'(1 Mbit/s: {100 * worst * self.cfg["can.bitrate"] / 1e6:.0f} %)')
+                f'come late; the bus needs at least {needed / 1e3:.0f} kbit/s '
+                f'(1 Mbit/s: {100 * needed / 1e6:.0f} %)')
 
     def silence_hint(self):
         """Return the 'virtual reaches only this process' text if nobody here shares the bus."""
