@@ -248,12 +248,10 @@ def _figures(out, fixed, adaptive, last_series):
                  label=f'learnt ({name})')
         ax2.plot(xs, [r['learnt_mu'] for r in rows], style + '-', markersize=3,
                  label=f'learnt ({name})')
-    for rows, name in ((adaptive or fixed, 'true'),):
-        xs = [r['launch'] for r in rows]
-        ax1.plot(xs, [np.nan if r['true_kiss_rad'] is None else r['true_kiss_rad']
-                      for r in rows], 'k--', label=name)
-        ax2.plot(xs, [np.nan if r['true_mu'] is None else r['true_mu'] for r in rows], 'k--',
-                 label=name)
+    truth = adaptive or fixed       # the plant's truth (the same clutch in both series)
+    xs = [r['launch'] for r in truth]
+    for ax, key in ((ax1, 'true_kiss_rad'), (ax2, 'true_mu')):
+        ax.plot(xs, [np.nan if r[key] is None else r[key] for r in truth], 'k--', label='true')
     ax1.set(xlabel='launch', ylabel='kiss point, motor angle [rad]')
     ax2.set(xlabel='launch', ylabel='friction coefficient [-]')
     ax1.legend(fontsize=7)
