@@ -248,7 +248,8 @@ def _figures(out, fixed, adaptive, last_series):
                  label=f'learnt ({name})')
         ax2.plot(xs, [r['learnt_mu'] for r in rows], style + '-', markersize=3,
                  label=f'learnt ({name})')
-    truth = adaptive or fixed       # the plant's truth (the same clutch in both series)
+    truth = adaptive or fixed       # the adaptive series' clutch (the fixed one's: mu within
+    #                                 0.1 %, the kiss point within 1 count)
     xs = [r['launch'] for r in truth]
     for ax, key in ((ax1, 'true_kiss_rad'), (ax2, 'true_mu')):
         ax.plot(xs, [np.nan if r[key] is None else r[key] for r in truth], 'k--', label='true')
